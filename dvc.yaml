@@ -1,0 +1,2 @@
+# The pipeline's stages are added as they are built (see README).
+stages: {}

@@ -1,0 +1,70 @@
+"""The time-to-collision (TTC) cost of the paper, eq. 4-6, vectorised.
+
+For the CAV i and each HDV j (constant-velocity assumption, eq. 4):
+    TTC_ij = -(|dx_ij| - d_s) / proj(dv_ij, dx_ij),  proj(a, b) = a.b / |b|
+with dx_ij = x_j - x_i and dv_ij = v_j - v_i. For each road edge s (eq. 5) only the CAV's
+own velocity counts, and the gap is the lateral distance from the CAV's centre to the
+edge line less `edge_margin_m` (the CAV's half width by default, so that the middle of an
+outer lane is not already "inside the safety distance").
+
+A TTC at or above `t_safe_s`, or a receding pair (proj >= 0), counts as infinite (zero
+cost). Inside the safety distance (|dx| <= d_s) the TTC is clamped to `ttc_floor_s`, so the
+cost stays finite and very large. cost = sum_j 1/TTC_ij + lambda * sum_s 1/TTC_is (eq. 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TTCCost:
+    t_safe_s: float = 5.0  # [s] TTCs at or above this are ignored (the authors: 5 s)
+    d_s_m: float = 2.0  # [m] safety distance between vehicle centres (the authors: 2 m)
+    lam: float = 0.3  # weight of the static (road edge) terms (the authors: 0.3)
+    edge_margin_m: float = 1.0  # [m] CAV half width, subtracted from the distance to an edge
+    ttc_floor_s: float = 1e-3  # [s] TTC used once inside the safety distance
+
+    def pair_ttc(self, dx: np.ndarray, dv: np.ndarray, d_s: float) -> np.ndarray:
+        """TTC [s] for relative positions dx and velocities dv, (..., 2) -> (...).
+
+        Infinite when receding, parallel or beyond t_safe_s; ttc_floor_s inside d_s.
+        """
+        dist = np.linalg.norm(dx, axis=-1)
+        closing = -np.einsum("...k,...k->...", dv, dx) / np.maximum(dist, 1e-9)  # -proj(dv, dx) [m/s]
+        gap = dist - d_s
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ttc = np.where(closing > 0, gap / closing, np.inf)
+        ttc = np.where(gap <= 0, self.ttc_floor_s, ttc)
+        ttc = np.maximum(ttc, self.ttc_floor_s)
+        return np.where(ttc >= self.t_safe_s, np.inf, ttc)
+
+    def __call__(
+        self,
+        cav_pos: np.ndarray,
+        cav_vel: np.ndarray,
+        hdv_pos: np.ndarray,
+        hdv_vel: np.ndarray,
+        edges_y: tuple[float, float],
+    ) -> np.ndarray:
+        """Cost of states.
+
+        cav_pos, cav_vel: (..., 2); hdv_pos, hdv_vel: (..., M, 2); edges_y: the y [m] of the
+        low-y and high-y road edge lines. Returns (...) costs.
+        """
+        dx = hdv_pos - cav_pos[..., None, :]
+        dv = hdv_vel - cav_vel[..., None, :]
+        vehicle_term = (1.0 / self.pair_ttc(dx, dv, self.d_s_m)).sum(axis=-1)
+        y, vy = cav_pos[..., 1], cav_vel[..., 1]
+        static_term = np.zeros_like(y)
+        for edge_y in edges_y:
+            gap = np.abs(edge_y - y) - self.edge_margin_m
+            toward = vy * np.sign(edge_y - y)  # [m/s] speed towards the edge line
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ttc = np.where(toward > 0, gap / toward, np.inf)
+            ttc = np.where(gap <= 0, self.ttc_floor_s, np.maximum(ttc, self.ttc_floor_s))
+            ttc = np.where(ttc >= self.t_safe_s, np.inf, ttc)
+            static_term = static_term + 1.0 / ttc
+        return vehicle_term + self.lam * static_term

@@ -1,0 +1,132 @@
+"""Search for an escape on copies of the true simulator (no learned model).
+
+`copy.deepcopy` of the environment is cheap (~0.3 ms) and carries the RNG, so a rollout on
+a copy is exactly what the real episode would do with the same actions. This gives:
+
+- `rollout_true`: cost and crash flags of a batch of action sequences from the current
+  state, the dynamics used by the oracle planner;
+- `find_escape`: a beam search over piecewise-constant action sequences that proves a
+  seed solvable (the calibration of the scenarios).
+
+The oracle planner (`pipeline.planning`) reuses `state_cost` and rolls copies the same way.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.planning.cost import TTCCost
+from pipeline.sim.actions import KEEP, N_ACTIONS
+from pipeline.sim.env import CrashImminentEnv
+
+
+def state_cost(env: CrashImminentEnv, cost: TTCCost) -> float:
+    """TTC cost of the environment's current state."""
+    s = env.state_matrix()
+    return float(cost(s[0, 0:2], s[0, 2:4], s[1:, 0:2], s[1:, 2:4], env.road_edges_y))
+
+
+@dataclass
+class Escape:
+    """A found action sequence (None if none was found) and how many env steps the search took."""
+
+    actions: list[int] | None
+    sim_steps: int
+
+
+def _coast_to_end(env: CrashImminentEnv) -> int | None:
+    """If keep/keep from here (on a copy) reaches the end safely, the number of steps; else None."""
+    probe = copy.deepcopy(env)
+    for k in range(probe.max_steps - probe.steps):
+        _, _, terminated, truncated, _ = probe.step(KEEP)
+        if terminated:
+            return None
+        if truncated:
+            return k + 1
+    return 0
+
+
+def beam_search(
+    env: CrashImminentEnv,
+    *,
+    segment_steps: int = 5,
+    beam_width: int = 6,
+    cost: TTCCost | None = None,
+) -> Escape:
+    """Beam search from the env's current state for an action sequence that reaches the
+    end of the episode with no collision.
+
+    Sequences are built from segments of `segment_steps` equal actions; at each depth every
+    surviving beam member is extended by all 9 actions, crashed children are dropped and the
+    `beam_width` children with the lowest TTC cost are kept. Whenever a kept child has its
+    wheel centred, keep/keep to the end is tried on a copy (a cheap way to stop early once
+    the danger has passed). The env itself is not modified.
+    """
+    cost = cost or TTCCost()
+    beams: list[tuple[CrashImminentEnv, list[int]]] = [(copy.deepcopy(env), [])]
+    sim_steps = 0
+    while beams:
+        children: list[tuple[float, CrashImminentEnv, list[int]]] = []
+        for state, seq in beams:
+            for action in range(N_ACTIONS):
+                child = copy.deepcopy(state)
+                for k in range(segment_steps):
+                    _, _, terminated, truncated, _ = child.step(action)
+                    sim_steps += 1
+                    if terminated:
+                        break
+                    if truncated:
+                        return Escape(seq + [action] * (k + 1), sim_steps)
+                else:
+                    children.append((state_cost(child, cost), child, seq + [action] * segment_steps))
+        children.sort(key=lambda c: c[0])
+        beams = [(child, seq) for _, child, seq in children[:beam_width]]
+        for child, seq in beams:
+            if child.controls.steering == 0.0:
+                coast = _coast_to_end(child)
+                sim_steps += child.max_steps - child.steps
+                if coast is not None:
+                    return Escape(seq + [KEEP] * coast, sim_steps)
+    return Escape(None, sim_steps)
+
+
+def find_escape(env: CrashImminentEnv, *, beam_widths=(6, 16, 40), segment_steps: int = 5) -> Escape:
+    """`beam_search` with growing beam widths until one finds an escape."""
+    total = 0
+    for width in beam_widths:
+        found = beam_search(env, beam_width=width, segment_steps=segment_steps)
+        total += found.sim_steps
+        if found.actions is not None:
+            return Escape(found.actions, total)
+    return Escape(None, total)
+
+
+def replay(env: CrashImminentEnv, actions: list[int]) -> dict:
+    """Execute `actions` on `env` (in place) and return the final info dict."""
+    info: dict = {}
+    for action in actions:
+        _, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    return info
+
+
+def escape_rate(family: str, speed: float, seeds, **search_kwargs) -> tuple[float, list[int]]:
+    """Fraction of `seeds` for which `find_escape` finds a collision-free sequence (each found
+    sequence is replayed on a fresh reset to confirm it). Returns (rate, failed seeds)."""
+    env = CrashImminentEnv(config={"family": family, "speed": speed})
+    failed = []
+    for seed in seeds:
+        env.reset(seed=int(seed))
+        found = find_escape(env, **search_kwargs)
+        ok = False
+        if found.actions is not None:
+            env.reset(seed=int(seed))
+            ok = bool(replay(env, found.actions).get("success"))
+        if not ok:
+            failed.append(int(seed))
+    seeds = list(seeds)
+    return 1.0 - len(failed) / max(len(seeds), 1), failed

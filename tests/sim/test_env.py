@@ -1,0 +1,143 @@
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pipeline  # noqa: F401
+from pipeline.sim import ENV_ID, KEEP, ROLES, ConfigError, CrashImminentEnv, OBS_FEATURES
+
+
+def run(env, actions_fn, seed):
+    obs, info = env.reset(seed=seed)
+    observations = [obs]
+    while True:
+        obs, reward, terminated, truncated, info = env.step(actions_fn(len(observations)))
+        observations.append(obs)
+        if terminated or truncated:
+            return np.array(observations), info
+
+
+def test_registered_and_checker_passes():
+    env = gymnasium.make(ENV_ID, config={"family": "side_left"})
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == (len(ROLES), len(OBS_FEATURES))
+    assert env.action_space.n == 9
+
+
+def test_same_seed_same_episode_and_different_seed_differs():
+    env = CrashImminentEnv(config={"family": "mixed"})
+    rng_actions = np.random.default_rng(3).integers(9, size=200)
+    a, info_a = run(env, lambda t: int(rng_actions[t]), seed=11)
+    b, info_b = run(env, lambda t: int(rng_actions[t]), seed=11)
+    c, _ = run(env, lambda t: int(rng_actions[t]), seed=12)
+    np.testing.assert_array_equal(a, b)
+    assert info_a == info_b
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize(
+    "config, key",
+    [
+        ({"spead": 20}, "spead"),
+        ({"speed": -1}, "speed"),
+        ({"family": "head_on"}, "family"),
+        ({"duration": 0}, "duration"),
+        ({"throttle_level": 1.5}, "throttle_level"),
+        ({"reaction_delay_s": -0.1}, "reaction_delay_s"),
+    ],
+)
+def test_bad_config_names_the_key(config, key):
+    with pytest.raises(ConfigError, match=key):
+        gymnasium.make(ENV_ID, config=config)
+
+
+def test_reset_options_config_is_validated():
+    env = CrashImminentEnv()
+    with pytest.raises(ConfigError, match="lane_width_m"):
+        env.reset(seed=0, options={"config": {"lane_width_m": -4}})
+
+
+def test_initial_layout_matches_the_paper_figure():
+    env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "speed": 20})
+    obs, info = env.reset(seed=0)
+    cav, at_fault, lead, follower = obs
+    w = env.scenario.lane_width_m
+    assert cav[1] == pytest.approx(w) and follower[1] == pytest.approx(w)  # CAV and follower: middle lane
+    assert at_fault[1] == pytest.approx(0.0) and lead[1] == pytest.approx(0.0)  # left lane
+    assert follower[0] < cav[0] < at_fault[0] < lead[0]
+    assert lead[2] < at_fault[2]  # the slower lead is why it overtakes
+    assert np.allclose(obs[:, 2], [20, 20, 18, 20])
+    assert info["roles"] == ROLES
+
+
+def test_side_right_and_cut_in_sides():
+    w = CrashImminentEnv().scenario.lane_width_m
+    obs, _ = CrashImminentEnv(config={"family": "side_right"}).reset(seed=0)
+    assert obs[1, 1] == pytest.approx(2 * w)
+    sides = {CrashImminentEnv(config={"family": "cut_in"}).reset(seed=s)[0][1, 1] for s in range(20)}
+    assert sides == {0.0, 2 * w}
+
+
+def test_mixed_draws_every_family():
+    env = CrashImminentEnv(config={"family": "mixed"})
+    families = {env.reset(seed=s)[1]["family"] for s in range(30)}
+    assert families == {"side_left", "side_right", "cut_in"}
+
+
+def test_observation_is_finite_differences():
+    env = CrashImminentEnv(config={"family": "cut_in"})
+    obs0, _ = env.reset(seed=0)
+    obs1, *_ = env.step(KEEP)
+    obs2, *_ = env.step(KEEP)
+    dt = 0.05
+    np.testing.assert_allclose(obs2[:, 2:4], (obs2[:, 0:2] - obs1[:, 0:2]) / dt)
+    np.testing.assert_allclose(obs2[:, 4:6], (obs2[:, 2:4] - obs1[:, 2:4]) / dt)
+    assert np.all(obs2[1:, 6:] == 0)  # HDVs have no control columns
+
+
+def test_brake_slows_gas_speeds_up_steering_moves_laterally():
+    def final(action, steps=10):
+        env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "duration": 5})
+        env.reset(seed=0)
+        for _ in range(steps):
+            obs, *_ = env.step(action)
+        return obs[0]
+
+    keep, brake, gas = final(4), final(1), final(7)
+    assert brake[2] < keep[2] < gas[2]
+    assert final(3, steps=6)[1] < keep[1] < final(5, steps=6)[1]  # left is -y, right is +y
+
+
+def test_keep_policy_crashes_on_a_fast_subset_of_seeds():
+    for family in ("side_left", "side_right", "cut_in"):
+        for speed in (15, 20, 25):
+            env = CrashImminentEnv(config={"family": family, "speed": speed})
+            for seed in range(5):
+                _, info = run(env, lambda t: KEEP, seed)
+                assert info["crashed"] and not info["success"], (family, speed, seed)
+
+
+def test_leaving_the_road_is_a_road_edge_crash():
+    env = CrashImminentEnv(config={"family": "side_right"})
+    _, info = run(env, lambda t: 3, seed=0)  # steer left until something happens
+    assert info["collision"] == "road_edge"
+    assert info["crashed"]
+
+
+def test_success_when_the_hdvs_are_out_of_the_way():
+    env = CrashImminentEnv(config={"family": "side_left", "lane_change_start_s": 100.0, "speed_noise": 0.0})
+    obs, info = run(env, lambda t: KEEP, seed=0)
+    assert info["success"] and info["collision"] is None
+    assert info["time_s"] == pytest.approx(5.0)
+    assert len(obs) == 101
+
+
+def test_render_rgb_array_offscreen_with_role_colours():
+    env = gymnasium.make(ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    pixels = frame.reshape(-1, 3)
+    for colour in [(220, 30, 30), (240, 200, 20), (140, 140, 140), (40, 90, 220)]:
+        assert np.any(np.all(np.abs(pixels.astype(int) - colour) < 12, axis=1)), colour
+    env.close()
