@@ -1,0 +1,33 @@
+# The root config every stage composes (each stage's own file adds its defaults on top).
+# Keys with the paper's names sit at the top; the groups interpolate them.
+defaults:
+  - app_schema
+  - paths: default
+  - scenario: mixed
+  - predictor: linreg
+  - _self_
+
+speed: 20.0     # [m/s] initial average speed (paper: 15, 20, 25)
+n: 30           # sampled action sequences per decision (paper: 5, 10, 20, 30)
+h: 3            # planning horizon [steps of 0.05 s] (paper: 1, 3, 5, 7, 10)
+episodes: 20    # episodes of the stage
+seed: 0         # the one seed; every generator derives from it
+window: 5       # predictor history window [steps] (paper: 5)
+stage: ???      # set by each stage's config file
+
+tracking:
+  enabled: true
+  experiment: crash-avoidance
+
+warmup:
+  speeds: [15.0, 20.0, 25.0]
+  families: [side_left, side_right, cut_in]
+
+hydra:
+  run:
+    dir: ${paths.output_dir}/runs/${stage}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: ${paths.output_dir}/multirun/${stage}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

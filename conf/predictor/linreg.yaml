@@ -1,0 +1,9 @@
+# One linear layer over the flattened, normalised history window.
+defaults:
+  - predictor_schema
+  - _self_
+
+kind: linreg
+epochs: 100
+batch_size: 64
+lr: 1.0e-2

@@ -1,0 +1,9 @@
+# One LSTM layer over the normalised history window, a linear head on its last output.
+defaults:
+  - predictor_schema
+  - _self_
+
+kind: lstm
+hidden: 64
+epochs: 30
+lr: 3.0e-3

@@ -1,0 +1,153 @@
+"""Structured configs: the schema of `conf/`, registered in Hydra's ConfigStore.
+
+Hydra merges the YAML files onto these dataclasses in struct mode, so a misspelt key fails
+at composition naming the key. `validate(cfg)` then builds the dataclasses (running each
+`__post_init__` range check) and raises `ConfigError` naming the dotted key. Every stage
+calls it before doing any work.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from pipeline.sim.config import ConfigError, ScenarioConfig
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _register_resolvers() -> None:
+    if not OmegaConf.has_resolver("repo"):
+        OmegaConf.register_new_resolver("repo", lambda: str(REPO_ROOT))
+
+
+_register_resolvers()
+
+
+def _check(condition: bool, key: str, message: str) -> None:
+    if not condition:
+        raise ConfigError(f"{key}: {message}")
+
+
+@dataclass
+class PathsConfig:
+    """Every location a stage reads or writes. Relative paths are taken from the repo root."""
+
+    data_dir: str = "${repo:}/data"
+    output_dir: str = "${repo:}/outputs"
+    run_dir: str = "${hydra:runtime.output_dir}"  # where metrics.json and figures of this run go
+    warmup_buffer: str = "${paths.data_dir}/warmup.parquet"
+    experience_dir: str = "${paths.data_dir}/experience"
+    models_dir: str = "${paths.output_dir}/models"
+
+
+@dataclass
+class PredictorConfig:
+    """A state predictor and how it is trained (the same for f_CAV and f_HDV)."""
+
+    kind: str = "linreg"  # linreg | fcn | lstm (pipeline.predictors.models.MODELS)
+    hidden: int = 64  # hidden units of fcn / lstm
+    epochs: int = 30
+    batch_size: int = 256
+    lr: float = 3e-3
+    weight_decay: float = 0.0
+    val_fraction: float = 0.2  # share of episodes held out for validation
+    artifact: str = "${paths.models_dir}/${predictor.kind}"  # folder holding cav.pt and hdv.pt
+
+    def __post_init__(self) -> None:
+        from pipeline.predictors.models import MODELS
+
+        _check(self.kind in MODELS, "predictor.kind", f"must be one of {sorted(MODELS)}, got {self.kind!r}")
+        _check(self.hidden > 0, "predictor.hidden", f"must be positive, got {self.hidden}")
+        _check(self.epochs > 0, "predictor.epochs", f"must be positive, got {self.epochs}")
+        _check(self.batch_size > 0, "predictor.batch_size", f"must be positive, got {self.batch_size}")
+        _check(self.lr > 0 and math.isfinite(self.lr), "predictor.lr", f"must be positive, got {self.lr}")
+        _check(self.weight_decay >= 0, "predictor.weight_decay", f"must be >= 0, got {self.weight_decay}")
+        _check(0 < self.val_fraction < 1, "predictor.val_fraction", f"must lie in (0, 1), got {self.val_fraction}")
+
+
+@dataclass
+class TrackingConfig:
+    """MLflow: URI from MLFLOW_TRACKING_URI when set, else a sqlite file under paths.output_dir."""
+
+    enabled: bool = True
+    experiment: str = "crash-avoidance"
+    uri: str = "${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.output_dir}/mlflow.db}"
+    artifact_root: str = "${paths.output_dir}/mlartifacts"  # for experiments this project creates
+
+
+@dataclass
+class WarmupConfig:
+    """warmup_collect: which speeds and families its random-action episodes cycle through."""
+
+    speeds: list[float] = field(default_factory=lambda: [15.0, 20.0, 25.0])
+    families: list[str] = field(default_factory=lambda: ["side_left", "side_right", "cut_in"])
+
+    def __post_init__(self) -> None:
+        from pipeline.sim.config import CONCRETE_FAMILIES
+
+        _check(len(self.speeds) > 0, "warmup.speeds", "must not be empty")
+        for s in self.speeds:
+            _check(s > 0, "warmup.speeds", f"speeds must be positive, got {s}")
+        _check(len(self.families) > 0, "warmup.families", "must not be empty")
+        for f in self.families:
+            _check(f in CONCRETE_FAMILIES, "warmup.families", f"must be among {CONCRETE_FAMILIES}, got {f!r}")
+
+
+@dataclass
+class AppConfig:
+    """The root config. The paper's names sit at the top; groups interpolate them."""
+
+    speed: float = 20.0  # [m/s] initial average speed (paper: 15, 20, 25)
+    n: int = 30  # sampled action sequences per decision
+    h: int = 3  # planning horizon [steps of 0.05 s]
+    episodes: int = 20  # episodes of the stage (warmup_collect: 50, plan_eval: 20)
+    seed: int = 0
+    window: int = 5  # history window of the predictors [steps] (paper: 5)
+    stage: str = MISSING
+    paths: PathsConfig = field(default_factory=PathsConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    predictor: PredictorConfig = field(default_factory=PredictorConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    warmup: WarmupConfig = field(default_factory=WarmupConfig)
+
+    def __post_init__(self) -> None:
+        _check(self.speed > 0, "speed", f"must be positive, got {self.speed}")
+        _check(self.n > 0, "n", f"must be a positive integer, got {self.n}")
+        _check(self.h > 0, "h", f"must be a positive integer, got {self.h}")
+        _check(self.episodes > 0, "episodes", f"must be a positive integer, got {self.episodes}")
+        _check(self.window > 0, "window", f"must be a positive integer, got {self.window}")
+        _check(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
+
+
+def register_configs() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="app_schema", node=AppConfig)
+    cs.store(group="scenario", name="scenario_schema", node=ScenarioConfig, package="scenario")
+    cs.store(group="predictor", name="predictor_schema", node=PredictorConfig, package="predictor")
+    cs.store(group="paths", name="paths_schema", node=PathsConfig, package="paths")
+
+
+register_configs()
+
+
+def validate(cfg: DictConfig) -> AppConfig:
+    """Resolve and range-check a composed config; raise ConfigError naming the key."""
+    try:
+        OmegaConf.resolve(cfg)
+        obj = OmegaConf.to_object(cfg)
+    except ConfigError:
+        raise
+    except OmegaConfBaseException as e:  # wrong type, missing value, unknown key
+        key = getattr(e, "full_key", None) or "?"
+        raise ConfigError(f"{key}: {e.msg if hasattr(e, 'msg') else e}") from None
+    except ValueError as e:  # a __post_init__ check raised without the group prefix
+        raise ConfigError(str(e)) from None
+    if not isinstance(obj, AppConfig):
+        raise ConfigError("the config root is not an AppConfig (missing `app_schema` in defaults?)")
+    return obj

@@ -1,0 +1,159 @@
+"""Transition buffers: one parquet file of vehicle states, one row per vehicle per step.
+
+Schema (`SCHEMA`, checked on every write and read):
+
+| column | type | meaning |
+|---|---|---|
+| episode | int64 | episode index, unique within the file |
+| seed | int64 | reset seed of the episode |
+| family | string | scenario family the episode drew |
+| speed | float64 | nominal initial speed of the episode [m/s] |
+| step | int32 | step within the episode (0 = after reset) |
+| vehicle_id | int32 | id of the vehicle within the episode (row of the observation) |
+| role | string | cav, at_fault, lead or follower |
+| x, y | float64 | position [m] |
+| vx, vy | float64 | velocity [m/s] |
+| ax, ay | float64 | acceleration [m/s^2] |
+| action | int16 | the CAV's discrete action taken at this step; -1 for HDVs and the last step |
+| throttle, steering, brake | float64 | the CAV's commands resulting from `action` (applied from this step to the next); 0 for HDVs |
+| collision | string | on an episode's last step: what the CAV hit, "" if nothing |
+
+R_CAV (X_t, A_t, X_t+1) and R_HDV (X_t, X_t+1) windows are built from consecutive steps of
+one (episode, vehicle_id) by `pipeline.data.windows`. The parquet metadata records the
+config that made the file (`pipeline.config`, JSON) and the schema version.
+
+Writes are atomic (temporary file in the same folder, then rename): an interrupted stage
+never leaves a partial buffer. Reading a missing, truncated or wrong-schema file raises
+`BufferError` naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+SCHEMA_VERSION = "1"
+
+SCHEMA = pa.schema(
+    [
+        ("episode", pa.int64()),
+        ("seed", pa.int64()),
+        ("family", pa.string()),
+        ("speed", pa.float64()),
+        ("step", pa.int32()),
+        ("vehicle_id", pa.int32()),
+        ("role", pa.string()),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("vx", pa.float64()),
+        ("vy", pa.float64()),
+        ("ax", pa.float64()),
+        ("ay", pa.float64()),
+        ("action", pa.int16()),
+        ("throttle", pa.float64()),
+        ("steering", pa.float64()),
+        ("brake", pa.float64()),
+        ("collision", pa.string()),
+    ]
+)
+COLUMNS = tuple(SCHEMA.names)
+
+
+class BufferError(RuntimeError):
+    """A buffer file is missing, unreadable or does not follow the schema; names the file."""
+
+
+def _check_schema(schema: pa.Schema, path: Path) -> None:
+    fields = {f.name: f.type for f in schema}
+    missing = [name for name in COLUMNS if name not in fields]
+    if missing:
+        raise BufferError(f"{path}: missing column(s) {missing} (expected the transition schema, {COLUMNS})")
+    wrong = [
+        f"{f.name} is {fields[f.name]}, expected {f.type}"
+        for f in SCHEMA
+        if not (fields[f.name] == f.type or (pa.types.is_string(f.type) and pa.types.is_large_string(fields[f.name])))
+    ]
+    if wrong:
+        raise BufferError(f"{path}: wrong column type(s): {'; '.join(wrong)}")
+    extra = sorted(set(fields) - set(COLUMNS))
+    if extra:
+        raise BufferError(f"{path}: unexpected column(s) {extra}")
+
+
+def to_table(df: pd.DataFrame, config: dict | None = None, *, path: Path | str = "<table>") -> pa.Table:
+    """The DataFrame as an Arrow table in the schema (column order fixed), with metadata."""
+    path = Path(path)
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise BufferError(f"{path}: cannot write, missing column(s) {missing}")
+    extra = sorted(set(df.columns) - set(COLUMNS))
+    if extra:
+        raise BufferError(f"{path}: cannot write, unexpected column(s) {extra}")
+    try:
+        table = pa.Table.from_pandas(df[list(COLUMNS)], schema=SCHEMA, preserve_index=False)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError) as e:
+        raise BufferError(f"{path}: cannot write, a column does not fit the schema: {e}") from None
+    meta = {
+        b"pipeline.schema_version": SCHEMA_VERSION.encode(),
+        b"pipeline.config": json.dumps(config or {}, default=str).encode(),
+    }
+    return table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
+
+
+def write_buffer(df: pd.DataFrame, path: Path | str, config: dict | None = None) -> Path:
+    """Write transitions atomically; `config` (JSON-able) goes into the file's metadata."""
+    path = Path(path)
+    table = to_table(df, config, path=path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.DataFrame:
+    """Read and check a buffer file. `made_by` names the stage to run if the file is missing."""
+    path = Path(path)
+    if not path.is_file():
+        raise BufferError(f"{path}: no such buffer file (it is written by the `{made_by}` stage)")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as e:
+        raise BufferError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
+    _check_schema(table.schema, path)
+    version = (table.schema.metadata or {}).get(b"pipeline.schema_version", b"").decode()
+    if version != SCHEMA_VERSION:
+        raise BufferError(f"{path}: schema version {version or 'absent'!r}, expected {SCHEMA_VERSION!r}")
+    return table.to_pandas()
+
+
+def buffer_config(path: Path | str) -> dict:
+    """The config recorded in a buffer file's metadata."""
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta.get(b"pipeline.config", b"{}"))
+
+
+def read_buffers(paths, *, made_by: str = "warmup_collect") -> pd.DataFrame:
+    """Read several buffers into one frame; episodes are renumbered to stay unique."""
+    frames = []
+    offset = 0
+    for path in paths:
+        df = read_buffer(path, made_by=made_by)
+        if len(df):
+            df = df.assign(episode=df["episode"] + offset)
+            offset = int(df["episode"].max()) + 1
+        frames.append(df)
+    if not frames:
+        raise BufferError("no buffer files given")
+    return pd.concat(frames, ignore_index=True)

@@ -1,0 +1,122 @@
+"""`Predictor`: a network plus the normalisation and delta targets around it.
+
+Input of one sample: the vehicle's states X[t-w+1..t] (w x 6: x, y, vx, vy, ax, ay) and,
+for the CAV, its commands C[t-w+1..t] (w x 3: throttle, steering, brake; C[t] belongs to
+the action being evaluated). The network sees positions relative to the last position
+(translation invariance: the authors' nets failed on raw absolute coordinates), every
+feature standardised, and predicts the standardised delta X[t+1] - X[t].
+
+The planner only uses `predict` (one step for a batch) and `rollout` (roll windows forward
+for H steps), whichever network is inside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from pipeline.predictors.models import build_model
+
+N_STATE = 6
+N_CONTROL = 3
+
+
+class Predictor(nn.Module):
+    def __init__(self, kind: str, agent: str, window: int, hidden: int = 64):
+        super().__init__()
+        if agent not in ("cav", "hdv"):
+            raise ValueError(f"agent must be 'cav' or 'hdv', got {agent!r}")
+        self.kind, self.agent, self.window, self.hidden = kind, agent, window, hidden
+        self.in_features = N_STATE + (N_CONTROL if agent == "cav" else 0)
+        self.net = build_model(kind, window, self.in_features, hidden)
+        self.register_buffer("in_mean", torch.zeros(self.in_features, dtype=torch.float64))
+        self.register_buffer("in_std", torch.ones(self.in_features, dtype=torch.float64))
+        self.register_buffer("out_mean", torch.zeros(N_STATE, dtype=torch.float64))
+        self.register_buffer("out_std", torch.ones(N_STATE, dtype=torch.float64))
+
+    @property
+    def uses_controls(self) -> bool:
+        return self.agent == "cav"
+
+    # --- representation ------------------------------------------------------------------
+    @staticmethod
+    def features(states: torch.Tensor, controls: torch.Tensor | None) -> torch.Tensor:
+        """(B, w, 6) [+ (B, w, 3)] -> (B, w, F) with positions relative to the last one."""
+        rel = states.clone()
+        rel[..., 0:2] = states[..., 0:2] - states[:, -1:, 0:2]
+        return rel if controls is None else torch.cat([rel, controls], dim=-1)
+
+    def fit_normaliser(self, states: np.ndarray, controls: np.ndarray | None, target: np.ndarray) -> None:
+        feats = self.features(torch.as_tensor(states), None if controls is None else torch.as_tensor(controls))
+        flat = feats.reshape(-1, feats.shape[-1])
+        delta = torch.as_tensor(target) - torch.as_tensor(states[:, -1])
+        self.in_mean.copy_(flat.mean(0))
+        self.in_std.copy_(_safe_std(flat))
+        self.out_mean.copy_(delta.mean(0))
+        self.out_std.copy_(_safe_std(delta))
+
+    def normalised_inputs(self, states: torch.Tensor, controls: torch.Tensor | None) -> torch.Tensor:
+        feats = self.features(states, controls)
+        return ((feats - self.in_mean) / self.in_std).float()
+
+    def normalised_targets(self, states: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        return ((target - states[:, -1]) - self.out_mean) / self.out_std
+
+    # --- prediction ------------------------------------------------------------------------
+    def forward(self, states: torch.Tensor, controls: torch.Tensor | None = None) -> torch.Tensor:
+        """Next state (B, 6) float64 from windows (B, w, 6) [and commands (B, w, 3)]."""
+        z = self.net(self.normalised_inputs(states, controls)).double()
+        return states[:, -1] + z * self.out_std + self.out_mean
+
+    @torch.inference_mode()
+    def predict(self, states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+        """numpy in, numpy out: next states (B, 6)."""
+        self._check_inputs(states, controls)
+        c = None if controls is None else torch.as_tensor(controls, dtype=torch.float64)
+        return self(torch.as_tensor(states, dtype=torch.float64), c).numpy()
+
+    @torch.inference_mode()
+    def rollout(
+        self,
+        states: np.ndarray,
+        past_controls: np.ndarray | None = None,
+        future_controls: np.ndarray | None = None,
+        horizon: int | None = None,
+    ) -> np.ndarray:
+        """Open-loop rollout, feeding predictions back into the window.
+
+        states: (B, w, 6) history; CAV: past_controls (B, w-1, 3) commands of the history's
+        first w-1 steps and future_controls (B, H, 3) the commands to evaluate; HDV: horizon H.
+        Returns (B, H, 6) predicted states for t+1..t+H.
+        """
+        s = torch.as_tensor(states, dtype=torch.float64)
+        if self.uses_controls:
+            if past_controls is None or future_controls is None:
+                raise ValueError("the CAV predictor needs past_controls and future_controls")
+            c_hist = torch.as_tensor(past_controls, dtype=torch.float64)
+            u = torch.as_tensor(future_controls, dtype=torch.float64)
+            horizon = u.shape[1]
+        elif horizon is None:
+            raise ValueError("the HDV predictor needs a horizon")
+        out = []
+        for k in range(horizon):
+            c = torch.cat([c_hist, u[:, k : k + 1]], dim=1) if self.uses_controls else None
+            nxt = self(s, c)
+            out.append(nxt)
+            s = torch.cat([s[:, 1:], nxt[:, None]], dim=1)
+            if self.uses_controls:
+                c_hist = c[:, 1:]
+        return torch.stack(out, dim=1).numpy()
+
+    def _check_inputs(self, states: np.ndarray, controls: np.ndarray | None) -> None:
+        if states.ndim != 3 or states.shape[1:] != (self.window, N_STATE):
+            raise ValueError(f"{self.agent} predictor expects states (B, {self.window}, {N_STATE}), got {states.shape}")
+        if self.uses_controls and (controls is None or controls.shape[1:] != (self.window, N_CONTROL)):
+            got = None if controls is None else controls.shape
+            raise ValueError(f"cav predictor expects controls (B, {self.window}, {N_CONTROL}), got {got}")
+
+
+def _safe_std(x: torch.Tensor) -> torch.Tensor:
+    std = x.std(0)
+    return torch.where(std > 1e-8, std, torch.ones_like(std))

@@ -1,0 +1,82 @@
+"""Training loop for a `Predictor`: MSE on normalised next-state deltas (eq. 2), Adam."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+from tqdm.auto import tqdm
+
+from pipeline.data.windows import Windows
+from pipeline.predictors.predictor import Predictor
+
+
+@dataclass
+class History:
+    """Per-epoch mean squared error in normalised units (scale-free, comparable across models)."""
+
+    train_loss: list[float] = field(default_factory=list)
+    val_loss: list[float] = field(default_factory=list)
+
+
+def _tensors(pred: Predictor, w: Windows) -> tuple[torch.Tensor, torch.Tensor]:
+    s = torch.as_tensor(w.states)
+    c = None if w.controls is None else torch.as_tensor(w.controls)
+    x = pred.normalised_inputs(s, c)
+    y = pred.normalised_targets(s, torch.as_tensor(w.target)).float()
+    return x, y
+
+
+@torch.no_grad()
+def normalised_mse(pred: Predictor, w: Windows) -> float:
+    x, y = _tensors(pred, w)
+    return float(torch.mean((pred.net(x) - y) ** 2))
+
+
+def train_predictor(
+    pred: Predictor,
+    train: Windows,
+    val: Windows,
+    *,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    weight_decay: float = 0.0,
+    generator: torch.Generator,
+    refit_normaliser: bool = True,
+    on_epoch: Callable[[int, float, float], None] | None = None,
+    progress: bool | None = None,
+    desc: str = "train",
+) -> History:
+    """Fit `pred` on `train`, evaluating on `val` after every epoch.
+
+    `refit_normaliser=False` keeps the normalisation of an already trained predictor (for
+    fine-tuning from previous weights). `progress=None` shows a bar only on a terminal.
+    """
+    if len(train) == 0 or len(val) == 0:
+        raise ValueError(f"empty training ({len(train)}) or validation ({len(val)}) set")
+    if refit_normaliser:
+        pred.fit_normaliser(train.states, train.controls, train.target)
+    x_tr, y_tr = _tensors(pred, train)
+    opt = torch.optim.Adam(pred.net.parameters(), lr=lr, weight_decay=weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs)
+    history = History()
+    bar = tqdm(range(epochs), desc=desc, disable=(not progress) if progress is not None else None, leave=False)
+    for epoch in bar:
+        pred.net.train()
+        perm = torch.randperm(len(x_tr), generator=generator)
+        for start in range(0, len(perm), batch_size):
+            idx = perm[start : start + batch_size]
+            loss = torch.mean((pred.net(x_tr[idx]) - y_tr[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        sched.step()
+        pred.net.eval()
+        history.train_loss.append(normalised_mse(pred, train))
+        history.val_loss.append(normalised_mse(pred, val))
+        bar.set_postfix(train=f"{history.train_loss[-1]:.2e}", val=f"{history.val_loss[-1]:.2e}")
+        if on_epoch is not None:
+            on_epoch(epoch, history.train_loss[-1], history.val_loss[-1])
+    return history

@@ -1,0 +1,1 @@
+"""Figures and tables for people: training curves, prediction examples, success plots."""

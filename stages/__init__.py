@@ -1,0 +1,1 @@
+"""Pipeline stages: `python -m stages.<name> [hydra overrides]`, each a pure `run(cfg)`."""

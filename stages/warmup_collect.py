@@ -1,0 +1,57 @@
+"""warmup_collect: random-action episodes into the warm-up transition buffer (Algorithm 1, #1).
+
+    python -m stages.warmup_collect [episodes=50] [seed=0] [warmup.speeds=[15,20,25]]
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig
+
+from pipeline.collect import WARMUP_SEED_OFFSET, RandomPolicy, episode_seeds, run_episodes
+from pipeline.data.buffer import write_buffer
+from pipeline.data.recorder import EpisodeRecorder
+from pipeline.stage import stage_run
+
+
+def run(cfg: DictConfig) -> dict:
+    with stage_run(cfg) as sr:
+        app = sr.cfg
+        rng = np.random.default_rng(app.seed)
+        recorder = EpisodeRecorder()
+        results = run_episodes(
+            app.scenario,
+            RandomPolicy(rng),
+            episode_seeds(app.seed, app.episodes, WARMUP_SEED_OFFSET),
+            speeds=app.warmup.speeds,
+            families=app.warmup.families,
+            recorder=recorder,
+            desc="warm-up episodes",
+        )
+        frame = recorder.frame()
+        out = write_buffer(frame, Path(app.paths.warmup_buffer), config={"stage": "warmup_collect", **asdict(app)})
+        steps = int(sum(r.steps for r in results))
+        return sr.finish(
+            {
+                "episodes": len(results),
+                "transitions_cav": steps,
+                "rows": len(frame),
+                "random_success_rate": float(np.mean([r.success for r in results])),
+                "mean_episode_steps": steps / len(results),
+                "buffer": str(out),
+            }
+        )
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="warmup_collect")
+def main(cfg: DictConfig) -> None:
+    metrics = run(cfg)
+    print(f"warm-up buffer: {metrics['buffer']} ({metrics['transitions_cav']} CAV transitions)")
+
+
+if __name__ == "__main__":
+    main()

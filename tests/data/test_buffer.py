@@ -1,0 +1,91 @@
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from pipeline.collect import RandomPolicy, run_episodes
+from pipeline.data.buffer import COLUMNS, BufferError, buffer_config, read_buffer, read_buffers, write_buffer
+from pipeline.data.recorder import EpisodeRecorder
+from pipeline.sim.config import ScenarioConfig
+
+
+@pytest.fixture(scope="module")
+def frame():
+    rec = EpisodeRecorder()
+    run_episodes(ScenarioConfig(), RandomPolicy(np.random.default_rng(0)), [1, 2, 3], recorder=rec, progress=False)
+    return rec.frame()
+
+
+def test_recorded_rows_follow_the_schema(frame):
+    assert tuple(frame.columns) == COLUMNS
+    assert set(frame["role"]) == {"cav", "at_fault", "lead", "follower"}
+    cav = frame[frame["role"] == "cav"]
+    # the CAV acts on every step but the last; HDVs never
+    last = cav.groupby("episode")["step"].transform("max") == cav["step"]
+    assert (cav.loc[~last, "action"] >= 0).all() and (cav.loc[last, "action"] == -1).all()
+    assert (frame.loc[frame["role"] != "cav", "action"] == -1).all()
+    # an episode's collision is recorded on its last step only
+    assert (frame.loc[frame["step"] < frame.groupby("episode")["step"].transform("max"), "collision"] == "").all()
+
+
+def test_round_trip_keeps_values_and_records_config(tmp_path, frame):
+    path = write_buffer(frame, tmp_path / "b.parquet", config={"stage": "test", "seed": 3})
+    back = read_buffer(path)
+    pd.testing.assert_frame_equal(back.astype(frame.dtypes.to_dict()), frame, check_dtype=False)
+    assert buffer_config(path) == {"stage": "test", "seed": 3}
+    assert not list(tmp_path.glob(".*tmp"))  # no temporary left behind
+
+
+def test_missing_file_names_it_and_the_stage(tmp_path):
+    with pytest.raises(BufferError, match=r"nothere\.parquet.*warmup_collect"):
+        read_buffer(tmp_path / "nothere.parquet")
+
+
+def test_truncated_file_is_rejected_with_its_name(tmp_path, frame):
+    path = write_buffer(frame, tmp_path / "b.parquet")
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(BufferError, match=r"b\.parquet.*corrupt"):
+        read_buffer(path)
+
+
+def test_wrong_schema_is_rejected_naming_file_and_column(tmp_path, frame):
+    path = tmp_path / "other.parquet"
+    pq.write_table(pa.Table.from_pandas(frame.drop(columns=["vx"])), path)
+    with pytest.raises(BufferError, match=r"other\.parquet.*vx"):
+        read_buffer(path)
+    bad_type = frame.assign(step=frame["step"].astype("float64"))
+    pq.write_table(pa.Table.from_pandas(bad_type), path)
+    with pytest.raises(BufferError, match=r"other\.parquet.*step"):
+        read_buffer(path)
+
+
+def test_write_refuses_bad_frames_and_leaves_nothing(tmp_path, frame):
+    target = tmp_path / "x.parquet"
+    with pytest.raises(BufferError, match="missing column"):
+        write_buffer(frame.drop(columns=["role"]), target)
+    with pytest.raises(BufferError, match="schema"):
+        write_buffer(frame.assign(x="not a number"), target)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_write_leaves_the_old_file_intact(tmp_path, frame, monkeypatch):
+    path = write_buffer(frame, tmp_path / "b.parquet")
+    before = path.read_bytes()
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pq, "write_table", boom)
+    with pytest.raises(KeyboardInterrupt):
+        write_buffer(frame.head(10), path)
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.parquet"]
+
+
+def test_read_buffers_renumbers_episodes(tmp_path, frame):
+    a = write_buffer(frame, tmp_path / "a.parquet")
+    b = write_buffer(frame, tmp_path / "b.parquet")
+    both = read_buffers([a, b])
+    assert both["episode"].nunique() == 2 * frame["episode"].nunique()

@@ -1,0 +1,62 @@
+import json
+
+import pytest
+
+from pipeline.data.buffer import read_buffer
+from pipeline.predictors import ArtifactError, load_pair
+from stages import train_predictors, warmup_collect
+
+TRAIN_KEYS = {
+    "cav_val_mse",
+    "hdv_val_mse",
+    "cav_pos_rmse_1step_m",
+    "hdv_pos_rmse_1step_m",
+    "cav_pos_err_10step_m",
+    "hdv_pos_err_10step_m",
+}
+
+
+def test_warmup_then_train_end_to_end(tiny, tmp_path):
+    m = warmup_collect.run(tiny("warmup_collect", "episodes=4", run="warm", tracking=True))
+    buffer = read_buffer(tmp_path / "data" / "warmup.parquet")
+    assert buffer["episode"].nunique() == 4
+    assert json.loads((tmp_path / "warm" / "metrics.json").read_text())["episodes"] == 4
+
+    m = train_predictors.run(tiny("train_predictors", "predictor.epochs=3", run="train", tracking=True))
+    assert TRAIN_KEYS <= set(m)
+    assert TRAIN_KEYS <= set(json.loads((tmp_path / "train" / "metrics.json").read_text()))
+    for fig in ("training_curves.png", "prediction_examples.png"):
+        assert (tmp_path / "train" / fig).stat().st_size > 10_000
+    cav, hdv = load_pair(tmp_path / "outputs" / "models" / "linreg", window=5)
+    assert cav.uses_controls and not hdv.uses_controls
+
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    runs = mlflow.search_runs(experiment_names=["crash-avoidance"])
+    assert set(runs["tags.stage"]) == {"warmup_collect", "train_predictors"}
+    train_run = runs[runs["tags.stage"] == "train_predictors"].iloc[0]
+    assert train_run["metrics.cav_pos_rmse_1step_m"] == pytest.approx(m["cav_pos_rmse_1step_m"])
+    history = mlflow.tracking.MlflowClient().get_metric_history(train_run["run_id"], "cav_val_loss")
+    assert len(history) == 3  # one point per epoch
+
+
+def test_train_without_buffer_names_the_file_and_stage(tiny, tmp_path):
+    with pytest.raises(Exception, match=r"warmup\.parquet.*warmup_collect"):
+        train_predictors.run(tiny("train_predictors"))
+    assert not (tmp_path / "outputs" / "models").exists()
+
+
+def test_artifact_from_another_window_is_refused(tiny, tmp_path):
+    warmup_collect.run(tiny("warmup_collect", "episodes=3"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=1"))
+    with pytest.raises(ArtifactError, match="window"):
+        load_pair(tmp_path / "outputs" / "models" / "linreg", window=3)
+
+
+def test_bad_config_fails_before_any_work(tiny, tmp_path):
+    from pipeline.sim.config import ConfigError
+
+    with pytest.raises(ConfigError, match="episodes"):
+        warmup_collect.run(tiny("warmup_collect", "episodes=-2"))
+    assert not (tmp_path / "data").exists() and not (tmp_path / "run").exists()

@@ -1,0 +1,61 @@
+"""Every config composes and validates; bad values fail naming the key, before any work."""
+
+import pytest
+
+from pipeline.config import validate
+from pipeline.sim.config import ConfigError
+from tests.conftest import CONF_DIR
+
+STAGE_CONFIGS = sorted(p.stem for p in CONF_DIR.glob("*.yaml") if p.stem != "config")
+GROUP_OPTIONS = [
+    (group.name, option.stem)
+    for group in sorted(CONF_DIR.iterdir())
+    if group.is_dir() and group.name not in ("hydra", "experiment")
+    for option in sorted(group.glob("*.yaml"))
+]
+
+
+@pytest.mark.parametrize("name", STAGE_CONFIGS)
+def test_stage_config_composes_and_validates(tiny, name):
+    app = validate(tiny(name))
+    assert app.stage == name
+
+
+@pytest.mark.parametrize("group, option", GROUP_OPTIONS)
+def test_every_group_option_validates(tiny, group, option):
+    validate(tiny("train_predictors", f"{group}={option}"))
+
+
+def test_scenario_speed_follows_the_top_level_key(tiny):
+    assert validate(tiny("train_predictors", "speed=25")).scenario.speed == 25
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("speed=-5", "speed"),
+        ("n=0", "n"),
+        ("h=0", "h"),
+        ("episodes=0", "episodes"),
+        ("predictor.lr=-1", "predictor.lr"),
+        ("predictor.kind=transformer", "predictor.kind"),
+        ("scenario.family=head_on", "family"),
+        ("scenario.duration=0", "duration"),
+        ("warmup.families=[u_turn]", "warmup.families"),
+    ],
+)
+def test_bad_values_name_the_key(tiny, override, key):
+    with pytest.raises(ConfigError, match=key):
+        validate(tiny("train_predictors", override))
+
+
+def test_misspelt_key_fails_at_composition_naming_it(tiny):
+    with pytest.raises(Exception, match="spead"):
+        tiny("train_predictors", "scenario.spead=3")
+    with pytest.raises(Exception, match="epoch"):
+        tiny("train_predictors", "predictor.epoch=3")
+
+
+def test_wrong_type_names_the_key(tiny):
+    with pytest.raises(Exception, match="n"):
+        validate(tiny("train_predictors", "n=many"))
