@@ -5,5 +5,6 @@ defaults:
 
 kind: fcn
 hidden: 64
-epochs: 30
-lr: 1.0e-3
+epochs: 150
+batch_size: 64
+lr: 2.0e-3

@@ -5,5 +5,6 @@ defaults:
 
 kind: lstm
 hidden: 64
-epochs: 30
+epochs: 100
+batch_size: 64
 lr: 3.0e-3

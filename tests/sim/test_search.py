@@ -1,0 +1,50 @@
+import pytest
+
+from pipeline.sim import KEEP
+from pipeline.sim.env import CrashImminentEnv
+from pipeline.sim.search import escape_rate, find_escape, replay
+
+
+@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
+def test_search_finds_an_escape_that_replays(family):
+    env = CrashImminentEnv(config={"family": family, "speed": 20})
+    env.reset(seed=4)
+    found = find_escape(env)
+    assert found.actions is not None
+    assert env.steps == 0  # the search works on copies
+    env.reset(seed=4)
+    assert replay(env, found.actions)["success"]
+
+
+def test_copies_are_deterministic():
+    import copy
+
+    env = CrashImminentEnv(config={"family": "mixed"})
+    env.reset(seed=9)
+    a, b = copy.deepcopy(env), copy.deepcopy(env)
+    for act in [5, 5, 4, 1, 7] * 4:
+        oa, *_ = a.step(act)
+        ob, *_ = b.step(act)
+    assert (oa == ob).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
+@pytest.mark.parametrize("speed", [15, 20, 25])
+def test_keep_policy_crashes_on_100_seeds(family, speed):
+    env = CrashImminentEnv(config={"family": family, "speed": speed})
+    for seed in range(100):
+        env.reset(seed=seed)
+        while True:
+            _, _, terminated, truncated, info = env.step(KEEP)
+            if terminated or truncated:
+                break
+        assert info["crashed"], (family, speed, seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
+@pytest.mark.parametrize("speed", [15, 20, 25])
+def test_escape_found_for_95_percent_of_100_seeds(family, speed):
+    rate, failed = escape_rate(family, speed, range(100))
+    assert rate >= 0.95, failed
