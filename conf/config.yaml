@@ -5,6 +5,7 @@ defaults:
   - paths: default
   - scenario: mixed
   - predictor: linreg
+  - planner: mpc
   - _self_
 
 speed: 20.0     # [m/s] initial average speed (paper: 15, 20, 25)
@@ -18,6 +19,8 @@ stage: ???      # set by each stage's config file
 tracking:
   enabled: true
   experiment: crash-avoidance
+
+record: false   # plan_eval: save an animated GIF of the first episode
 
 warmup:
   speeds: [15.0, 20.0, 25.0]

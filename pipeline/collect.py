@@ -64,13 +64,14 @@ def run_episodes(
     on_step: Callable[[CrashImminentEnv, np.ndarray, int], None] | None = None,
     progress: bool | None = None,
     desc: str = "episodes",
+    render_mode: str | None = None,
 ) -> list[EpisodeResult]:
     """Run one episode per seed. Episode k uses speeds[k % S] and families[(k // S) % F]
     when given (else the scenario's own speed and family)."""
     speeds = list(speeds or [scenario.speed])
     families = list(families or [scenario.family])
     base = scenario.to_dict()
-    env = CrashImminentEnv(config=base)
+    env = CrashImminentEnv(config=base, render_mode=render_mode)
     results = []
     for k, seed in enumerate(tqdm(seeds, desc=desc, disable=(not progress) if progress is not None else None)):
         speed = float(speeds[k % len(speeds)])

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from pipeline.sim.config import ConfigError, ScenarioConfig
@@ -43,6 +43,9 @@ class PathsConfig:
     run_dir: str = "${hydra:runtime.output_dir}"  # where metrics.json and figures of this run go
     warmup_buffer: str = "${paths.data_dir}/warmup.parquet"
     experience_dir: str = "${paths.data_dir}/experience"
+    experience_file: str = (
+        "${paths.experience_dir}/${planner.name}-${predictor.kind}-${scenario.family}-v${speed}-n${n}-h${h}-seed${seed}.parquet"
+    )
     models_dir: str = "${paths.output_dir}/models"
 
 
@@ -69,6 +72,53 @@ class PredictorConfig:
         _check(self.lr > 0 and math.isfinite(self.lr), "predictor.lr", f"must be positive, got {self.lr}")
         _check(self.weight_decay >= 0, "predictor.weight_decay", f"must be >= 0, got {self.weight_decay}")
         _check(0 < self.val_fraction < 1, "predictor.val_fraction", f"must lie in (0, 1), got {self.val_fraction}")
+
+
+COST_DEFAULTS = {"T_safe": 5.0, "d_s": 0.5, "lambda": 1.0, "discount": 0.99, "edge_margin_m": 1.5, "circles": 3}
+"""The TTC cost's keys (planner.cost.*): T_safe [s], d_s [m], lambda, discount, edge_margin_m
+[m], circles (per vehicle footprint). See pipeline.planning.cost. Our defaults cover each car
+with 3 circles; the authors' single-circle values (d_s 2 m, lambda 0.3, circles 1) are in
+conf/planner/mpc_paper.yaml."""
+
+
+@dataclass
+class PlannerConfig:
+    """How the CAV is driven; `kind` picks the builder in pipeline.planning.agents.PLANNERS."""
+
+    name: str = "mpc"  # the config option's name, for tracking (mpc, cem, oracle, noop, brake, idm)
+    kind: str = "mpc"  # mpc | oracle | noop | brake | idm
+    optimizer: str = "random_shooting"  # random_shooting | cem (pipeline.planning.optimizers)
+    n: int = II("n")  # sampled action sequences per decision (per CEM iteration)
+    h: int = II("h")  # planning horizon [steps]
+    constant_candidates: bool = False  # also score the 9 hold-one-action sequences
+    tail_steps: int = 0  # [steps] keep/keep rollout after the plan, scored too (0: the paper)
+    cem_iterations: int = 3
+    cem_alpha: float = 0.1  # weight kept on the previous distribution when CEM refits
+    brake_ttc_s: float = 1.5  # [s] brake baseline: full brake below this TTC to a vehicle ahead
+    idm_accel_deadband_mps2: float = 0.5  # [m/s^2] idm baseline: no pedal within +-this
+    cost: dict = field(default_factory=lambda: dict(COST_DEFAULTS))
+
+    def __post_init__(self) -> None:
+        from pipeline.planning.agents import PLANNERS
+        from pipeline.planning.optimizers import OPTIMIZERS
+
+        _check(self.kind in PLANNERS, "planner.kind", f"must be one of {sorted(PLANNERS)}, got {self.kind!r}")
+        _check(self.optimizer in OPTIMIZERS, "planner.optimizer", f"must be one of {sorted(OPTIMIZERS)}, got {self.optimizer!r}")
+        if not isinstance(self.n, str):  # a str is the schema's unresolved ${n} / ${h}
+            _check(self.n > 0, "planner.n", f"must be positive, got {self.n}")
+            _check(self.h > 0, "planner.h", f"must be positive, got {self.h}")
+        _check(self.tail_steps >= 0, "planner.tail_steps", f"must be >= 0, got {self.tail_steps}")
+        _check(self.cem_iterations > 0, "planner.cem_iterations", f"must be positive, got {self.cem_iterations}")
+        _check(0 <= self.cem_alpha < 1, "planner.cem_alpha", f"must lie in [0, 1), got {self.cem_alpha}")
+        _check(self.brake_ttc_s > 0, "planner.brake_ttc_s", f"must be positive, got {self.brake_ttc_s}")
+        unknown = sorted(set(self.cost) - set(COST_DEFAULTS))
+        _check(not unknown, "planner.cost", f"unknown key(s) {unknown}; valid: {sorted(COST_DEFAULTS)}")
+        self.cost = {**COST_DEFAULTS, **{k: float(v) for k, v in self.cost.items()}}
+        for key in ("T_safe", "d_s", "edge_margin_m"):
+            _check(self.cost[key] > 0, f"planner.cost.{key}", f"must be positive, got {self.cost[key]}")
+        _check(self.cost["lambda"] >= 0, "planner.cost.lambda", f"must be >= 0, got {self.cost['lambda']}")
+        _check(float(self.cost["circles"]).is_integer() and self.cost["circles"] >= 1, "planner.cost.circles", f"must be an integer >= 1, got {self.cost['circles']}")
+        _check(0 < self.cost["discount"] <= 1, "planner.cost.discount", f"must lie in (0, 1], got {self.cost['discount']}")
 
 
 @dataclass
@@ -115,6 +165,8 @@ class AppConfig:
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    record: bool = False  # plan_eval: save an animated GIF of the first episode
 
     def __post_init__(self) -> None:
         _check(self.speed > 0, "speed", f"must be positive, got {self.speed}")
@@ -131,6 +183,7 @@ def register_configs() -> None:
     cs.store(group="scenario", name="scenario_schema", node=ScenarioConfig, package="scenario")
     cs.store(group="predictor", name="predictor_schema", node=PredictorConfig, package="predictor")
     cs.store(group="paths", name="paths_schema", node=PathsConfig, package="paths")
+    cs.store(group="planner", name="planner_schema", node=PlannerConfig, package="planner")
 
 
 register_configs()

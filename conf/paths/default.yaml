@@ -9,3 +9,4 @@ run_dir: ${hydra:runtime.output_dir}
 warmup_buffer: ${paths.data_dir}/warmup.parquet
 experience_dir: ${paths.data_dir}/experience
 models_dir: ${paths.output_dir}/models
+experience_file: ${paths.experience_dir}/${planner.name}-${predictor.kind}-${scenario.family}-v${speed}-n${n}-h${h}-seed${seed}.parquet

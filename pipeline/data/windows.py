@@ -2,8 +2,8 @@
 
 A sample at step t of one vehicle holds its states X[t-w+1..t] (w x 6), for the CAV the
 commands C[t-w+1..t] (w x 3; C[t] belongs to the action taken at t), and the targets
-X[t+1..t+H] (H = 1 for training). Windows that start before step 0 repeat the first step
-(the planner pads the same way at the start of an episode).
+X[t+1..t+H] (H = 1 for training). Windows that start before step 0 repeat the first state
+with zero commands (the CAV's commands before its first action); the planner pads the same way.
 """
 
 from __future__ import annotations
@@ -76,12 +76,14 @@ def build_windows(df: pd.DataFrame, window: int, agent: str, horizon: int = 1) -
     else:
         t = np.concatenate(t_list)
         first = np.concatenate(first_list)
-    hist = np.maximum(t[:, None] + past[None, :], first[:, None])  # (N, w)
+    raw = t[:, None] + past[None, :]
+    hist = np.maximum(raw, first[:, None])  # (N, w)
+    before_start = raw < first[:, None]
     fut = t[:, None] + ahead[None, :]  # (N, H)
     cav = agent == "cav"
     return Windows(
         states=states_all[hist].reshape(len(t), window, len(STATE_FEATURES)),
-        controls=controls_all[hist].reshape(len(t), window, 3) if cav else None,
+        controls=np.where(before_start[..., None], 0.0, controls_all[hist]).reshape(len(t), window, 3) if cav else None,
         future_controls=controls_all[fut - 1].reshape(len(t), horizon, 3) if cav else None,
         targets=states_all[fut].reshape(len(t), horizon, len(STATE_FEATURES)),
         episode=episode_all[t],

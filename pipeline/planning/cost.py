@@ -10,6 +10,13 @@ outer lane is not already "inside the safety distance").
 A TTC at or above `t_safe_s`, or a receding pair (proj >= 0), counts as infinite (zero
 cost). Inside the safety distance (|dx| <= d_s) the TTC is clamped to `ttc_floor_s`, so the
 cost stays finite and very large. cost = sum_j 1/TTC_ij + lambda * sum_s 1/TTC_is (eq. 6).
+
+`circles = 1` is the paper's model: one circle per vehicle, the radii folded into d_s. A single
+circle cannot tell a car 1 m ahead in the next lane (about to side-swipe) from one safely
+alongside, and centre-to-centre closing speed misses side-swipes when the pair recedes
+longitudinally. `circles = k > 1` covers each vehicle's 5 m x 2 m footprint with k circles
+along its heading (the velocity direction) and applies eq. 4 to every circle pair, with
+safety distance 2 r + d_s (r the covering radius) and TTC_ij the minimum over pairs.
 """
 
 from __future__ import annotations
@@ -26,6 +33,33 @@ class TTCCost:
     lam: float = 0.3  # weight of the static (road edge) terms (the authors: 0.3)
     edge_margin_m: float = 1.0  # [m] CAV half width, subtracted from the distance to an edge
     ttc_floor_s: float = 1e-3  # [s] TTC used once inside the safety distance
+    circles: int = 1  # circles per vehicle footprint (1: the paper's single circle)
+    length_m: float = 5.0  # [m] vehicle footprint (highway-env's Vehicle.LENGTH)
+    width_m: float = 2.0  # [m] (Vehicle.WIDTH)
+
+    def _circle_geometry(self) -> tuple[np.ndarray, float]:
+        """Offsets [m] of the circle centres along the heading, and the pair safety distance."""
+        k = self.circles
+        half_seg = self.length_m / (2 * k)
+        offsets = np.linspace(-self.length_m / 2 + half_seg, self.length_m / 2 - half_seg, k)
+        radius = float(np.hypot(half_seg, self.width_m / 2))
+        return offsets, 2 * radius + self.d_s_m
+
+    def vehicle_ttc(self, pos_i, vel_i, pos_j, vel_j) -> np.ndarray:
+        """TTC [s] between vehicles i and j (positions, velocities (..., 2)) -> (...)."""
+        if self.circles == 1:
+            return self.pair_ttc(pos_j - pos_i, vel_j - vel_i, self.d_s_m)
+        offsets, d_s = self._circle_geometry()
+
+        def centres(pos, vel):
+            speed = np.linalg.norm(vel, axis=-1, keepdims=True)
+            heading = np.where(speed > 1e-6, vel / np.maximum(speed, 1e-6), np.array([1.0, 0.0]))
+            return pos[..., None, :] + offsets[:, None] * heading[..., None, :]  # (..., k, 2)
+
+        ci, cj = centres(pos_i, vel_i), centres(pos_j, vel_j)
+        dx = cj[..., None, :, :] - ci[..., :, None, :]  # (..., k, k, 2)
+        dv = (vel_j - vel_i)[..., None, None, :]
+        return self.pair_ttc(dx, np.broadcast_to(dv, dx.shape), d_s).min(axis=(-1, -2))
 
     def pair_ttc(self, dx: np.ndarray, dv: np.ndarray, d_s: float) -> np.ndarray:
         """TTC [s] for relative positions dx and velocities dv, (..., 2) -> (...).
@@ -54,9 +88,8 @@ class TTCCost:
         cav_pos, cav_vel: (..., 2); hdv_pos, hdv_vel: (..., M, 2); edges_y: the y [m] of the
         low-y and high-y road edge lines. Returns (...) costs.
         """
-        dx = hdv_pos - cav_pos[..., None, :]
-        dv = hdv_vel - cav_vel[..., None, :]
-        vehicle_term = (1.0 / self.pair_ttc(dx, dv, self.d_s_m)).sum(axis=-1)
+        ttc = self.vehicle_ttc(cav_pos[..., None, :], cav_vel[..., None, :], hdv_pos, hdv_vel)
+        vehicle_term = (1.0 / ttc).sum(axis=-1)
         y, vy = cav_pos[..., 1], cav_vel[..., 1]
         static_term = np.zeros_like(y)
         for edge_y in edges_y:

@@ -77,37 +77,62 @@ class Predictor(nn.Module):
         return self(torch.as_tensor(states, dtype=torch.float64), c).numpy()
 
     @torch.inference_mode()
+    def stepper(self):
+        """A one-step function for the planner's hot loop, equal to `predict` without checks:
+        (B, w, 6) states [, (B, w, 3) commands] -> (B, 6) numpy. linreg and fcn run as plain
+        numpy matrix products (float64); lstm goes through torch."""
+        in_mean, in_std = self.in_mean.numpy().copy(), self.in_std.numpy().copy()
+        out_mean, out_std = self.out_mean.numpy().copy(), self.out_std.numpy().copy()
+        linears = [m for m in self.net.modules() if isinstance(m, nn.Linear)]
+        if self.kind not in ("linreg", "fcn"):
+            return lambda states, controls=None: self.predict(states, controls)
+        layers = [(m.weight.double().numpy().T.copy(), m.bias.double().numpy().copy()) for m in linears]
+
+        def step(states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+            feats = states.copy()
+            feats[..., 0:2] -= states[:, -1:, 0:2]
+            if controls is not None:
+                feats = np.concatenate([feats, controls], axis=-1)
+            z = ((feats - in_mean) / in_std).reshape(len(states), -1)
+            for i, (w, b) in enumerate(layers):
+                z = z @ w + b
+                if i < len(layers) - 1:
+                    np.maximum(z, 0.0, out=z)
+            return states[:, -1] + z * out_std + out_mean
+
+        return step
+
     def rollout(
         self,
         states: np.ndarray,
         past_controls: np.ndarray | None = None,
         future_controls: np.ndarray | None = None,
         horizon: int | None = None,
+        step=None,
     ) -> np.ndarray:
         """Open-loop rollout, feeding predictions back into the window.
 
         states: (B, w, 6) history; CAV: past_controls (B, w-1, 3) commands of the history's
         first w-1 steps and future_controls (B, H, 3) the commands to evaluate; HDV: horizon H.
-        Returns (B, H, 6) predicted states for t+1..t+H.
+        `step` is a ready `stepper()` (built here if None). Returns (B, H, 6) for t+1..t+H.
         """
-        s = torch.as_tensor(states, dtype=torch.float64)
+        step = step or self.stepper()
         if self.uses_controls:
             if past_controls is None or future_controls is None:
                 raise ValueError("the CAV predictor needs past_controls and future_controls")
-            c_hist = torch.as_tensor(past_controls, dtype=torch.float64)
-            u = torch.as_tensor(future_controls, dtype=torch.float64)
-            horizon = u.shape[1]
+            c_hist = np.asarray(past_controls, dtype=np.float64)
+            horizon = future_controls.shape[1]
         elif horizon is None:
             raise ValueError("the HDV predictor needs a horizon")
-        out = []
+        s = np.asarray(states, dtype=np.float64)
+        out = np.empty((len(s), horizon, N_STATE))
         for k in range(horizon):
-            c = torch.cat([c_hist, u[:, k : k + 1]], dim=1) if self.uses_controls else None
-            nxt = self(s, c)
-            out.append(nxt)
-            s = torch.cat([s[:, 1:], nxt[:, None]], dim=1)
+            c = np.concatenate([c_hist, future_controls[:, k : k + 1]], axis=1) if self.uses_controls else None
+            out[:, k] = step(s, c)
+            s = np.concatenate([s[:, 1:], out[:, k : k + 1]], axis=1)
             if self.uses_controls:
                 c_hist = c[:, 1:]
-        return torch.stack(out, dim=1).numpy()
+        return out
 
     def _check_inputs(self, states: np.ndarray, controls: np.ndarray | None) -> None:
         if states.ndim != 3 or states.shape[1:] != (self.window, N_STATE):

@@ -30,6 +30,8 @@ def test_cav_windows_align_states_commands_and_targets(frame):
     # at the start the window repeats step 0
     j = np.flatnonzero((w.episode == 0) & (w.step == 1))[0]
     np.testing.assert_array_equal(w.states[j, :4], np.repeat(states[:1], 4, axis=0))
+    np.testing.assert_array_equal(w.controls[j, :3], 0.0)  # no commands before the first action
+    np.testing.assert_array_equal(w.controls[j, 3:], controls[0:2])
 
 
 def test_hdv_windows_have_no_commands_and_cover_three_vehicles(frame):

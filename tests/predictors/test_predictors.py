@@ -58,7 +58,8 @@ def test_rollout_step_one_equals_predict():
     rng = np.random.default_rng(1)
     states, controls = rng.normal(size=(3, W, 6)), rng.uniform(size=(3, W, 3))
     traj = pred.rollout(states, controls[:, :-1], controls[:, -1:])
-    np.testing.assert_allclose(traj[:, 0], pred.predict(states, controls))
+    # the rollout's numpy path is float64, the torch net float32
+    np.testing.assert_allclose(traj[:, 0], pred.predict(states, controls), rtol=1e-5, atol=1e-6)
 
 
 def test_prediction_is_translation_invariant():
@@ -91,3 +92,12 @@ def test_missing_and_corrupt_artifacts_are_named(tmp_path):
     bad.write_bytes(b"not a torch file")
     with pytest.raises(ArtifactError, match=r"bad\.pt.*corrupt"):
         load_predictor(bad, agent="cav")
+
+
+@pytest.mark.parametrize("kind", sorted(MODELS))
+def test_fast_stepper_equals_torch_forward(kind):
+    pred = Predictor(kind, "cav", W, hidden=16)
+    rng = np.random.default_rng(3)
+    pred.fit_normaliser(rng.normal(size=(50, W, 6)) * 5, rng.uniform(size=(50, W, 3)), rng.normal(size=(50, 6)))
+    states, controls = rng.normal(size=(9, W, 6)) * 5, rng.uniform(size=(9, W, 3))
+    np.testing.assert_allclose(pred.stepper()(states, controls), pred.predict(states, controls), rtol=1e-5, atol=1e-5)

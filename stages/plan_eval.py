@@ -1,0 +1,128 @@
+"""plan_eval: drive the CAV with the configured planner and measure crash avoidance.
+
+    python -m stages.plan_eval [planner=mpc|cem|oracle|noop|brake|idm] [predictor=linreg]
+                               [speed=20] [n=30] [h=3] [episodes=20] [scenario=mixed] [record=true]
+
+Runs `episodes` seeded episodes (Algorithm 1, #3), writes `metrics.json` (success rate, crash
+counts by what was hit, median of the episodes' minimum TTC, decision-time percentiles),
+and adds the executed transitions to the experience buffer for `retrain`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig
+
+from pipeline.collect import episode_seeds, results_frame, run_episodes
+from pipeline.config import AppConfig
+from pipeline.data.buffer import write_buffer
+from pipeline.data.recorder import EpisodeRecorder
+from pipeline.planning.agents import build_planner
+from pipeline.planning.cost import TTCCost
+from pipeline.predictors.artifact import load_pair
+from pipeline.stage import stage_run
+
+COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
+
+
+class MinTTC:
+    """Tracks each episode's minimum TTC [s] from the CAV to any HDV: true states, no cap,
+    until the 3-circle footprints touch (the same measure whatever the planner's cost)."""
+
+    def __init__(self):
+        self.ttc = TTCCost(t_safe_s=np.inf, d_s_m=0.0, circles=3)
+        self.per_episode: list[float] = []
+        self._current = np.inf
+
+    def on_step(self, env, obs, action) -> None:
+        ttc = self.ttc.vehicle_ttc(obs[0, 0:2], obs[0, 2:4], obs[1:, 0:2], obs[1:, 2:4])
+        self._current = min(self._current, float(ttc.min()))
+        if env.steps >= env.max_steps or env.collision is not None:
+            self.per_episode.append(self._current)
+            self._current = np.inf
+
+
+def free_path(path: Path) -> Path:
+    """`path`, or the first `name-2.parquet`, `name-3.parquet`... that does not exist: a run
+    never overwrites experience another run wrote."""
+    candidate, k = path, 1
+    while candidate.exists():
+        k += 1
+        candidate = path.with_name(f"{path.stem}-{k}{path.suffix}")
+    return candidate
+
+
+def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
+    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames)."""
+    rng = np.random.default_rng(app.seed)
+    folder = models_dir or app.predictor.artifact
+    policy = build_planner(app, rng, lambda: load_pair(folder, window=app.window, kind=app.predictor.kind))
+    recorder = EpisodeRecorder()
+    min_ttc = MinTTC()
+    frames: list[np.ndarray] = []
+
+    def on_step(env, obs, action):
+        min_ttc.on_step(env, obs, action)
+        if record and len(min_ttc.per_episode) == 0:
+            frames.append(env.render())
+
+    render_mode = "rgb_array" if record else None
+    results = run_episodes(
+        app.scenario,
+        policy,
+        episode_seeds(app.seed, app.episodes),
+        recorder=recorder,
+        on_step=on_step,
+        progress=progress,
+        desc=f"{app.planner.name} v={app.speed} n={app.n} h={app.h}",
+        render_mode=render_mode,
+    )
+    table = results_frame(results)
+    decision_ms = np.asarray(policy.decision_ms)
+    finite = [t for t in min_ttc.per_episode if np.isfinite(t)]
+    metrics = {
+        "success_rate": float(table["success"].mean()),
+        "episodes": len(table),
+        "successes": int(table["success"].sum()),
+        **{f"crashes_{kind}": int((table["collision"] == kind).sum()) for kind in COLLISION_KINDS},
+        "min_ttc_s": float(np.median(min_ttc.per_episode)) if finite else None,
+        "decision_ms_p50": float(np.percentile(decision_ms, 50)),
+        "decision_ms_p99": float(np.percentile(decision_ms, 99)),
+        "decisions": len(decision_ms),
+    }
+    for family, group in table.groupby("family"):
+        metrics[f"success_rate_{family}"] = float(group["success"].mean())
+    return metrics, recorder.frame(), frames
+
+
+def run(cfg: DictConfig) -> dict:
+    with stage_run(cfg, extra_params={"planner": cfg.planner.name}) as sr:
+        app = sr.cfg
+        metrics, transitions, frames = evaluate(app, record=app.record)
+        experience = write_buffer(
+            transitions, free_path(Path(app.paths.experience_file)), config={"stage": "plan_eval", **asdict(app)}
+        )
+        metrics["experience"] = str(experience)
+        if frames:
+            from pipeline.reporting.animation import save_gif
+
+            sr.tracker.log_artifact(save_gif(frames, sr.run_dir / "episode.gif"), "figures")
+        return sr.finish(metrics)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="plan_eval")
+def main(cfg: DictConfig) -> None:
+    m = run(cfg)
+    print(
+        f"success {m['success_rate']:.0%} over {m['episodes']} episodes "
+        f"(crashes: " + ", ".join(f"{k} {m['crashes_' + k]}" for k in COLLISION_KINDS) + f"); "
+        f"decision p50 {m['decision_ms_p50']:.2f} ms, p99 {m['decision_ms_p99']:.2f} ms"
+    )
+
+
+if __name__ == "__main__":
+    main()
