@@ -6,6 +6,7 @@ defaults:
   - scenario: mixed
   - predictor: linreg
   - planner: mpc
+  - override hydra/launcher: parallel
   - _self_
 
 speed: 20.0     # [m/s] initial average speed (paper: 15, 20, 25)
@@ -34,3 +35,6 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  callbacks:
+    mlflow_sweep:
+      _target_: pipeline.sweep.MlflowSweepCallback

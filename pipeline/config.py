@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
@@ -150,6 +151,28 @@ class WarmupConfig:
 
 
 @dataclass
+class ReportConfig:
+    """report: which sweep to read (an MLflow experiment name); None = the newest sweep."""
+
+    experiment: Optional[str] = None
+
+
+@dataclass
+class RetrainConfig:
+    """retrain: how the predictors are refitted on warm-up + planning experience."""
+
+    from_scratch: bool = False  # False: continue from the previous weights (and normalisation)
+    epochs: int = 30  # epochs when continuing (from scratch: predictor.epochs)
+    lr: float = 1e-3  # learning rate when continuing (from scratch: predictor.lr)
+    artifact: str = "${predictor.artifact}-retrained"  # new folder; never the model a run used
+    eval_episodes: int = II("episodes")  # success before/after, on the same seeds
+
+    def __post_init__(self) -> None:
+        _check(self.epochs > 0, "retrain.epochs", f"must be positive, got {self.epochs}")
+        _check(self.lr > 0, "retrain.lr", f"must be positive, got {self.lr}")
+
+
+@dataclass
 class AppConfig:
     """The root config. The paper's names sit at the top; groups interpolate them."""
 
@@ -167,6 +190,8 @@ class AppConfig:
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     record: bool = False  # plan_eval: save an animated GIF of the first episode
+    report: ReportConfig = field(default_factory=ReportConfig)
+    retrain: RetrainConfig = field(default_factory=RetrainConfig)
 
     def __post_init__(self) -> None:
         _check(self.speed > 0, "speed", f"must be positive, got {self.speed}")

@@ -38,10 +38,12 @@ def fit_agents(
     *,
     init: dict[str, Predictor] | None = None,
     metric_prefix: str = "",
-) -> tuple[dict[str, Predictor], dict[str, History], dict, dict[str, Windows]]:
+    epochs: int | None = None,
+    lr: float | None = None,
+) -> tuple[dict[str, Predictor], dict[str, History], dict, dict[str, Windows], pd.DataFrame]:
     """Train one predictor per agent on `frame` (split by episode); `init` continues from
-    given predictors (their normalisation kept). Returns predictors, histories, metrics and
-    the validation windows."""
+    given predictors (their normalisation kept); `epochs`/`lr` override the predictor config.
+    Returns predictors, histories, metrics, validation windows and the validation rows."""
     app: AppConfig = sr.cfg
     p = app.predictor
     rng = np.random.default_rng(app.seed)
@@ -50,6 +52,7 @@ def fit_agents(
     samples = {agent: build_windows(frame, app.window, agent) for agent in AGENTS}
     train_eps, val_eps = split_by_episode(samples["cav"], p.val_fraction, rng)
     preds, histories, metrics, val_windows = {}, {}, {}, {}
+    val_frame = frame[frame["episode"].isin(val_eps)]
     for agent in AGENTS:
         w = samples[agent]
         train, val = w.subset(np.isin(w.episode, train_eps)), w.subset(np.isin(w.episode, val_eps))
@@ -62,9 +65,9 @@ def fit_agents(
             pred,
             train,
             val,
-            epochs=p.epochs,
+            epochs=epochs or p.epochs,
             batch_size=p.batch_size,
-            lr=p.lr,
+            lr=lr or p.lr,
             weight_decay=p.weight_decay,
             generator=torch_gen,
             refit_normaliser=init is None,
@@ -72,11 +75,11 @@ def fit_agents(
             desc=f"{p.kind} {agent}",
         )
         pred.eval()
-        metrics.update(evaluate_agent(pred, frame[frame["episode"].isin(val_eps)], app.window, agent, prefix=metric_prefix))
+        metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix=metric_prefix))
         metrics[f"{metric_prefix}{agent}_train_samples"] = len(train)
         metrics[f"{metric_prefix}{agent}_val_samples"] = len(val)
         preds[agent], val_windows[agent] = pred, val
-    return preds, histories, metrics, val_windows
+    return preds, histories, metrics, val_windows, val_frame
 
 
 def evaluate_agent(pred: Predictor, frame: pd.DataFrame, window: int, agent: str, prefix: str = "") -> dict:
@@ -108,7 +111,7 @@ def run(cfg: DictConfig) -> dict:
     with stage_run(cfg) as sr:
         app = sr.cfg
         frame = read_buffer(app.paths.warmup_buffer, made_by="warmup_collect")
-        preds, histories, metrics, val_windows = fit_agents(sr, frame)
+        preds, histories, metrics, val_windows, _ = fit_agents(sr, frame)
         folder = Path(app.predictor.artifact)
         paths = save_artifacts(preds, folder, {"buffer": app.paths.warmup_buffer, "seed": app.seed})
         for path in paths.values():

@@ -1,0 +1,94 @@
+"""retrain: refit the predictors on warm-up + planning experience and measure the change.
+
+    python -m stages.retrain [retrain.from_scratch=false] [retrain.eval_episodes=20]
+
+Merges the warm-up buffer with every experience buffer plan_eval wrote under
+`paths.experience_dir` (Algorithm 1, last line), retrains f_CAV and f_HDV (from the previous
+weights, or from scratch), saves them in a new folder beside the old ones (`retrain.artifact`,
+with a numeric suffix if it exists: never the model a finished run used) and re-evaluates both
+models: prediction error on the same validation episodes, and plan_eval success on the same seeds.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+from pipeline.data.buffer import BufferError, read_buffers
+from pipeline.predictors.artifact import load_pair
+from pipeline.stage import stage_run
+from stages.plan_eval import evaluate
+from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, save_artifacts, save_figures
+
+
+def free_dir(path: Path) -> Path:
+    """`path`, or the first `path-2`, `path-3`... that does not exist yet."""
+    candidate, k = path, 1
+    while candidate.exists():
+        k += 1
+        candidate = path.with_name(f"{path.name}-{k}")
+    return candidate
+
+
+def run(cfg: DictConfig) -> dict:
+    with stage_run(cfg) as sr:
+        app = sr.cfg
+        experience = sorted(Path(app.paths.experience_dir).glob("*.parquet"))
+        if not experience:
+            raise BufferError(f"{app.paths.experience_dir}: no experience buffers (they are written by the `plan_eval` stage)")
+        old_dir = Path(app.predictor.artifact)
+        old = dict(zip(AGENTS, load_pair(old_dir, window=app.window, kind=app.predictor.kind)))
+        merged = read_buffers([Path(app.paths.warmup_buffer), *experience])
+        rt = app.retrain
+        init = None if rt.from_scratch else {agent: copy.deepcopy(pred) for agent, pred in old.items()}
+        preds, histories, metrics, val_windows, val_frame = fit_agents(
+            sr,
+            merged,
+            init=init,
+            metric_prefix="after_",
+            epochs=None if rt.from_scratch else rt.epochs,
+            lr=None if rt.from_scratch else rt.lr,
+        )
+        for agent, pred in old.items():
+            metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix="before_"))
+        new_dir = free_dir(Path(rt.artifact))
+        save_artifacts(preds, new_dir, {"retrained_from": str(old_dir), "experience_files": len(experience)})
+        save_figures(sr, preds, histories, val_windows, tag="_retrained")
+
+        eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)
+        before, _, _ = evaluate(eval_cfg, models_dir=str(old_dir))
+        after, _, _ = evaluate(eval_cfg, models_dir=str(new_dir))
+        metrics.update(
+            {
+                "success_rate_before": before["success_rate"],
+                "success_rate_after": after["success_rate"],
+                "success_rate_change": after["success_rate"] - before["success_rate"],
+                "eval_episodes": rt.eval_episodes,
+                "experience_files": len(experience),
+                "merged_episodes": int(merged["episode"].nunique()),
+                "artifact_before": str(old_dir),
+                "artifact_after": str(new_dir),
+            }
+        )
+        for key in ("cav_pos_rmse_1step_m", "hdv_pos_rmse_1step_m", "cav_pos_err_10step_m", "hdv_pos_err_10step_m"):
+            metrics[f"change_{key}"] = metrics[f"after_{key}"] - metrics[f"before_{key}"]
+        return sr.finish(metrics)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="retrain")
+def main(cfg: DictConfig) -> None:
+    m = run(cfg)
+    print(
+        f"retrained on {m['merged_episodes']} episodes -> {m['artifact_after']}; "
+        f"CAV 1-step RMSE {m['before_cav_pos_rmse_1step_m']:.4f} -> {m['after_cav_pos_rmse_1step_m']:.4f} m, "
+        f"HDV {m['before_hdv_pos_rmse_1step_m']:.4f} -> {m['after_hdv_pos_rmse_1step_m']:.4f} m; "
+        f"success {m['success_rate_before']:.0%} -> {m['success_rate_after']:.0%} on the same {m['eval_episodes']} seeds"
+    )
+
+
+if __name__ == "__main__":
+    main()
