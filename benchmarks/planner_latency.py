@@ -156,7 +156,9 @@ def decision_times(factory: DynamicsFactory, n: int, h: int, decisions: int, see
     return np.array(agent.decision_ms[WARMUP_DECISIONS:])
 
 
-def check_equal(f_cav: Predictor, f_hdv: Predictor, seed: int, steps: int = 40, n: int = 64, h: int = 10) -> tuple[float, int, int, bool]:
+def check_equal(
+    f_cav: Predictor, f_hdv: Predictor, seed: int, steps: int = 40, n: int = 64, h: int = 10
+) -> tuple[float, int, int, bool]:
     """Score one fixed (n, h) action batch with both implementations, on the history reached
     after `steps` random actions in a real episode.
 
@@ -220,7 +222,8 @@ def main() -> None:
 
     p50, speedup = results[TARGET_CELL]
     n, h = TARGET_CELL
-    print(f"\nvectorised p50 <= {TARGET_P50_MS:g} ms at n={n}, h={h}: {'yes' if p50 <= TARGET_P50_MS else 'NO'} ({p50:.3f} ms)")
+    ok = p50 <= TARGET_P50_MS
+    print(f"\nvectorised p50 <= {TARGET_P50_MS:g} ms at n={n}, h={h}: {'yes' if ok else 'NO'} ({p50:.3f} ms)")
     print(
         f"vectorised >= {TARGET_SPEEDUP:g}x faster than the loop at n={n}, h={h}: "
         f"{'yes' if speedup >= TARGET_SPEEDUP else 'NO'} ({speedup:.1f}x, p50 / p50)"

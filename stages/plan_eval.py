@@ -10,6 +10,7 @@ and adds the executed transitions to the experience buffer for `retrain`.
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -46,14 +47,20 @@ class MinTTC:
             self._current = np.inf
 
 
-def free_path(path: Path) -> Path:
-    """`path`, or the first `name-2.parquet`, `name-3.parquet`... that does not exist: a run
-    never overwrites experience another run wrote."""
-    candidate, k = path, 1
-    while candidate.exists():
-        k += 1
-        candidate = path.with_name(f"{path.stem}-{k}{path.suffix}")
-    return candidate
+def claim_path(path: Path) -> Path:
+    """Create and return `path`, or the first free `name-2.parquet`, `name-3.parquet`...:
+    a run never overwrites experience another run wrote. The name is claimed atomically
+    (O_EXCL), so parallel sweep jobs cannot pick the same one; the caller replaces the
+    empty claim with the real file, or removes it on failure."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = 1
+    while True:
+        candidate = path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
+        try:
+            os.close(os.open(candidate, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            return candidate
+        except FileExistsError:
+            k += 1
 
 
 def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
@@ -66,8 +73,9 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
     frames: list[np.ndarray] = []
 
     def on_step(env, obs, action):
+        first_episode = len(min_ttc.per_episode) == 0
         min_ttc.on_step(env, obs, action)
-        if record and len(min_ttc.per_episode) == 0:
+        if record and first_episode:  # up to and including the crash frame
             frames.append(env.render())
 
     render_mode = "rgb_array" if record else None
@@ -83,13 +91,13 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
     )
     table = results_frame(results)
     decision_ms = np.asarray(policy.decision_ms)
-    finite = [t for t in min_ttc.per_episode if np.isfinite(t)]
+    median_min_ttc = float(np.median(min_ttc.per_episode))
     metrics = {
         "success_rate": float(table["success"].mean()),
         "episodes": len(table),
         "successes": int(table["success"].sum()),
         **{f"crashes_{kind}": int((table["collision"] == kind).sum()) for kind in COLLISION_KINDS},
-        "min_ttc_s": float(np.median(min_ttc.per_episode)) if finite else None,
+        "min_ttc_s": median_min_ttc if np.isfinite(median_min_ttc) else None,  # None: most never closed in
         "decision_ms_p50": float(np.percentile(decision_ms, 50)),
         "decision_ms_p99": float(np.percentile(decision_ms, 99)),
         "decisions": len(decision_ms),
@@ -103,9 +111,12 @@ def run(cfg: DictConfig) -> dict:
     with stage_run(cfg, extra_params={"planner": cfg.planner.name}) as sr:
         app = sr.cfg
         metrics, transitions, frames = evaluate(app, record=app.record)
-        experience = write_buffer(
-            transitions, free_path(Path(app.paths.experience_file)), config={"stage": "plan_eval", **asdict(app)}
-        )
+        claimed = claim_path(Path(app.paths.experience_file))
+        try:
+            experience = write_buffer(transitions, claimed, config={"stage": "plan_eval", **asdict(app)})
+        except BaseException:
+            claimed.unlink(missing_ok=True)
+            raise
         metrics["experience"] = str(experience)
         if frames:
             from pipeline.reporting.animation import save_gif

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import shutil
 from pathlib import Path
 
 import hydra
@@ -25,13 +26,18 @@ from stages.plan_eval import evaluate
 from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, save_artifacts, save_figures
 
 
-def free_dir(path: Path) -> Path:
-    """`path`, or the first `path-2`, `path-3`... that does not exist yet."""
-    candidate, k = path, 1
-    while candidate.exists():
-        k += 1
-        candidate = path.with_name(f"{path.name}-{k}")
-    return candidate
+def claim_dir(path: Path) -> Path:
+    """Create and return `path`, or the first free `path-2`, `path-3`... (mkdir is atomic,
+    so two runs never share a folder, and no run writes into a model another run used)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = 1
+    while True:
+        candidate = path if k == 1 else path.with_name(f"{path.name}-{k}")
+        try:
+            candidate.mkdir()
+            return candidate
+        except FileExistsError:
+            k += 1
 
 
 def run(cfg: DictConfig) -> dict:
@@ -55,8 +61,12 @@ def run(cfg: DictConfig) -> dict:
         )
         for agent, pred in old.items():
             metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix="before_"))
-        new_dir = free_dir(Path(rt.artifact))
-        save_artifacts(preds, new_dir, {"retrained_from": str(old_dir), "experience_files": len(experience)})
+        new_dir = claim_dir(Path(rt.artifact))
+        try:
+            save_artifacts(preds, new_dir, {"retrained_from": str(old_dir), "experience_files": len(experience)})
+        except BaseException:
+            shutil.rmtree(new_dir, ignore_errors=True)
+            raise
         save_figures(sr, preds, histories, val_windows, tag="_retrained")
 
         eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)

@@ -50,29 +50,39 @@ class TTCCost:
         if self.circles == 1:
             return self.pair_ttc(pos_j - pos_i, vel_j - vel_i, self.d_s_m)
         offsets, d_s = self._circle_geometry()
+        o_i, o_j = offsets[:, None], offsets[None, :]  # (k, 1), (1, k): circle a of i, b of j
 
-        def centres(pos, vel):
-            speed = np.linalg.norm(vel, axis=-1, keepdims=True)
-            heading = np.where(speed > 1e-6, vel / np.maximum(speed, 1e-6), np.array([1.0, 0.0]))
-            return pos[..., None, :] + offsets[:, None] * heading[..., None, :]  # (..., k, 2)
+        def heading(vel):  # unit vector along the velocity, (..., 1, 1) per component
+            speed = np.hypot(vel[..., 0], vel[..., 1])
+            moving = speed > 1e-6
+            safe = np.where(moving, speed, 1.0)
+            ux = np.where(moving, vel[..., 0] / safe, 1.0)
+            uy = np.where(moving, vel[..., 1] / safe, 0.0)
+            return ux[..., None, None], uy[..., None, None]
 
-        ci, cj = centres(pos_i, vel_i), centres(pos_j, vel_j)
-        dx = cj[..., None, :, :] - ci[..., :, None, :]  # (..., k, k, 2)
-        dv = (vel_j - vel_i)[..., None, None, :]
-        return self.pair_ttc(dx, np.broadcast_to(dv, dx.shape), d_s).min(axis=(-1, -2))
+        uix, uiy = heading(vel_i)
+        ujx, ujy = heading(vel_j)
+        d = pos_j - pos_i
+        dxx = d[..., 0][..., None, None] + o_j * ujx - o_i * uix  # (..., k, k) centre offsets
+        dxy = d[..., 1][..., None, None] + o_j * ujy - o_i * uiy
+        dv = vel_j - vel_i
+        ttc = self._ttc(dxx, dxy, dv[..., 0][..., None, None], dv[..., 1][..., None, None], d_s)
+        return ttc.min(axis=(-1, -2))
 
     def pair_ttc(self, dx: np.ndarray, dv: np.ndarray, d_s: float) -> np.ndarray:
         """TTC [s] for relative positions dx and velocities dv, (..., 2) -> (...).
 
         Infinite when receding, parallel or beyond t_safe_s; ttc_floor_s inside d_s.
         """
-        dist = np.linalg.norm(dx, axis=-1)
-        closing = -np.einsum("...k,...k->...", dv, dx) / np.maximum(dist, 1e-9)  # -proj(dv, dx) [m/s]
+        return self._ttc(dx[..., 0], dx[..., 1], dv[..., 0], dv[..., 1], d_s)
+
+    def _ttc(self, dxx, dxy, dvx, dvy, d_s: float) -> np.ndarray:
+        dist = np.sqrt(dxx * dxx + dxy * dxy)
+        closing = -(dvx * dxx + dvy * dxy) / np.maximum(dist, 1e-9)  # -proj(dv, dx) [m/s]
         gap = dist - d_s
         with np.errstate(divide="ignore", invalid="ignore"):
             ttc = np.where(closing > 0, gap / closing, np.inf)
-        ttc = np.where(gap <= 0, self.ttc_floor_s, ttc)
-        ttc = np.maximum(ttc, self.ttc_floor_s)
+        ttc = np.where(gap <= 0, self.ttc_floor_s, np.maximum(ttc, self.ttc_floor_s))
         return np.where(ttc >= self.t_safe_s, np.inf, ttc)
 
     def __call__(

@@ -215,6 +215,23 @@ def test_three_circles_far_ahead_same_lane_equal_speed_costs_nothing():
     assert float(cost) == pytest.approx(1.0 / c.ttc_floor_s)
 
 
+def test_three_circles_match_the_brute_force_reference_in_any_direction():
+    # both vehicles moving obliquely (the CAV too), at random, batched
+    rng = np.random.default_rng(7)
+    n = 200
+    pos_i = rng.uniform(-3, 3, (n, 2))
+    vel_i = np.stack([rng.uniform(5, 25, n), rng.uniform(-4, 4, n)], axis=-1)
+    pos_j = pos_i + rng.uniform(-12, 12, (n, 2))
+    vel_j = np.stack([rng.uniform(-25, 25, n), rng.uniform(-6, 6, n)], axis=-1)
+    c = TTCCost(circles=3, d_s_m=0.5)
+    got = c.vehicle_ttc(pos_i, vel_i, pos_j, vel_j)
+    assert got.shape == (n,)
+    expect = np.array([three_circle_reference(pos_i[k], vel_i[k], pos_j[k], vel_j[k], d_s=0.5) for k in range(n)])
+    np.testing.assert_allclose(got, expect, rtol=1e-9)
+    finite = np.isfinite(expect) & (expect > c.ttc_floor_s)
+    assert finite.sum() > 20  # the sample exercises the closed form, not only the edge cases
+
+
 def test_three_circles_at_rest_use_the_x_heading():
     c = TTCCost(circles=3, d_s_m=0.5)
     # two stopped cars 6 m apart along x overlap (front circle at 1.67 m, rear at 6 - 1.67 m)

@@ -1,0 +1,431 @@
+"""Optimizers (the obj_fun contract), the dynamics backends and the MPC agent."""
+
+import numpy as np
+import pytest
+import torch
+
+from pipeline.config import COST_DEFAULTS
+from pipeline.data.recorder import EpisodeRecorder
+from pipeline.data.windows import build_windows
+from pipeline.planning.agents import MPCAgent
+from pipeline.planning.cost import TTCCost
+from pipeline.planning.dynamics import History, LearnedDynamics, TrueDynamics
+from pipeline.planning.optimizers import CEM, RandomShooting, constant_sequences
+from pipeline.predictors.predictor import Predictor
+from pipeline.sim.actions import KEEP, LEFT, RIGHT, action_controls, decompose
+from pipeline.sim.env import CrashImminentEnv
+
+H = 4
+COST = TTCCost(
+    t_safe_s=COST_DEFAULTS["T_safe"],
+    d_s_m=COST_DEFAULTS["d_s"],
+    lam=COST_DEFAULTS["lambda"],
+    edge_margin_m=COST_DEFAULTS["edge_margin_m"],
+    circles=int(COST_DEFAULTS["circles"]),
+)
+
+
+class Recorder:
+    """An objective that records every batch it is asked to score."""
+
+    def __init__(self, fn):
+        self.fn, self.batches = fn, []
+
+    def __call__(self, actions):
+        self.batches.append(np.array(actions, copy=True))
+        return self.fn(actions)
+
+
+def non_keep_count(actions):
+    return (np.asarray(actions) != KEEP).sum(axis=1).astype(float)
+
+
+# --- optimizers ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda rng, cc: RandomShooting(7, H, rng, constant_candidates=cc),
+        lambda rng, cc: CEM(7, H, rng, iterations=3, constant_candidates=cc),
+    ],
+    ids=["random_shooting", "cem"],
+)
+@pytest.mark.parametrize("constant_candidates", [False, True])
+def test_optimizers_respect_the_contract(make, constant_candidates):
+    obj = Recorder(lambda a: np.random.default_rng(1).random(len(a)))
+    best = make(np.random.default_rng(0), constant_candidates).optimize(obj)
+    assert best.shape == (H,)
+    assert np.issubdtype(best.dtype, np.integer)
+    assert np.all((best >= 0) & (best < 9))
+    assert obj.batches
+    for i, batch in enumerate(obj.batches):
+        assert batch.ndim == 2 and batch.shape[1] == H
+        assert np.issubdtype(batch.dtype, np.integer)
+        assert batch.min() >= 0 and batch.max() < 9
+        extra = 9 if constant_candidates and i == 0 else 0
+        assert len(batch) == 7 + extra
+    # the returned sequence was one of the scored ones
+    assert any((batch == best).all(axis=1).any() for batch in obj.batches)
+
+
+def test_constant_sequences():
+    seqs = constant_sequences(3)
+    assert seqs.shape == (9, 3)
+    np.testing.assert_array_equal(seqs[:, 0], np.arange(9))
+    assert (seqs == seqs[:, :1]).all()
+
+
+def test_random_shooting_returns_the_argmin_of_the_scored_batch():
+    obj = Recorder(lambda a: np.random.default_rng(5).permutation(len(a)).astype(float))
+    best = RandomShooting(20, H, np.random.default_rng(0)).optimize(obj)
+    (batch,) = obj.batches
+    np.testing.assert_array_equal(best, batch[int(np.argmin(obj.fn(batch)))])
+
+
+def test_random_shooting_finds_keep_keep_among_the_constant_candidates():
+    # cost = number of non-keep actions: 0 only for keep/keep held the whole horizon, which
+    # the constant candidates contain; uniform sampling would need (1/9)^8 luck
+    for seed in range(3):
+        best = RandomShooting(10, 8, np.random.default_rng(seed), constant_candidates=True).optimize(non_keep_count)
+        np.testing.assert_array_equal(best, np.full(8, KEEP))
+    best = RandomShooting(10, 8, np.random.default_rng(0)).optimize(non_keep_count)
+    assert non_keep_count(best[None])[0] > 0  # without them it is not found
+
+
+def test_random_shooting_is_reproducible_from_its_rng():
+    obj = lambda a: (a * np.arange(1, H + 1)).sum(axis=1).astype(float)  # noqa: E731
+    a = RandomShooting(15, H, np.random.default_rng(42)).optimize(obj)
+    b = RandomShooting(15, H, np.random.default_rng(42)).optimize(obj)
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cem_converges_to_the_best_sequence_of_a_separable_objective(seed):
+    target = np.array([2, 7, 0, 5, 8, 3])
+    obj = Recorder(lambda a: (np.asarray(a) != target).sum(axis=1).astype(float))
+    best = CEM(90, len(target), np.random.default_rng(seed), iterations=6).optimize(obj)
+    np.testing.assert_array_equal(best, target)
+    # the first (uniform) batch does not contain it (9^6 sequences): CEM's refits found it
+    first_batch_best = obj.fn(obj.batches[0]).min()
+    assert first_batch_best > 0
+
+
+def test_cem_keeps_the_best_sequence_seen_across_iterations():
+    # costs that get worse every call: the best is in the first batch and must be kept
+    calls = []
+
+    def obj(a):
+        calls.append(len(calls))
+        return non_keep_count(a) + 100.0 * len(calls)
+
+    rec = Recorder(obj)
+    best = CEM(20, H, np.random.default_rng(0), iterations=4).optimize(rec)
+    first = rec.batches[0]
+    np.testing.assert_array_equal(best, first[int(np.argmin(non_keep_count(first)))])
+
+
+def test_cem_refits_towards_the_elite():
+    # objective that prefers action 6 everywhere: later batches sample it much more often
+    obj = Recorder(lambda a: (np.asarray(a) != 6).sum(axis=1).astype(float))
+    CEM(90, 5, np.random.default_rng(0), iterations=3, alpha=0.1).optimize(obj)
+    share = [float((b == 6).mean()) for b in obj.batches]
+    assert share[0] < 0.2 and share[0] < share[1] < share[2] and share[2] > 0.4
+
+
+# --- History ----------------------------------------------------------------------------------
+
+
+def test_history_pads_with_the_first_state_and_zero_commands():
+    obs0 = np.arange(36, dtype=float).reshape(4, 9) + 1.0  # nonzero everywhere, controls too
+    hist = History(5)
+    hist.reset(obs0)
+    arr = hist.array()
+    assert arr.shape == (5, 4, 9)
+    np.testing.assert_array_equal(arr[-1], obs0)
+    for k in range(4):
+        np.testing.assert_array_equal(arr[k, :, :6], obs0[:, :6])
+        np.testing.assert_array_equal(arr[k, :, 6:9], 0.0)
+    # pushing slides the window, oldest first, and the caller's array is copied
+    obs1 = obs0 + 100.0
+    hist.push(obs1)
+    obs1[:] = -1.0
+    arr = hist.array()
+    np.testing.assert_array_equal(arr[-1], obs0 + 100.0)
+    np.testing.assert_array_equal(arr[-2], obs0)
+    for k in range(6):
+        hist.push(obs0 + 1000.0 * k)
+    arr = hist.array()
+    assert arr.shape == (5, 4, 9)
+    np.testing.assert_array_equal(arr[:, 0, 0], obs0[0, 0] + 1000.0 * np.arange(1, 6))
+    # a reset forgets the previous episode
+    hist.reset(obs0)
+    np.testing.assert_array_equal(hist.array()[-1], obs0)
+    np.testing.assert_array_equal(hist.array()[0, :, 6:9], 0.0)
+
+
+# --- LearnedDynamics ---------------------------------------------------------------------------
+
+
+def fresh_pair(window=5):
+    torch.manual_seed(0)
+    return Predictor("linreg", "cav", window), Predictor("linreg", "hdv", window)
+
+
+def learned(env, tail_steps=0, window=5):
+    f_cav, f_hdv = fresh_pair(window)
+    return LearnedDynamics(f_cav, f_hdv, COST, 0.99, env.scenario, tail_steps=tail_steps)
+
+
+def env_after(steps, family="side_left", seed=0, actions=None):
+    env = CrashImminentEnv(config={"family": family})
+    obs, _ = env.reset(seed=seed)
+    hist = History(5)
+    hist.reset(obs)
+    for k in range(steps):
+        obs, *_ = env.step(int(actions[k]) if actions is not None else KEEP)
+        hist.push(obs)
+    return env, hist
+
+
+def test_learned_cost_of_maps_b_h_to_b():
+    env, hist = env_after(3)
+    dyn = learned(env)
+    dyn.prepare(env, hist.array())
+    actions = np.random.default_rng(0).integers(9, size=(11, H))
+    costs = dyn.cost_of(actions)
+    assert costs.shape == (11,)
+    assert np.all(np.isfinite(costs)) and np.all(costs >= 0)
+    # batching changes nothing: each row alone costs the same
+    one_by_one = np.array([dyn.cost_of(actions[i : i + 1])[0] for i in range(len(actions))])
+    np.testing.assert_allclose(costs, one_by_one, rtol=1e-12)
+    assert dyn.cost_of(constant_sequences(1)).shape == (9,)
+
+
+def test_learned_cost_is_the_discounted_sum_of_step_costs():
+    env, hist = env_after(2)
+    dyn = learned(env)
+    dyn.prepare(env, hist.array())
+    captured = {}
+    rollout = dyn.f_cav.rollout
+
+    def spy(*args, **kwargs):
+        captured["cav"] = out = rollout(*args, **kwargs)
+        return out
+
+    dyn.f_cav.rollout = spy
+    actions = np.random.default_rng(3).integers(9, size=(5, H))
+    costs = dyn.cost_of(actions)
+    cav, hdv = captured["cav"], dyn.hdv_future(H)
+    assert cav.shape == (5, H, 6) and hdv.shape == (3, H, 6)
+    for i in range(5):
+        expect = sum(
+            0.99**t * float(COST(cav[i, t, 0:2], cav[i, t, 2:4], hdv[:, t, 0:2], hdv[:, t, 2:4], env.road_edges_y))
+            for t in range(H)
+        )
+        assert costs[i] == pytest.approx(expect, rel=1e-10)
+
+
+def test_hdv_future_is_predicted_once_per_prepare(monkeypatch):
+    env, hist = env_after(3)
+    dyn = learned(env)
+    calls = []
+    rollout = dyn.f_hdv.rollout
+
+    def counting(states, *args, **kwargs):
+        calls.append((np.shape(states), kwargs.get("horizon")))
+        return rollout(states, *args, **kwargs)
+
+    monkeypatch.setattr(dyn.f_hdv, "rollout", counting)
+    dyn.prepare(env, hist.array())
+    actions = np.random.default_rng(0).integers(9, size=(8, H))
+    first = dyn.cost_of(actions)
+    dyn.cost_of(actions[:3])
+    dyn.cost_of(np.random.default_rng(1).integers(9, size=(20, H)))
+    assert calls == [((3, 5, 6), H)]  # all HDVs, one batch, not per candidate
+    # a new decision predicts again (and the result depends on the new history)
+    dyn.prepare(env, hist.array())
+    np.testing.assert_allclose(dyn.cost_of(actions), first)
+    assert len(calls) == 2
+
+
+def test_tail_steps_extend_the_scored_horizon_with_keep():
+    env, hist = env_after(3)
+    dyn = learned(env, tail_steps=2)
+    dyn.prepare(env, hist.array())
+    seen = []
+    rollout = dyn.f_cav.rollout
+
+    def spy(states, past, future, **kwargs):
+        seen.append(future.copy())
+        return rollout(states, past, future, **kwargs)
+
+    dyn.f_cav.rollout = spy
+    dyn.cost_of(np.full((2, H), 8))  # gas/right held: the wheel moves right every step
+    (future,) = seen
+    assert future.shape == (2, H + 2, 3)
+    assert dyn.hdv_future(H + 2).shape == (3, H + 2, 6)
+    # the tail holds the wheel where the plan left it and releases the pedals
+    np.testing.assert_allclose(future[:, H:, 1], future[:, H - 1 : H, 1].repeat(2, axis=1))
+    np.testing.assert_array_equal(future[:, H:, 0], 0.0)
+    np.testing.assert_array_equal(future[:, H:, 2], 0.0)
+
+
+def test_planner_inputs_equal_the_training_windows():
+    """What the MPC agent feeds f_CAV / f_HDV at step t equals the training sample at t built
+    from the recorded episode (padding, command alignment, HDV order)."""
+    actions = [8, 8, 5, 2, 0, 3, 7, 4, 1, 6]
+    env = CrashImminentEnv(config={"family": "side_right"})
+    obs, info = env.reset(seed=4)
+    dyn = learned(env)
+    prepared = []
+    prepare = dyn.prepare
+
+    def capture(env_, history):
+        prepare(env_, history)
+        prepared.append((dyn.cav_states.copy(), dyn.past_controls.copy(), float(dyn.wheel), dyn.hdv_states.copy()))
+
+    dyn.prepare = capture
+    script = iter(actions)
+
+    class Scripted:  # the agent plans, but executes the scripted action
+        def optimize(self, obj_fun):
+            obj_fun(np.zeros((1, H), dtype=int))
+            return np.full(H, next(script))
+
+    agent = MPCAgent(dyn, Scripted(), window=5)
+    agent.reset(env, obs)
+    rec = EpisodeRecorder()
+    rec.start(obs, seed=4, family=info["family"], speed=20.0)
+    for _ in actions:
+        a = agent.act(env, obs)
+        obs, *_ = env.step(a)
+        rec.step(a, obs)
+    rec.end(None)
+    frame = rec.frame()
+    cav_w = build_windows(frame, 5, "cav")
+    hdv_w = build_windows(frame, 5, "hdv")
+    n = len(actions)
+    assert len(prepared) == n and len(cav_w) == n
+    hdv_states = hdv_w.states.reshape(3, n, 5, 6)
+    for t, (cav_states, past_controls, wheel, hdvs) in enumerate(prepared):
+        np.testing.assert_allclose(cav_states, cav_w.states[t])
+        np.testing.assert_allclose(past_controls, cav_w.controls[t, :-1])
+        # the command of the action evaluated at t is the window's last command
+        planned = action_controls(np.array([[actions[t]]]), wheel, env.scenario)[0, 0]
+        np.testing.assert_allclose(planned, cav_w.controls[t, -1])
+        np.testing.assert_allclose(hdvs, hdv_states[:, t])
+    assert np.any(cav_w.controls[:, :, 1] != 0)  # the steering really moved
+
+
+class Fixed:
+    """An optimizer stub: scores one batch, returns a fixed (non-constant) plan."""
+
+    def __init__(self, plan):
+        self.plan, self.calls = np.asarray(plan), 0
+
+    def optimize(self, obj_fun):
+        self.calls += 1
+        assert obj_fun(self.plan[None]).shape == (1,)
+        return self.plan
+
+
+def test_agent_executes_the_first_action_of_the_plan_and_replans_every_step():
+    env, _ = env_after(0)
+    obs = env.state_matrix()
+    opt = Fixed([2, 7, 0, 5])
+    agent = MPCAgent(learned(env), opt, window=5)
+    agent.reset(env, obs)
+    for k in range(3):
+        assert agent.act(env, obs) == 2
+        obs, *_ = env.step(2)
+        assert opt.calls == k + 1
+
+
+def test_agent_reset_does_not_count_the_first_observation_twice():
+    # an agent reset on a state with the wheel turned and the brake on (e.g. mid-episode):
+    # the first decision sees the padded window, whose only nonzero past command is the one
+    # in the reset observation (the previous action's, C[t-1]), not that observation twice
+    env, _ = env_after(3, actions=[2, 2, 0])
+    obs = env.state_matrix()
+    assert obs[0, 7] != 0 and obs[0, 8] != 0
+    dyn = learned(env)
+    agent = MPCAgent(dyn, Fixed([4, 4]), window=5)
+    agent.reset(env, obs)
+    agent.act(env, obs)
+    np.testing.assert_array_equal(dyn.past_controls[:-1], 0.0)
+    np.testing.assert_array_equal(dyn.past_controls[-1], obs[0, 6:9])
+    np.testing.assert_array_equal(dyn.cav_states, np.repeat(obs[None, 0, :6], 5, axis=0))
+    assert dyn.wheel == obs[0, 7]
+    obs1, *_ = env.step(4)
+    agent.act(env, obs1)
+    np.testing.assert_array_equal(dyn.past_controls[:-2], 0.0)
+    np.testing.assert_array_equal(dyn.past_controls[-2:], np.stack([obs[0, 6:9], obs1[0, 6:9]]))
+    np.testing.assert_array_equal(dyn.cav_states[-2:], np.stack([obs[0, :6], obs1[0, :6]]))
+    np.testing.assert_array_equal(dyn.cav_states[:-1], np.repeat(obs[None, 0, :6], 4, axis=0))
+
+
+def test_agent_decisions_are_timed():
+    env, hist = env_after(0)
+    obs = env.state_matrix()
+    agent = MPCAgent(learned(env), RandomShooting(5, H, np.random.default_rng(0)), window=5)
+    agent.reset(env, obs)
+    for _ in range(3):
+        a = agent.act(env, obs)
+        assert 0 <= a < 9 and isinstance(a, int)
+        obs, *_ = env.step(a)
+    assert len(agent.decision_ms) == 3 and all(ms > 0 for ms in agent.decision_ms)
+
+
+# --- TrueDynamics and the MPC agent on it ----------------------------------------------------
+
+
+def test_true_dynamics_does_not_touch_the_env_and_charges_crashes():
+    env, _ = env_after(12, seed=3)
+    before = env.state_matrix().copy()
+    dyn = TrueDynamics(COST, 0.99, crash_cost=1e6)
+    dyn.prepare(env, None)
+    costs = dyn.cost_of(constant_sequences(10))
+    np.testing.assert_array_equal(env.state_matrix(), before)
+    assert env.steps == 12
+    assert costs.shape == (9,)
+    left, straight, right = [costs[[3 * lon + lat for lon in range(3)]] for lat in range(3)]
+    assert np.all(left >= 1e6) and np.all(straight >= 1e6)  # all crash within 10 steps
+    assert np.all(right < 1e6)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed):
+    """side_left: the at-fault car comes from the left (low y). After 12 keep steps, keep/keep
+    and every left-steering constant sequence crash within the horizon; the planner must steer
+    right (away), and the plan it picked does not crash."""
+    env, hist = env_after(12, seed=seed)
+    obs = env.state_matrix()
+    assert obs[1, 1] < obs[0, 1]  # at-fault on the CAV's left, closing laterally
+    assert obs[1, 3] > 0
+    probe = TrueDynamics(COST, 0.99)
+    probe.prepare(env, None)
+    const = probe.cost_of(constant_sequences(10))
+    assert const[KEEP] >= 1e6 and all(const[3 * lon + LEFT] >= 1e6 for lon in range(3))
+
+    dyn = TrueDynamics(COST, 0.99)
+    scored = []
+    cost_of = dyn.cost_of
+
+    def spy(actions):
+        costs = cost_of(actions)
+        scored.append((actions, costs))
+        return costs
+
+    dyn.cost_of = spy
+    agent = MPCAgent(dyn, RandomShooting(10, 10, np.random.default_rng(0), constant_candidates=True), window=5)
+    agent.reset(env, obs)
+    action = agent.act(env, obs)
+    lon, lat = decompose(action)
+    assert lat == RIGHT
+    ((actions, costs),) = scored
+    assert costs.min() < 1e6
+    assert action == actions[int(np.argmin(costs))][0]
+    # executing the chosen action and then keeping right does not crash now
+    _, _, terminated, _, info = env.step(action)
+    assert not terminated

@@ -1,0 +1,122 @@
+"""The pipeline as users drive it: retrain, a parallel Hydra multirun tracked in MLflow, the report, dvc repro."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from stages import plan_eval, report, retrain, train_predictors, warmup_collect
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def trained(tiny, tmp_path):
+    warmup_collect.run(tiny("warmup_collect", "episodes=4", run="warm"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=3", run="train"))
+    return tmp_path
+
+
+def test_retrain_reports_before_and_after_and_keeps_the_old_model(tiny, trained):
+    tmp_path = trained
+    plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", run="eval"))
+    old = (tmp_path / "outputs/models/linreg/cav.pt").read_bytes()
+    m = retrain.run(tiny("retrain", "retrain.epochs=2", "retrain.eval_episodes=2", run="retrain"))
+    for key in ("success_rate_before", "success_rate_after", "before_cav_pos_rmse_1step_m", "after_cav_pos_rmse_1step_m",
+                "before_hdv_val_mse", "after_hdv_val_mse", "change_cav_pos_err_10step_m"):  # fmt: skip
+        assert key in m, key
+    assert m["merged_episodes"] == 4 + 2
+    assert (tmp_path / "outputs/models/linreg/cav.pt").read_bytes() == old  # never overwritten
+    assert Path(m["artifact_after"]) == tmp_path / "outputs/models/linreg-retrained"
+    m2 = retrain.run(tiny("retrain", "retrain.epochs=1", "retrain.eval_episodes=1", "retrain.from_scratch=true", run="retrain2"))
+    assert Path(m2["artifact_after"]) == tmp_path / "outputs/models/linreg-retrained-2"
+    assert (tmp_path / "outputs/models/linreg-retrained/hdv.pt").exists()
+
+
+def test_retrain_without_experience_names_the_folder_and_stage(tiny, trained):
+    with pytest.raises(Exception, match=r"experience.*plan_eval"):
+        retrain.run(tiny("retrain"))
+
+
+def run_sweep(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}
+    cmd = [sys.executable, "-m", "stages.plan_eval", "-m", f"paths.data_dir={tmp_path}/data",
+           f"paths.output_dir={tmp_path}/outputs", f"hydra.sweep.dir={tmp_path}/sweep", *overrides]  # fmt: skip
+    return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_parallel_multirun_tracks_one_parent_and_four_children_then_reports(tiny, trained):
+    tmp_path = trained
+    assert not (tmp_path / "outputs/mlflow.db").exists()  # a brand-new database
+    proc = run_sweep(tmp_path, "speed=15,20", "n=5,10", "episodes=2", "h=2")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Joblib.Parallel(n_jobs=2" in proc.stdout + proc.stderr  # the parallel launcher ran it
+
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    exps = [e for e in mlflow.search_experiments() if "-sweep/" in e.name]
+    assert len(exps) == 1
+    runs = mlflow.search_runs(experiment_ids=[exps[0].experiment_id])
+    parents = runs[runs["tags.mlflow.parentRunId"].isna()]
+    children = runs[runs["tags.mlflow.parentRunId"].notna()]
+    assert len(parents) == 1 and len(children) == 4
+    assert set(children["tags.mlflow.parentRunId"]) == {parents.iloc[0]["run_id"]}
+    assert children["metrics.success_rate"].notna().all()
+    assert set(zip(children["params.speed"], children["params.n"])) == {("15.0", "5"), ("15.0", "10"), ("20.0", "5"), ("20.0", "10")}
+    for col in ("params.planner", "params.predictor", "params.family", "params.seed", "params.episodes", "params.h"):
+        assert children[col].notna().all(), col
+    for job in range(4):
+        assert json.loads((tmp_path / "sweep" / str(job) / "metrics.json").read_text())["episodes"] == 2
+
+    # the report builds from MLflow alone
+    m = report.run(tiny("report", run="report", tracking=True))
+    assert m["jobs"] == 4 and m["cells"] == 4
+    for name in ("success_heatmaps.png", "success_lines.png", "success.csv", "success.md"):
+        assert (tmp_path / "report" / name).stat().st_size > 100, name
+    assert "authors" in (tmp_path / "report" / "success.md").read_text()
+    artifacts = mlflow.tracking.MlflowClient().list_artifacts(parents.iloc[0]["run_id"], "report")
+    assert {Path(a.path).name for a in artifacts} >= {"success_heatmaps.png", "success.csv", "success.md"}
+
+
+def test_report_without_a_sweep_says_so(tiny, tmp_path):
+    with pytest.raises(Exception, match="report.experiment"):
+        report.run(tiny("report", tracking=True))
+
+
+@pytest.mark.slow
+def test_dvc_repro_runs_all_stages_then_is_a_no_op(tmp_path):
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
+    tiny = {
+        "conf/warmup_collect.yaml": ("episodes: 50", "episodes: 4"),
+        "conf/plan_eval.yaml": ("episodes: 20", "episodes: 2"),
+        "conf/config.yaml": ("episodes: 20 ", "episodes: 2 "),
+        "conf/predictor/linreg.yaml": ("epochs: 100", "epochs: 2"),
+        "conf/retrain.yaml": ("epochs: 30", "epochs: 2"),
+    }
+    for rel, (old, new) in tiny.items():
+        path = clone / rel
+        text = path.read_text()
+        assert old in text, (rel, old)
+        path.write_text(text.replace(old, new))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}
+    first = subprocess.run(["dvc", "repro"], cwd=clone, env=env, capture_output=True, text=True, timeout=900)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    for stage in ("warmup_collect", "train_predictors", "plan_eval", "retrain", "plan_eval_retrained"):
+        assert (clone / "outputs/dvc" / stage / "metrics.json").exists(), stage
+    second = subprocess.run(["dvc", "repro"], cwd=clone, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0
+    assert "Running stage" not in second.stdout
+    # one param: only the stages that read it rerun
+    path = clone / "conf/plan_eval.yaml"
+    path.write_text(path.read_text().replace("episodes: 2", "episodes: 3"))
+    third = subprocess.run(["dvc", "repro"], cwd=clone, env=env, capture_output=True, text=True, timeout=600)
+    assert third.returncode == 0
+    assert "Running stage 'plan_eval'" in third.stdout
+    assert "Running stage 'warmup_collect'" not in third.stdout and "Running stage 'train_predictors'" not in third.stdout
+    shutil.rmtree(clone, ignore_errors=True)

@@ -1,0 +1,143 @@
+import json
+import os
+
+import numpy as np
+import pytest
+
+from pipeline.collect import episode_seeds
+from pipeline.data.buffer import buffer_config, read_buffer
+from pipeline.predictors import ArtifactError
+from stages import plan_eval, train_predictors, warmup_collect
+from tests.conftest import compose
+
+EVAL_KEYS = {
+    "success_rate",
+    "episodes",
+    "crashes_at_fault",
+    "crashes_lead",
+    "crashes_follower",
+    "crashes_road_edge",
+    "min_ttc_s",
+    "decision_ms_p50",
+    "decision_ms_p99",
+}
+CRASH_KEYS = ("crashes_at_fault", "crashes_lead", "crashes_follower", "crashes_road_edge")
+
+
+@pytest.fixture(scope="module")
+def models_dir(tmp_path_factory):
+    """A linreg pair trained once for the tests that only need some artifact."""
+    root = tmp_path_factory.mktemp("shared")
+    base = [f"paths.data_dir={root}/data", f"paths.output_dir={root}/outputs", "tracking.enabled=false"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.delenv("MLFLOW_TRACKING_URI", raising=False)
+        warmup_collect.run(compose("warmup_collect", base + [f"paths.run_dir={root}/warm", "episodes=4"]))
+        train_predictors.run(compose("train_predictors", base + [f"paths.run_dir={root}/train", "predictor.epochs=2"]))
+    return root / "outputs" / "models"
+
+
+def cav_transitions(df):
+    return int(((df["role"] == "cav") & (df["action"] >= 0)).sum())
+
+
+def test_plan_eval_end_to_end(tiny, tmp_path):
+    warmup_collect.run(tiny("warmup_collect", "episodes=4", run="warm"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=2", run="train"))
+    m = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", run="eval"))
+
+    on_disk = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert EVAL_KEYS <= set(m) and EVAL_KEYS <= set(on_disk)
+    assert on_disk["success_rate"] == m["success_rate"]
+    assert m["episodes"] == 2
+    assert 0.0 <= m["success_rate"] <= 1.0
+    assert m["successes"] + sum(m[k] for k in CRASH_KEYS) == 2  # every episode ends one way
+    assert m["success_rate"] == pytest.approx(m["successes"] / 2)
+    assert 0 < m["decision_ms_p50"] <= m["decision_ms_p99"]
+    assert m["min_ttc_s"] is None or m["min_ttc_s"] >= 0
+
+    experience = tmp_path / "data" / "experience" / "mpc-linreg-mixed-v20.0-n5-h2-seed0.parquet"
+    assert m["experience"] == str(experience) and experience.is_file()
+    df = read_buffer(experience)
+    assert df["episode"].nunique() == 2
+    assert sorted(df["seed"].unique()) == list(episode_seeds(0, 2))
+    assert m["decisions"] == cav_transitions(df)  # one decision per executed transition
+    assert set(df.loc[df["role"] == "cav", "action"]) <= set(range(-1, 9))
+    last = df.sort_values("step").groupby("episode").tail(1)
+    assert (last["collision"] != "").sum() == sum(m[k] for k in CRASH_KEYS)
+    assert buffer_config(experience)["stage"] == "plan_eval"
+
+    # the same run again: a new experience file, the first one untouched and the same episodes
+    before = experience.stat().st_mtime_ns
+    m2 = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", run="eval"))
+    second = experience.with_name("mpc-linreg-mixed-v20.0-n5-h2-seed0-2.parquet")
+    assert m2["experience"] == str(second) and second.is_file()
+    assert experience.stat().st_mtime_ns == before
+    df2 = read_buffer(second)
+    cols = ["episode", "step", "role", "x", "y", "action", "collision"]
+    assert df2[cols].equals(df[cols])  # seeded: the same episodes
+    assert m2["success_rate"] == m["success_rate"]
+    third = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", run="eval"))["experience"]
+    assert third.endswith("seed0-3.parquet")
+    assert len(list((tmp_path / "data" / "experience").glob("*.parquet"))) == 3
+
+
+def test_noop_never_avoids_the_crash(tiny, tmp_path):
+    # no model artifact exists here: the baselines must not need one
+    m = plan_eval.run(tiny("plan_eval", "planner=noop", "episodes=5"))
+    assert m["episodes"] == 5
+    assert m["success_rate"] == 0.0 and m["successes"] == 0
+    assert sum(m[k] for k in CRASH_KEYS) == 5
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["success_rate"] == 0.0
+    df = read_buffer(m["experience"])
+    assert set(df.loc[(df["role"] == "cav") & (df["action"] >= 0), "action"]) == {4}
+    assert "noop-linreg-mixed" in os.path.basename(m["experience"])
+
+
+def test_oracle_runs_without_model_artifacts(tiny):
+    m = plan_eval.run(tiny("plan_eval", "planner=oracle", "episodes=1", "n=3", "h=2"))
+    assert m["episodes"] == 1 and EVAL_KEYS <= set(m)
+
+
+def test_missing_model_artifact_names_the_path_and_the_stage(tiny, tmp_path):
+    expected = tmp_path / "outputs" / "models" / "linreg" / "cav.pt"
+    with pytest.raises(ArtifactError, match=r"train_predictors") as info:
+        plan_eval.run(tiny("plan_eval", "episodes=1", "n=5", "h=2"))
+    assert str(expected) in str(info.value)
+    assert not (tmp_path / "run" / "metrics.json").exists()
+    assert not (tmp_path / "data" / "experience").exists()  # no experience from a failed run
+
+
+def test_record_writes_a_gif_of_the_first_episode(tiny, tmp_path, models_dir):
+    from PIL import Image
+
+    plan_eval.run(tiny("plan_eval", f"paths.models_dir={models_dir}", "episodes=1", "n=5", "h=2", "record=true"))
+    gif = tmp_path / "run" / "episode.gif"
+    assert gif.is_file()
+    with Image.open(gif) as im:
+        assert im.format == "GIF"
+        assert im.size == (800, 200)  # scenario.screen_width x screen_height
+        assert getattr(im, "n_frames", 1) > 10
+    # without record, no GIF
+    plan_eval.run(tiny("plan_eval", f"paths.models_dir={models_dir}", "episodes=1", "n=5", "h=2", run="norec"))
+    assert not (tmp_path / "norec" / "episode.gif").exists()
+
+
+def test_tracking_logs_the_success_rate(tiny, tmp_path, models_dir):
+    m = plan_eval.run(
+        tiny("plan_eval", f"paths.models_dir={models_dir}", "episodes=2", "n=5", "h=2", "planner=cem", tracking=True)
+    )
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    runs = mlflow.search_runs(experiment_names=["crash-avoidance"])
+    assert len(runs) == 1
+    run = runs.iloc[0]
+    assert run["tags.stage"] == "plan_eval"
+    assert run["params.planner"] == "cem"
+    assert run["params.n"] == "5" and run["params.h"] == "2"
+    assert run["metrics.success_rate"] == pytest.approx(m["success_rate"])
+    assert run["metrics.episodes"] == 2
+    assert run["metrics.decision_ms_p99"] == pytest.approx(m["decision_ms_p99"])
+    artifacts = {a.path for a in mlflow.tracking.MlflowClient().list_artifacts(run["run_id"])}
+    assert {"metrics.json", "config.resolved.yaml"} <= artifacts
+    assert np.isfinite(run["metrics.decision_ms_p50"])
