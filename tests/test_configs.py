@@ -59,3 +59,19 @@ def test_misspelt_key_fails_at_composition_naming_it(tiny):
 def test_wrong_type_names_the_key(tiny):
     with pytest.raises(Exception, match="n"):
         validate(tiny("train_predictors", "n=many"))
+
+
+def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("plan_eval", ["+experiment=paper_sweep", f"paths.run_dir={tmp_path}"], return_hydra_config=True)
+    assert cfg.episodes == 20
+    params = cfg.hydra.sweeper.params
+    assert (params.speed, params.n, params.h) == ("15,20,25", "5,10,20,30", "1,3,5,7,10")
+    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
+
+
+def test_planner_cost_rejects_unknown_keys(tiny):
+    with pytest.raises(ConfigError, match="planner.cost"):
+        validate(tiny("plan_eval", "+planner.cost.lamda=1"))

@@ -30,13 +30,13 @@ never leaves a partial buffer. Reading a missing, truncated or wrong-schema file
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from pipeline.io import atomic_path
 
 SCHEMA_VERSION = "1"
 
@@ -110,15 +110,8 @@ def write_buffer(df: pd.DataFrame, path: Path | str, config: dict | None = None)
     """Write transitions atomically; `config` (JSON-able) goes into the file's metadata."""
     path = Path(path)
     table = to_table(df, config, path=path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -8,12 +8,11 @@ a mismatch with an `ArtifactError` naming the file and the field.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from pipeline.io import atomic_path
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim import CONTROL_FEATURES, STATE_FEATURES
 
@@ -41,15 +40,8 @@ def save_predictor(pred: Predictor, path: Path | str, meta: dict | None = None) 
         "state_dict": {k: v.detach().clone() for k, v in pred.state_dict().items()},
         "meta": {k: v for k, v in (meta or {}).items() if isinstance(v, (str, int, float, bool))},
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save(payload, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -52,6 +52,8 @@ class ScenarioConfig:
 
     # --- geometry (initial positions relative to the CAV, centre to centre) ---
     at_fault_ahead_m: float = 1.0  # [m] at-fault HDV ahead of the CAV (side families), adjacent lane
+    blind_spot_sync: bool = True  # side families: shift the at-fault's start by its relative speed so it
+    # is at_fault_ahead_m ahead of the CAV halfway through its lane change (else: at t = 0)
     cut_in_ahead_m: float = 10.0  # [m] at-fault HDV ahead of the CAV in the cut_in family
     lead_ahead_m: float = 15.0  # [m] slower lead HDV ahead of the at-fault HDV, same lane
     follower_behind_m: float = 9.0  # [m] follower HDV behind the CAV, CAV's lane

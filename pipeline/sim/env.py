@@ -179,8 +179,11 @@ class CrashImminentEnv(AbstractEnv):
         else:  # cut_in, from either side
             side_lane = int(rng.choice([0, 2]))
         self.at_fault_lane = side_lane
-        ahead = sc.cut_in_ahead_m if self.family == "cut_in" else sc.at_fault_ahead_m
         cut_in = self.family == "cut_in"
+        ahead = sc.cut_in_ahead_m if cut_in else sc.at_fault_ahead_m
+        if sc.blind_spot_sync and not cut_in:
+            # a faster at-fault driver starts further back: it is in the CAV's blind spot when it merges
+            ahead -= (speeds["at_fault"] - speeds["cav"]) * (sc.lane_change_start_s + sc.lane_change_duration_s / 2)
 
         cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"])
         at_fault = AtFaultVehicle(

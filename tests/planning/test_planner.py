@@ -390,8 +390,8 @@ def test_true_dynamics_does_not_touch_the_env_and_charges_crashes():
     assert env.steps == 12
     assert costs.shape == (9,)
     left, straight, right = [costs[[3 * lon + lat for lon in range(3)]] for lat in range(3)]
-    assert np.all(left >= 1e6) and np.all(straight >= 1e6)  # all crash within 10 steps
-    assert np.all(right < 1e6)
+    assert np.all(left >= 1e6) and straight[1] >= 1e6  # steering left or keep/keep crash within 10 steps
+    assert np.all(right < 1e6)  # every swerve right survives them
 
 
 @pytest.mark.parametrize("seed", [0, 3])

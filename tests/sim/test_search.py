@@ -29,7 +29,7 @@ def test_copies_are_deterministic():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
+@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in", "mixed"])
 @pytest.mark.parametrize("speed", [15, 20, 25])
 def test_keep_policy_crashes_on_100_seeds(family, speed):
     env = CrashImminentEnv(config={"family": family, "speed": speed})
