@@ -62,6 +62,7 @@ class PredictorConfig:
     weight_decay: float = 0.0
     val_fraction: float = 0.2  # share of episodes held out for validation
     artifact: str = "${paths.models_dir}/${predictor.kind}"  # folder holding cav.pt and hdv.pt
+    source: Optional[str] = None  # load from a tracking run instead: a run id or runs:/<id>/model
 
     def __post_init__(self) -> None:
         from pipeline.predictors.models import MODELS

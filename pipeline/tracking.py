@@ -3,7 +3,8 @@
 Stages call `Tracker.run(...)` as a context manager and log through it; nothing else in the
 package imports mlflow. The tracking URI comes from the config (`tracking.uri`, which reads
 MLFLOW_TRACKING_URI when set, else a sqlite file under `paths.output_dir`). Experiments this
-project creates keep their artifacts under `tracking.artifact_root`, not the working directory.
+project creates keep their artifacts under `tracking.artifact_root`, not the working directory;
+with an http(s) tracking server the server stores them (`mlflow server` proxies artifacts).
 
 Inside a sweep, the parent process creates the experiment and a parent run first and hands
 their ids to the jobs through MLFLOW_EXPERIMENT_ID / CRASH_AVOIDANCE_PARENT_RUN_ID (see
@@ -61,7 +62,12 @@ class Tracker:
         exp = mlflow.get_experiment_by_name(self.experiment)
         if exp is not None:
             return exp.experiment_id
-        artifact_location = Path(self.artifact_root).resolve().as_uri() if "://" not in self.artifact_root else self.artifact_root
+        if self.uri.startswith(("http://", "https://")):
+            artifact_location = None  # the server stores (proxies) artifacts: workers need no shared disk
+        elif "://" in self.artifact_root:
+            artifact_location = self.artifact_root
+        else:
+            artifact_location = Path(self.artifact_root).resolve().as_uri()
         try:
             return mlflow.create_experiment(self.experiment, artifact_location=artifact_location)
         except Exception:  # noqa: BLE001 - created meanwhile by another process

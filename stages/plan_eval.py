@@ -25,6 +25,7 @@ from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner
 from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import load_pair
+from pipeline.predictors.source import models_folder
 from pipeline.stage import stage_run
 
 COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
@@ -66,8 +67,11 @@ def claim_path(path: Path) -> Path:
 def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
     """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames)."""
     rng = np.random.default_rng(app.seed)
-    folder = models_dir or app.predictor.artifact
-    policy = build_planner(app, rng, lambda: load_pair(folder, window=app.window, kind=app.predictor.kind))
+    def load_models():
+        folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
+        return load_pair(folder, window=app.window, kind=app.predictor.kind)
+
+    policy = build_planner(app, rng, load_models)
     recorder = EpisodeRecorder()
     min_ttc = MinTTC()
     frames: list[np.ndarray] = []

@@ -21,6 +21,7 @@ from omegaconf import DictConfig
 
 from pipeline.data.buffer import BufferError, read_buffers
 from pipeline.predictors.artifact import load_pair
+from pipeline.predictors.source import models_folder
 from pipeline.stage import stage_run
 from stages.plan_eval import evaluate
 from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, save_artifacts, save_figures
@@ -46,7 +47,7 @@ def run(cfg: DictConfig) -> dict:
         experience = sorted(Path(app.paths.experience_dir).glob("*.parquet"))
         if not experience:
             raise BufferError(f"{app.paths.experience_dir}: no experience buffers (they are written by the `plan_eval` stage)")
-        old_dir = Path(app.predictor.artifact)
+        old_dir = models_folder(app.predictor, app.paths, app.tracking)
         old = dict(zip(AGENTS, load_pair(old_dir, window=app.window, kind=app.predictor.kind)))
         merged = read_buffers([Path(app.paths.warmup_buffer), *experience])
         rt = app.retrain

@@ -117,7 +117,7 @@ def run(cfg: DictConfig) -> dict:
         for path in paths.values():
             sr.tracker.log_artifact(path, "model")
         save_figures(sr, preds, histories, val_windows)
-        metrics.update({"predictor": app.predictor.kind, "artifact": str(folder)})
+        metrics.update({"predictor": app.predictor.kind, "artifact": str(folder), "mlflow_run_id": sr.tracker.run_id or ""})
         return sr.finish(metrics)
 
 

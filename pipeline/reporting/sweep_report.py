@@ -69,7 +69,7 @@ def lines(table: pd.DataFrame, path: Path) -> Path:
             ax.plot(g.index, g.values, marker="o", label=f"n={n}")
         for (s, h), (lo, hi) in SUCCESS_RANGES.items():
             if s == speed:
-                ax.vlines(h, lo, hi, colors="k", linewidth=4, alpha=0.35)
+                ax.vlines(h, lo - 0.015, hi + 0.015, colors="k", linewidth=4, alpha=0.35)  # visible even if lo == hi
         ax.set_title(f"{speed:g} m/s (grey bars: the authors' results)")
         ax.set_xlabel("planning horizon h [steps]")
         ax.set_ylim(-0.02, 1.02)

@@ -1,5 +1,6 @@
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -141,3 +142,17 @@ def test_tracking_logs_the_success_rate(tiny, tmp_path, models_dir):
     artifacts = {a.path for a in mlflow.tracking.MlflowClient().list_artifacts(run["run_id"])}
     assert {"metrics.json", "config.resolved.yaml"} <= artifacts
     assert np.isfinite(run["metrics.decision_ms_p50"])
+
+
+def test_models_from_a_tracking_run_give_the_same_success_as_local_files(tiny, tmp_path):
+    warmup_collect.run(tiny("warmup_collect", "episodes=4", run="w"))
+    m = train_predictors.run(tiny("train_predictors", "predictor.epochs=2", run="t", tracking=True))
+    assert m["mlflow_run_id"]
+    local = plan_eval.run(tiny("plan_eval", "episodes=3", "n=5", run="local"))
+    shutil.rmtree(tmp_path / "outputs" / "models")  # the trainer's disk is gone: only the tracking store remains
+    remote = plan_eval.run(
+        tiny("plan_eval", "episodes=3", "n=5", f"predictor.source={m['mlflow_run_id']}", run="remote", tracking=True)
+    )
+    assert (remote["success_rate"], remote["successes"]) == (local["success_rate"], local["successes"])
+    with pytest.raises(ArtifactError, match="predictor.source"):
+        plan_eval.run(tiny("plan_eval", "episodes=1", "predictor.source=not-a-run", run="bad"))

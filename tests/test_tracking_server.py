@@ -1,0 +1,75 @@
+"""Jobs log to a shared MLflow tracking server over HTTP (no shared disk for tracking)."""
+
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from stages import train_predictors, warmup_collect
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def mlflow_server(tmp_path):
+    port = free_port()
+    store = tmp_path / "server"
+    store.mkdir()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mlflow", "server", "--host", "127.0.0.1", "--port", str(port),
+         "--backend-store-uri", f"sqlite:///{store}/mlflow.db", "--artifacts-destination", str(store / "artifacts"),
+         "--workers", "1"],  # fmt: skip
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.time() + 90
+    while True:
+        try:
+            urllib.request.urlopen(f"{url}/health", timeout=2)
+            break
+        except OSError:
+            if proc.poll() is not None or time.time() > deadline:
+                proc.kill()
+                raise RuntimeError(f"mlflow server did not start: {proc.stderr.read().decode()[-2000:]}")
+            time.sleep(0.5)
+    yield url
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+def test_sweep_logs_to_a_tracking_server_and_reads_back(tiny, tmp_path, mlflow_server):
+    warmup_collect.run(tiny("warmup_collect", "episodes=3", run="w"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=1", run="t"))
+    env = {**{k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}, "MLFLOW_TRACKING_URI": mlflow_server}
+    cmd = [sys.executable, "-m", "stages.plan_eval", "-m", "speed=15,20", "episodes=1", "n=5", "h=2",
+           f"paths.data_dir={tmp_path}/data", f"paths.output_dir={tmp_path}/outputs", f"hydra.sweep.dir={tmp_path}/sweep"]  # fmt: skip
+    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not (tmp_path / "outputs" / "mlflow.db").exists()  # nothing tracked locally
+
+    import mlflow
+
+    mlflow.set_tracking_uri(mlflow_server)
+    exp = next(e for e in mlflow.search_experiments() if "-sweep/" in e.name)
+    runs = mlflow.search_runs(experiment_ids=[exp.experiment_id])
+    children = runs[runs["tags.mlflow.parentRunId"].notna()]
+    assert len(runs) == 3 and len(children) == 2
+    assert children["metrics.success_rate"].notna().all()
+    names = [a.path for a in mlflow.tracking.MlflowClient().list_artifacts(children.iloc[0]["run_id"])]
+    assert "metrics.json" in names  # artifacts went through the server
+    mlflow.set_tracking_uri("")
