@@ -50,6 +50,17 @@ def params_of(cfg: AppConfig, extra: dict | None = None) -> dict:
     return params
 
 
+def _sweep_dir() -> str | None:
+    """The sweep directory when running as a Hydra multirun job, else None."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized():
+        return None
+    hc = HydraConfig.get()
+    return str(hc.sweep.dir) if hc.mode == RunMode.MULTIRUN else None
+
+
 @contextlib.contextmanager
 def stage_run(cfg: DictConfig, extra_params: dict | None = None) -> Iterator[StageRun]:
     """Validate `cfg` (before any work), then open the tracked run of this stage."""
@@ -57,7 +68,7 @@ def stage_run(cfg: DictConfig, extra_params: dict | None = None) -> Iterator[Sta
     run_dir = Path(app.paths.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     tracker = Tracker.from_config(app.tracking)
-    with tracker.run(name=app.stage, tags={"stage": app.stage}):
+    with tracker.run(name=app.stage, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
         tracker.log_params(params_of(app, extra_params))
         resolved = OmegaConf.to_yaml(cfg)
         (run_dir / "config.resolved.yaml").write_text(resolved)

@@ -8,7 +8,9 @@ with an http(s) tracking server the server stores them (`mlflow server` proxies 
 
 Inside a sweep, the parent process creates the experiment and a parent run first and hands
 their ids to the jobs through MLFLOW_EXPERIMENT_ID / CRASH_AVOIDANCE_PARENT_RUN_ID (see
-`pipeline.sweep`); a job then opens a nested child run.
+`pipeline.sweep`); a job then opens a child run. Jobs on machines that do not inherit the
+parent's environment (an existing Ray or Slurm cluster) find both from their sweep directory:
+the experiment is named after it and the parent run carries it as a tag.
 """
 
 from __future__ import annotations
@@ -76,14 +78,32 @@ class Tracker:
                 raise
             return exp.experiment_id
 
+    def _sweep_parent(self, sweep_dir: str, stage: str) -> tuple[str, str] | None:
+        """(experiment id, parent run id) of the sweep that owns `sweep_dir`, if tracked."""
+        from pipeline.sweep import SWEEP_TAG, sweep_experiment_name
+
+        mlflow = self._client()
+        exp = mlflow.get_experiment_by_name(sweep_experiment_name(self.experiment, stage, sweep_dir))
+        if exp is None:
+            return None
+        runs = mlflow.search_runs(
+            experiment_ids=[exp.experiment_id], filter_string=f"tags.{SWEEP_TAG} = '{sweep_dir}'", output_format="list"
+        )
+        return (exp.experiment_id, runs[0].info.run_id) if runs else None
+
     @contextlib.contextmanager
-    def run(self, name: str, tags: Mapping[str, str] | None = None) -> Iterator["Tracker"]:
+    def run(self, name: str, tags: Mapping[str, str] | None = None, sweep_dir: str | None = None) -> Iterator["Tracker"]:
+        """Open a run; `sweep_dir` (a multirun job's) makes it a child of that sweep's parent run."""
         if not self.enabled:
             yield self
             return
         mlflow = self._client()
-        exp_id = self.experiment_id()
         parent = os.environ.get(PARENT_RUN_ENV)
+        if parent or not sweep_dir:
+            exp_id = self.experiment_id()
+        else:
+            found = self._sweep_parent(sweep_dir, name)
+            exp_id, parent = found if found else (self.experiment_id(), None)
         all_tags = dict(tags or {})
         if parent:
             all_tags["mlflow.parentRunId"] = parent

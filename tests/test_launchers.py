@@ -1,0 +1,94 @@
+"""Sweeps through the distributed launchers: a real local Ray head, and submitit's local twin."""
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from stages import train_predictors, warmup_collect
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def trained(tiny, tmp_path):
+    warmup_collect.run(tiny("warmup_collect", "episodes=3", run="w"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=1", run="t"))
+    return tmp_path
+
+
+# Ray turns 127.0.0.1 into the machine's interface address unless told it is a single-host
+# cluster; this keeps every connection of the test cluster on the loopback interface.
+LOOPBACK_RAY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token"}
+
+
+def clean_env(**extra) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("MLFLOW_", "RAY_", "CRASH_AVOIDANCE_"))}
+    env.update(LOOPBACK_RAY)
+    env.update(extra)
+    return env
+
+
+def sweep(tmp_path: Path, launcher_overrides: list[str], env: dict) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "stages.plan_eval", "-m", *launcher_overrides, "speed=15,20", "n=5,10",
+           "episodes=1", "h=2", f"paths.data_dir={tmp_path}/data", f"paths.output_dir={tmp_path}/outputs",
+           f"hydra.sweep.dir={tmp_path}/sweep"]  # fmt: skip
+    return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+
+
+def child_runs(tmp_path: Path):
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    exp = next(e for e in mlflow.search_experiments() if "-sweep/" in e.name)
+    runs = mlflow.search_runs(experiment_ids=[exp.experiment_id])
+    mlflow.set_tracking_uri("")
+    parents = runs[runs["tags.mlflow.parentRunId"].isna()]
+    return parents, runs[runs["tags.mlflow.parentRunId"].notna()]
+
+
+@pytest.fixture
+def ray_head():
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    port = free_port()
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's unix socket paths have a length limit
+    env = clean_env()
+    start = ["ray", "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
+             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"]  # fmt: skip
+    subprocess.run(start, check=True, env=env, capture_output=True, timeout=180)
+    yield f"127.0.0.1:{port}"
+    subprocess.run(["ray", "stop", "--force"], env=env, capture_output=True, timeout=120)
+    shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_sweep_on_a_ray_cluster_by_its_address(trained, ray_head):
+    tmp_path = trained
+    proc = sweep(tmp_path, ["hydra/launcher=ray", f"hydra.launcher.ray.init.address={ray_head}"], clean_env())
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "Ray Launcher is launching 4 jobs" in proc.stdout + proc.stderr
+    parents, children = child_runs(tmp_path)
+    # the cluster's workers did not inherit the driver's environment: they found the parent by the sweep dir
+    assert len(parents) == 1 and len(children) == 4
+    assert set(children["tags.mlflow.parentRunId"]) == {parents.iloc[0]["run_id"]}
+    assert children["metrics.success_rate"].notna().all()
+
+
+def test_sweep_through_submitit_local(trained):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    tmp_path = trained
+    proc = sweep(tmp_path, ["hydra/launcher=submitit_local"], clean_env())
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    parents, children = child_runs(tmp_path)
+    assert len(parents) == 1 and len(children) == 4
+    assert children["metrics.success_rate"].notna().all()
