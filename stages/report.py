@@ -44,10 +44,10 @@ def run(cfg: DictConfig) -> dict:
     mlflow = tracker._client()
     exp = find_sweep(mlflow, app.report.experiment)
     runs = mlflow.search_runs(experiment_ids=[exp.experiment_id])
-    parents = runs[runs.get(f"tags.{SWEEP_TAG}", "").fillna("") != ""] if f"tags.{SWEEP_TAG}" in runs else runs.iloc[:0]
-    children = runs[runs["tags.mlflow.parentRunId"].notna()] if "tags.mlflow.parentRunId" in runs else runs.iloc[:0]
-    if children.empty:
-        raise ReportError(f"experiment {exp.name!r} has no job runs")
+    if "tags.mlflow.parentRunId" not in runs or runs["tags.mlflow.parentRunId"].isna().all():
+        raise ReportError(f"report.experiment: experiment {exp.name!r} has no job runs")
+    children = runs[runs["tags.mlflow.parentRunId"].notna()]
+    parents = runs[runs[f"tags.{SWEEP_TAG}"].notna()] if f"tags.{SWEEP_TAG}" in runs else runs.iloc[:0]
     table = runs_table(children)
     out = Path(app.paths.run_dir)
     out.mkdir(parents=True, exist_ok=True)

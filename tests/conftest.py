@@ -1,4 +1,5 @@
 import os
+import socket
 from pathlib import Path
 
 import pytest
@@ -31,3 +32,20 @@ def tiny(tmp_path, monkeypatch):
         return compose(config_name, base + list(overrides))
 
     return make
+
+
+def free_port() -> int:
+    """A free TCP port on the loopback interface."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def trained(tiny, tmp_path):
+    """tmp_path holding a tiny warm-up buffer and linreg predictors trained on it."""
+    from stages import train_predictors, warmup_collect
+
+    warmup_collect.run(tiny("warmup_collect", "episodes=4", run="warm"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=2", run="train"))
+    return tmp_path

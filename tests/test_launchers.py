@@ -2,7 +2,6 @@
 
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -10,22 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from stages import train_predictors, warmup_collect
+from tests.conftest import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
-
-@pytest.fixture
-def trained(tiny, tmp_path):
-    warmup_collect.run(tiny("warmup_collect", "episodes=3", run="w"))
-    train_predictors.run(tiny("train_predictors", "predictor.epochs=1", run="t"))
-    return tmp_path
 
 
 # Ray turns 127.0.0.1 into the machine's interface address unless told it is a single-host

@@ -1,7 +1,6 @@
 """Jobs log to a shared MLflow tracking server over HTTP (no shared disk for tracking)."""
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -10,15 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from stages import train_predictors, warmup_collect
+from tests.conftest import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture
@@ -52,9 +46,8 @@ def mlflow_server(tmp_path):
         proc.kill()
 
 
-def test_sweep_logs_to_a_tracking_server_and_reads_back(tiny, tmp_path, mlflow_server):
-    warmup_collect.run(tiny("warmup_collect", "episodes=3", run="w"))
-    train_predictors.run(tiny("train_predictors", "predictor.epochs=1", run="t"))
+def test_sweep_logs_to_a_tracking_server_and_reads_back(trained, mlflow_server):
+    tmp_path = trained
     env = {**{k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}, "MLFLOW_TRACKING_URI": mlflow_server}
     cmd = [sys.executable, "-m", "stages.plan_eval", "-m", "speed=15,20", "episodes=1", "n=5", "h=2",
            f"paths.data_dir={tmp_path}/data", f"paths.output_dir={tmp_path}/outputs", f"hydra.sweep.dir={tmp_path}/sweep"]  # fmt: skip

@@ -9,16 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from stages import plan_eval, report, retrain, train_predictors, warmup_collect
+from stages import plan_eval, report, retrain
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def trained(tiny, tmp_path):
-    warmup_collect.run(tiny("warmup_collect", "episodes=4", run="warm"))
-    train_predictors.run(tiny("train_predictors", "predictor.epochs=3", run="train"))
-    return tmp_path
 
 
 def test_retrain_reports_before_and_after_and_keeps_the_old_model(tiny, trained):
