@@ -65,7 +65,7 @@ def main() -> None:
     rows = Parallel(n_jobs=args.jobs)(
         delayed(cell)(family, speed, args.seeds) for family, speed in itertools.product(FAMILIES, SPEEDS)
     )
-    print(f"| family | speed (m/s) | seeds | keep/keep crash | escape found (true-sim search) |")
+    print("| family | speed (m/s) | seeds | keep/keep crash | escape found (true-sim search) |")
     print("|---|---|---|---|---|")
     for r in rows:
         print(

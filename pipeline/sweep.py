@@ -37,7 +37,7 @@ class MlflowSweepCallback(Callback):
         sweep_dir = str(config.hydra.sweep.dir)
         name = sweep_experiment_name(tracking.experiment, config.stage, sweep_dir)
         tracker = Tracker(tracking.uri, name, tracking.artifact_root)
-        mlflow = tracker._client()
+        mlflow = tracker.client()
         exp_id = tracker.experiment_id()
         overrides = list(config.hydra.overrides.task)
         self._run = mlflow.start_run(

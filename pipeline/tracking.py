@@ -47,7 +47,8 @@ class Tracker:
     def from_config(cls, tracking) -> "Tracker":
         return cls(tracking.uri, tracking.experiment, tracking.artifact_root, tracking.enabled)
 
-    def _client(self):
+    def client(self):
+        """The configured `mlflow` module (imported on first use: it costs ~1 s)."""
         if self._mlflow is None:
             import mlflow
 
@@ -58,7 +59,7 @@ class Tracker:
         return self._mlflow
 
     def experiment_id(self) -> str:
-        mlflow = self._client()
+        mlflow = self.client()
         if os.environ.get("MLFLOW_EXPERIMENT_ID"):
             return os.environ["MLFLOW_EXPERIMENT_ID"]
         exp = mlflow.get_experiment_by_name(self.experiment)
@@ -82,7 +83,7 @@ class Tracker:
         """(experiment id, parent run id) of the sweep that owns `sweep_dir`, if tracked."""
         from pipeline.sweep import SWEEP_TAG, sweep_experiment_name
 
-        mlflow = self._client()
+        mlflow = self.client()
         exp = mlflow.get_experiment_by_name(sweep_experiment_name(self.experiment, stage, sweep_dir))
         if exp is None:
             return None
@@ -97,7 +98,7 @@ class Tracker:
         if not self.enabled:
             yield self
             return
-        mlflow = self._client()
+        mlflow = self.client()
         parent = os.environ.get(PARENT_RUN_ENV)
         if parent or not sweep_dir:
             exp_id = self.experiment_id()
@@ -114,17 +115,17 @@ class Tracker:
     def log_params(self, params: Mapping) -> None:
         if self.enabled:
             flat = {k: ("" if v is None else v) for k, v in _flatten(params).items()}
-            self._client().log_params({k: str(v)[:6000] for k, v in flat.items()})
+            self.client().log_params({k: str(v)[:6000] for k, v in flat.items()})
 
     def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
         if self.enabled:
             numeric = {k: float(v) for k, v in metrics.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
-            self._client().log_metrics(numeric, step=step)
+            self.client().log_metrics(numeric, step=step)
 
     def log_artifact(self, path: Path | str, artifact_path: str | None = None) -> None:
         if self.enabled and Path(path).exists():
-            self._client().log_artifact(str(path), artifact_path=artifact_path)
+            self.client().log_artifact(str(path), artifact_path=artifact_path)
 
     def log_dict(self, d: Mapping, name: str) -> None:
         if self.enabled:
-            self._client().log_text(json.dumps(d, indent=2, default=str), name)
+            self.client().log_text(json.dumps(d, indent=2, default=str), name)

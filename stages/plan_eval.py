@@ -10,7 +10,6 @@ and adds the executed transitions to the experience buffer for `retrain`.
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from pipeline.collect import episode_seeds, results_frame, run_episodes
 from pipeline.config import AppConfig
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
+from pipeline.io import claim_new
 from pipeline.planning.agents import build_planner
 from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import load_pair
@@ -46,22 +46,6 @@ class MinTTC:
         if env.steps >= env.max_steps or env.collision is not None:
             self.per_episode.append(self._current)
             self._current = np.inf
-
-
-def claim_path(path: Path) -> Path:
-    """Create and return `path`, or the first free `name-2.parquet`, `name-3.parquet`...:
-    a run never overwrites experience another run wrote. The name is claimed atomically
-    (O_EXCL), so parallel sweep jobs cannot pick the same one; the caller replaces the
-    empty claim with the real file, or removes it on failure."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    k = 1
-    while True:
-        candidate = path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
-        try:
-            os.close(os.open(candidate, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-            return candidate
-        except FileExistsError:
-            k += 1
 
 
 def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
@@ -115,12 +99,9 @@ def run(cfg: DictConfig) -> dict:
     with stage_run(cfg, extra_params={"planner": cfg.planner.name}) as sr:
         app = sr.cfg
         metrics, transitions, frames = evaluate(app, record=app.record)
-        claimed = claim_path(Path(app.paths.experience_file))
-        try:
+        # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten
+        with claim_new(Path(app.paths.experience_file)) as claimed:
             experience = write_buffer(transitions, claimed, config={"stage": "plan_eval", **asdict(app)})
-        except BaseException:
-            claimed.unlink(missing_ok=True)
-            raise
         metrics["experience"] = str(experience)
         if frames:
             from pipeline.reporting.animation import save_gif

@@ -41,7 +41,7 @@ def find_sweep(mlflow, name: str | None):
 def run(cfg: DictConfig) -> dict:
     app = validate(cfg)
     tracker = Tracker.from_config(app.tracking)
-    mlflow = tracker._client()
+    mlflow = tracker.client()
     exp = find_sweep(mlflow, app.report.experiment)
     runs = mlflow.search_runs(experiment_ids=[exp.experiment_id])
     if "tags.mlflow.parentRunId" not in runs or runs["tags.mlflow.parentRunId"].isna().all():

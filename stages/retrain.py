@@ -13,32 +13,18 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import shutil
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
 from pipeline.data.buffer import BufferError, read_buffers
+from pipeline.io import claim_new
 from pipeline.predictors.artifact import load_pair
 from pipeline.predictors.source import models_folder
 from pipeline.stage import stage_run
 from stages.plan_eval import evaluate
 from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, save_artifacts, save_figures
-
-
-def claim_dir(path: Path) -> Path:
-    """Create and return `path`, or the first free `path-2`, `path-3`... (mkdir is atomic,
-    so two runs never share a folder, and no run writes into a model another run used)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    k = 1
-    while True:
-        candidate = path if k == 1 else path.with_name(f"{path.name}-{k}")
-        try:
-            candidate.mkdir()
-            return candidate
-        except FileExistsError:
-            k += 1
 
 
 def run(cfg: DictConfig) -> dict:
@@ -62,12 +48,9 @@ def run(cfg: DictConfig) -> dict:
         )
         for agent, pred in old.items():
             metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix="before_"))
-        new_dir = claim_dir(Path(rt.artifact))
-        try:
+        # a new folder (name-2, name-3... if taken): never the model a finished run used
+        with claim_new(Path(rt.artifact), directory=True) as new_dir:
             save_artifacts(preds, new_dir, {"retrained_from": str(old_dir), "experience_files": len(experience)})
-        except BaseException:
-            shutil.rmtree(new_dir, ignore_errors=True)
-            raise
         save_figures(sr, preds, histories, val_windows, tag="_retrained")
 
         eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)

@@ -24,7 +24,7 @@ from pipeline.data.windows import Windows, build_windows, split_by_episode
 from pipeline.predictors.artifact import save_predictor
 from pipeline.predictors.evaluate import position_rmse_1step_m, rollout_position_error_m
 from pipeline.predictors.predictor import Predictor
-from pipeline.predictors.trainer import History, train_predictor
+from pipeline.predictors.trainer import History, normalised_mse, train_predictor
 from pipeline.reporting.plots import prediction_examples, training_curves
 from pipeline.stage import StageRun, stage_run
 
@@ -84,8 +84,6 @@ def fit_agents(
 
 def evaluate_agent(pred: Predictor, frame: pd.DataFrame, window: int, agent: str, prefix: str = "") -> dict:
     """Validation metrics of one agent's predictor on the episodes in `frame`."""
-    from pipeline.predictors.trainer import normalised_mse
-
     one = build_windows(frame, window, agent)
     ten = build_windows(frame, window, agent, horizon=ROLLOUT_STEPS)
     return {

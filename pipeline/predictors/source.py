@@ -33,7 +33,7 @@ def models_folder(predictor_cfg, paths_cfg, tracking_cfg) -> Path:
     run_id, artifact_path = parse_source(predictor_cfg.source)
     from pipeline.tracking import Tracker
 
-    mlflow = Tracker.from_config(tracking_cfg)._client()
+    mlflow = Tracker.from_config(tracking_cfg).client()
     dest = Path(paths_cfg.output_dir) / "model-cache" / run_id
     dest.mkdir(parents=True, exist_ok=True)
     try:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
-import numpy as np
 
 from pipeline.planning.cost import TTCCost
 from pipeline.sim.actions import KEEP, N_ACTIONS
