@@ -1,13 +1,16 @@
 """Structured configs: the schema of `conf/`, registered in Hydra's ConfigStore.
 
 Hydra merges the YAML files onto these dataclasses in struct mode, so a misspelt key fails
-at composition naming the key. `validate(cfg)` then builds the dataclasses (running each
-`__post_init__` range check) and raises `ConfigError` naming the dotted key. Every stage
-calls it before doing any work.
+at composition naming the key. `validate(cfg)` then refuses keys the schema does not have
+however they were added (`+spead=20` passes Hydra's struct check), builds the dataclasses
+(running each `__post_init__` range check), refuses any number that is not finite, and raises
+`ConfigError` naming the dotted key. Every stage calls it before doing any work.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -215,18 +218,55 @@ def register_configs() -> None:
 register_configs()
 
 
+def _unknown_keys(node: DictConfig, prefix: str = "") -> None:
+    """Refuse keys of a schema-typed node that its dataclass does not declare."""
+    schema = OmegaConf.get_type(node)
+    if schema is None or not dataclasses.is_dataclass(schema):
+        return
+    fields = [f.name for f in dataclasses.fields(schema)]
+    for key in node.keys():
+        dotted = f"{prefix}{key}"
+        if key not in fields:
+            hint = difflib.get_close_matches(str(key), fields, n=1)
+            near = f"; did you mean `{prefix}{hint[0]}`?" if hint else f"; valid keys here: {sorted(fields)}"
+            raise ConfigError(f"{dotted}: unknown key (not in the {schema.__name__} schema){near}")
+        child = node._get_node(key)
+        if isinstance(child, DictConfig) and not child._is_missing() and not child._is_none():
+            _unknown_keys(child, f"{dotted}.")
+
+
+def _non_finite(value, key: str) -> None:
+    """Refuse NaN and infinities anywhere in the validated config tree."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{key}: must be a finite number, got {value}")
+    if dataclasses.is_dataclass(value):
+        for f in dataclasses.fields(value):
+            _non_finite(getattr(value, f.name), f"{key}.{f.name}" if key else f.name)
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _non_finite(v, f"{key}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _non_finite(v, f"{key}[{i}]")
+
+
 def validate(cfg: DictConfig) -> AppConfig:
     """Resolve and range-check a composed config; raise ConfigError naming the key."""
+    _unknown_keys(cfg)
     try:
         OmegaConf.resolve(cfg)
         obj = OmegaConf.to_object(cfg)
     except ConfigError:
         raise
     except OmegaConfBaseException as e:  # wrong type, missing value, unknown key
-        key = getattr(e, "full_key", None) or "?"
-        raise ConfigError(f"{key}: {e.msg if hasattr(e, 'msg') else e}") from None
+        key = getattr(e, "full_key", None) or "config"
+        message = getattr(e, "msg", None) or str(e).splitlines()[0]
+        raise ConfigError(f"{key}: {message}") from None
     except ValueError as e:  # a __post_init__ check raised without the group prefix
         raise ConfigError(str(e)) from None
     if not isinstance(obj, AppConfig):
         raise ConfigError("the config root is not an AppConfig (missing `app_schema` in defaults?)")
+    _non_finite(obj, "")
     return obj

@@ -1,62 +1,248 @@
-"""Atomic file writes and claims: an interrupted or failed write never leaves a partial file behind."""
+"""Publishing files and folders so that a reader never sees a partial or mixed output.
+
+Everything a stage writes goes through `publish`: the content is written to a hidden temporary
+beside the target (`.<name>.<pid>.<token>.tmp`), flushed to disk, given the umask's mode, and
+only then moved into place in one rename:
+
+- `replace` (the default): the target is replaced whole. A folder is swapped with the old one
+  in one atomic exchange (Linux `renameat2(RENAME_EXCHANGE)`), so a model folder holds the old
+  pair or the new pair, never a mix.
+- `exclusive=True`: the first free name of `name`, `name-2`, `name-3`... (suffix kept) is taken,
+  atomically and without a placeholder: nothing another run wrote is overwritten and no empty
+  file is ever visible.
+
+If the block raises (KeyboardInterrupt and SIGTERM included) the temporary is removed and the
+previous output is untouched. Temporaries left by a killed process (its pid no longer alive, or
+older than a day) are removed by the next publish into the same folder.
+
+`_commit` is the one place where anything becomes visible: the fault-injection tests make it
+fail on its n-th call.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
+import errno
 import os
+import secrets
 import shutil
-import tempfile
+import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
+RENAME_NOREPLACE = 1
+RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+STALE_AFTER_S = 24 * 3600  # a temporary of unknown owner this old is abandoned
 
-@contextlib.contextmanager
-def atomic_path(path: Path | str) -> Iterator[Path]:
-    """Yield a temporary path beside `path`; rename it onto `path` when the block succeeds,
-    delete it when the block raises (including KeyboardInterrupt)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+
+def _libc_renameat2():
     try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    return fn
+
+
+_RENAMEAT2 = _libc_renameat2()
+
+
+def _renameat2(src: Path, dst: Path, flags: int) -> bool:
+    """Rename with `flags`; False when the platform or filesystem cannot (caller falls back)."""
+    if _RENAMEAT2 is None:
+        return False
+    if _RENAMEAT2(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), flags) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(dst))
+
+
+def file_mode() -> int:
+    """The mode a new file gets under the current umask (0666 minus the umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def dir_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o777 & ~mask
 
 
 def _numbered(path: Path, k: int) -> Path:
     return path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
 
 
-@contextlib.contextmanager
-def claim_new(path: Path | str, *, directory: bool = False) -> Iterator[Path]:
-    """Claim `path`, or the first free `name-2`, `name-3`... (keeping the suffix), and yield it.
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
-    The claim is atomic (O_EXCL for a file, mkdir for a folder), so parallel runs never get
-    the same name and nothing another run wrote is overwritten. A file claim is an empty
-    placeholder for the caller to replace (e.g. through `atomic_path`). If the block raises,
-    the claimed file or folder is removed: no half-written artifact stays behind.
-    """
+
+def clean_stale(folder: Path | str) -> list[Path]:
+    """Remove the temporaries of dead writers in `folder`; returns what was removed."""
+    folder = Path(folder)
+    removed = []
+    if not folder.is_dir():
+        return removed
+    for entry in folder.iterdir():
+        name = entry.name
+        if not (name.startswith(".") and name.endswith(".tmp")):
+            continue
+        parts = name[1:-4].rsplit(".", 2)
+        pid = int(parts[1]) if len(parts) == 3 and parts[1].isdigit() else None
+        try:
+            age_s = time.time() - entry.lstat().st_mtime
+        except FileNotFoundError:
+            continue
+        if (pid is not None and pid != os.getpid() and not _pid_alive(pid)) or (pid is None and age_s > STALE_AFTER_S):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
+            removed.append(entry)
+    return removed
+
+
+def _fsync(path: Path) -> None:
+    if path.is_dir():
+        for child in path.rglob("*"):
+            if child.is_file():
+                _fsync(child)
+        return
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _set_modes(path: Path) -> None:
+    if path.is_dir():
+        os.chmod(path, dir_mode())
+        for child in path.rglob("*"):
+            os.chmod(child, dir_mode() if child.is_dir() else file_mode())
+    else:
+        os.chmod(path, file_mode())
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def _commit(tmp: Path, target: Path, *, exclusive: bool) -> bool:
+    """Make `tmp` visible as `target` in one step. exclusive: False if `target` exists
+    (nothing changed); else replace it (a folder by atomic exchange). Returns True when done."""
+    if exclusive:
+        if tmp.is_dir():
+            try:
+                if _renameat2(tmp, target, RENAME_NOREPLACE):
+                    return True
+            except FileExistsError:
+                return False
+            if target.exists():
+                return False
+            try:
+                os.mkdir(target)  # fallback: claim, then rename onto the empty folder (POSIX allows it)
+            except FileExistsError:
+                return False
+            os.rename(tmp, target)
+            return True
+        try:
+            os.link(tmp, target)  # fails if target exists: an atomic, placeholder-free claim
+        except FileExistsError:
+            return False
+        tmp.unlink()
+        return True
+    if tmp.is_dir() and target.is_dir():
+        old = tmp  # after the exchange, tmp's name holds the old folder
+        if not _renameat2(tmp, target, RENAME_EXCHANGE):
+            old = tmp.with_name(tmp.name + ".old.tmp")
+            os.rename(target, old)  # fallback: a short window where target is missing
+            os.rename(tmp, target)
+        _remove(old)
+        return True
+    if tmp.is_dir() and target.exists():
+        raise IsADirectoryError(f"{target}: exists and is not a folder; cannot replace it with one")
+    os.replace(tmp, target)
+    return True
+
+
+@dataclass
+class Publication:
+    """`tmp` is where the block writes; `path` is where it became visible (after the block)."""
+
+    tmp: Path
+    path: Path | None = None
+
+
+@contextlib.contextmanager
+def publish(path: Path | str, *, directory: bool = False, exclusive: bool = False) -> Iterator[Publication]:
+    """Write into `out.tmp` (a file path to create, or an existing empty folder); on success it
+    becomes `out.path` in one rename. See the module docstring for the two modes."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    k = 1
-    while True:
-        candidate = _numbered(path, k)
-        try:
-            if directory:
-                candidate.mkdir()
-            else:
-                os.close(os.open(candidate, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-            break
-        except FileExistsError:
-            k += 1
+    clean_stale(path.parent)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    if directory:
+        tmp.mkdir()
+    out = Publication(tmp)
     try:
-        yield candidate
+        yield out
+        if not tmp.exists():
+            raise FileNotFoundError(f"{tmp}: nothing was written for {path}")
+        _set_modes(tmp)
+        _fsync(tmp)
+        k = 1
+        while not _commit(tmp, _numbered(path, k) if exclusive else path, exclusive=exclusive):
+            k += 1
+        out.path = _numbered(path, k) if exclusive else path
     except BaseException:
-        if directory:
-            shutil.rmtree(candidate, ignore_errors=True)
-        else:
-            candidate.unlink(missing_ok=True)
+        _remove(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path | str) -> Iterator[Path]:
+    """Yield a temporary file path; it replaces `path` when the block succeeds."""
+    with publish(path) as out:
+        yield out.tmp
+
+
+def write_text_atomic(path: Path | str, text: str) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def check_writable_dir(folder: Path | str, key: str) -> Path:
+    """Create `folder` if needed and prove a file can be published in it (as root, permission
+    bits do not tell: a real probe does). Raises OSError naming `key` and the folder."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-probe.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise OutputError(f"{key}: cannot write in {folder}: {e.strerror or e}") from None
+    return folder
+
+
+class OutputError(RuntimeError):
+    """An output location cannot be written; names the config key and the folder."""

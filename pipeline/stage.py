@@ -1,27 +1,49 @@
-"""What every stage does around its work: validate the config first, open a tracked run,
-write `metrics.json` (flat JSON, atomically) in the run directory and log the same to MLflow."""
+"""What every stage does around its work.
+
+`stage_run` (a context manager): validate the config, check the stage's inputs (exist, right
+type, not empty) and output folders (writable) and the tracking store, all before any work;
+then open the tracked run. `StageRun.finish` refuses non-finite metrics and writes
+`metrics.json` (strict JSON, atomically) in the run directory and logs the same to MLflow.
+
+`main_of` builds a stage's command-line entry point around its pure `run(cfg)`: a known error
+(bad config key, missing or corrupt file, unreachable tracking) prints one line naming the key
+or file and exits 1 (`HYDRA_FULL_ERROR=1` shows the traceback); Ctrl-C exits 130 and SIGTERM
+143, each with one line, after the run was marked KILLED and temporaries removed.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Iterator
+import logging
+import math
+import os
+import signal
+import sys
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.config import AppConfig, validate
-from pipeline.io import atomic_path
+from pipeline.config import REPO_ROOT, AppConfig, validate
+from pipeline.errors import StageInputError, Terminated
+from pipeline.io import check_writable_dir, write_text_atomic
 from pipeline.tracking import Tracker
 
+log = logging.getLogger(__name__)
+
 LOGGED_PARAMS = ("stage", "speed", "n", "h", "episodes", "seed", "window")
+CONF_DIR = REPO_ROOT / "conf"
 
 
 def write_json_atomic(path: Path, payload: dict) -> Path:
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(payload, indent=2, sort_keys=True))
-    return path
+    """Strict JSON (no NaN/Infinity), written atomically."""
+    return write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False))
+
+
+def non_finite_metrics(metrics: dict) -> list[str]:
+    return [k for k, v in metrics.items() if isinstance(v, float) and not math.isfinite(v)]
 
 
 @dataclass
@@ -31,10 +53,13 @@ class StageRun:
     tracker: Tracker
 
     def finish(self, metrics: dict) -> dict:
-        """Write metrics.json (flat) and log it; returns the metrics."""
+        """Write metrics.json (flat, finite) and log it; returns the metrics."""
         bad = [k for k, v in metrics.items() if isinstance(v, (dict, list))]
         if bad:
             raise TypeError(f"metrics must be flat, got nested values for {bad}")
+        bad = non_finite_metrics(metrics)
+        if bad:
+            raise ValueError(f"{self.cfg.stage}: non-finite (NaN or inf) metrics {bad}; nothing was published as metrics.json")
         path = write_json_atomic(self.run_dir / "metrics.json", metrics)
         self.tracker.log_metrics(metrics)
         self.tracker.log_artifact(path)
@@ -61,16 +86,83 @@ def _sweep_dir() -> str | None:
     return str(hc.sweep.dir) if hc.mode == RunMode.MULTIRUN else None
 
 
+def check_outputs(folders: Iterable[tuple[str, str | Path]]) -> None:
+    """Each (config key, folder) must be writable; raises naming the key and the folder."""
+    for key, folder in folders:
+        check_writable_dir(folder, key)
+
+
 @contextlib.contextmanager
-def stage_run(cfg: DictConfig, extra_params: dict | None = None) -> Iterator[StageRun]:
-    """Validate `cfg` (before any work), then open the tracked run of this stage."""
+def stage_run(
+    cfg: DictConfig,
+    extra_params: dict | None = None,
+    *,
+    inputs: Callable[[AppConfig], None] | None = None,
+    outputs: Callable[[AppConfig], Iterable[tuple[str, str | Path]]] | None = None,
+) -> Iterator[StageRun]:
+    """Validate `cfg`, check inputs (`inputs(app)` raises if one is unusable) and output
+    folders (`outputs(app)` lists (key, folder)), then open the tracked run of this stage."""
     app = validate(cfg)
+    if inputs is not None:
+        inputs(app)
     run_dir = Path(app.paths.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    check_outputs([("paths.run_dir", run_dir), *(outputs(app) if outputs else [])])
     tracker = Tracker.from_config(app.tracking)
     with tracker.run(name=app.stage, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
         tracker.log_params(params_of(app, extra_params))
-        resolved = OmegaConf.to_yaml(cfg)
-        (run_dir / "config.resolved.yaml").write_text(resolved)
-        tracker.log_artifact(run_dir / "config.resolved.yaml")
+        resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))
+        tracker.log_artifact(resolved)
         yield StageRun(app, run_dir, tracker)
+
+
+def user_errors() -> tuple[type[BaseException], ...]:
+    """Errors that mean bad input, not a bug: reported as one line naming the key or file."""
+    from pipeline.data.buffer import BufferError
+    from pipeline.io import OutputError
+    from pipeline.predictors.artifact import ArtifactError
+    from pipeline.sim.config import ConfigError
+    from pipeline.tracking import TrackingError
+
+    return (ConfigError, BufferError, ArtifactError, TrackingError, StageInputError, OutputError)
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+def _in_multirun() -> bool:
+    return _sweep_dir() is not None
+
+
+def main_of(config_name: str, run: Callable[[DictConfig], dict], summary: Callable[[dict], str]) -> Callable[[], None]:
+    """The `python -m stages.<name>` entry point of a stage: Hydra around `run`, with the
+    error, Ctrl-C and SIGTERM behaviour of the module docstring. `summary(metrics)` is logged."""
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=config_name)
+    def task(cfg: DictConfig) -> None:
+        try:
+            metrics = run(cfg)
+        except user_errors() as e:
+            if _in_multirun() or os.environ.get("HYDRA_FULL_ERROR") == "1":
+                raise
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(1)
+        log.info(summary(metrics))
+
+    def main() -> None:
+        from pipeline.sweep import close_open_sweeps
+
+        signal.signal(signal.SIGTERM, _raise_terminated)
+        try:
+            task()
+        except KeyboardInterrupt:
+            close_open_sweeps(interrupted=True)
+            print(f"{config_name}: interrupted (Ctrl-C); its run is marked KILLED, finished outputs are kept", file=sys.stderr)
+            sys.exit(130)
+        except Terminated:
+            close_open_sweeps(interrupted=True)
+            print(f"{config_name}: terminated (SIGTERM); its run is marked KILLED, finished outputs are kept", file=sys.stderr)
+            sys.exit(143)
+
+    return main

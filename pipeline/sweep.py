@@ -1,15 +1,23 @@
 """MLflow bookkeeping for Hydra multiruns: one experiment and one parent run per sweep.
 
-`MlflowSweepCallback.on_multirun_start` runs in the parent process before any job: it creates
-the tracking database, the sweep's experiment (named after the sweep directory, so every job
-of one sweep lands in one experiment) and a parent run, and hands their ids to the jobs
-through the environment (MLFLOW_EXPERIMENT_ID, CRASH_AVOIDANCE_PARENT_RUN_ID). Parallel
-workers then only ever open child runs in an existing database: a brand-new database hit by
-several workers at once fails with an alembic migration error.
+`MlflowSweepCallback.on_multirun_start` runs in the parent process before any job: it proves
+the tracking store answers, creates the tracking database, the sweep's experiment (named after
+the sweep directory, so every job of one sweep lands in one experiment) and a parent run, and
+hands their ids to the jobs through the environment (MLFLOW_EXPERIMENT_ID,
+CRASH_AVOIDANCE_PARENT_RUN_ID). Parallel workers then only ever open child runs in an existing
+database: a brand-new database hit by several workers at once fails with an alembic error.
+
+The parent run's final status tells the truth: FINISHED only when every job of the grid has a
+FINISHED child run; FAILED otherwise (with `jobs_failed` / `jobs_finished` / `jobs_expected`
+tags); KILLED on Ctrl-C or SIGTERM. Hydra skips `on_multirun_end` when a job raised, so the
+same closing runs from an exit handler.
 """
 
 from __future__ import annotations
 
+import atexit
+import logging
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -17,18 +25,50 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from pipeline.tracking import PARENT_RUN_ENV, Tracker
+from pipeline.tracking import PARENT_RUN_ENV, SWEEP_TAG, Tracker, sweep_experiment_name
 
-SWEEP_TAG = "sweep_dir"
+log = logging.getLogger(__name__)
+_OPEN: list["MlflowSweepCallback"] = []
 
 
-def sweep_experiment_name(base: str, stage: str, sweep_dir: str) -> str:
-    return f"{base}/{stage}-sweep/{Path(sweep_dir).name}"
+def close_open_sweeps(interrupted: bool) -> None:
+    """Close this process's open parent runs (the stage entry point calls it on Ctrl-C/SIGTERM)."""
+    for callback in list(_OPEN):
+        callback._close(interrupted)
+
+
+def expected_jobs(overrides: list[str]) -> int | None:
+    """Jobs of a grid sweep (the product of the swept values' counts); None if not a grid."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except Exception:  # noqa: BLE001 - not ours to validate here; Hydra reports it
+        return None
+    counts = []
+    for o in parsed:
+        if o.is_sweep_override():
+            if o.is_discrete_sweep():
+                counts.append(len(list(o.sweep_string_iterator())))
+            else:
+                return None  # a range/interval for another sweeper (e.g. optuna)
+    return math.prod(counts)
+
+
+def child_statuses(tracker: Tracker, exp_id: str, parent_id: str) -> dict[str, int]:
+    runs = tracker.client().search_runs([exp_id], filter_string=f"tags.mlflow.parentRunId = '{parent_id}'")
+    counts: dict[str, int] = {}
+    for run in runs:
+        counts[run.info.status] = counts.get(run.info.status, 0) + 1
+    return counts
 
 
 class MlflowSweepCallback(Callback):
     def __init__(self) -> None:
-        self._run = None
+        self._tracker: Tracker | None = None
+        self._exp_id: str | None = None
+        self._expected: int | None = None
+        self._closed = True
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         tracking = config.tracking
@@ -37,24 +77,47 @@ class MlflowSweepCallback(Callback):
         sweep_dir = str(config.hydra.sweep.dir)
         name = sweep_experiment_name(tracking.experiment, config.stage, sweep_dir)
         tracker = Tracker(tracking.uri, name, tracking.artifact_root)
-        mlflow = tracker.client()
-        exp_id = tracker.experiment_id()
         overrides = list(config.hydra.overrides.task)
-        self._run = mlflow.start_run(
-            experiment_id=exp_id,
-            run_name=f"sweep {Path(sweep_dir).name}",
+        self._exp_id = tracker.experiment_id()
+        tracker.start(
+            f"sweep {Path(sweep_dir).name}",
             tags={"stage": f"{config.stage}-sweep", SWEEP_TAG: sweep_dir, "overrides": " ".join(overrides)},
         )
-        os.environ["MLFLOW_EXPERIMENT_ID"] = exp_id
-        os.environ[PARENT_RUN_ENV] = self._run.info.run_id
-        os.environ["CRASH_AVOIDANCE_SWEEP_EXPERIMENT"] = name  # the parent run stays open until the sweep ends
+        self._tracker, self._expected, self._closed = tracker, expected_jobs(overrides), False
+        if self._expected is not None:
+            tracker.set_tags({"jobs_expected": self._expected})
+        os.environ["MLFLOW_EXPERIMENT_ID"] = self._exp_id
+        os.environ[PARENT_RUN_ENV] = tracker.run_id
+        _OPEN.append(self)
+        atexit.register(self._close, interrupted=False)  # Hydra skips on_multirun_end after a failed job
+
+    def _close(self, interrupted: bool) -> None:
+        if self._closed or self._tracker is None:
+            return
+        self._closed = True
+        if self in _OPEN:
+            _OPEN.remove(self)
+        tracker = self._tracker
+        try:
+            counts = child_statuses(tracker, self._exp_id, tracker.run_id)
+        except Exception as e:  # noqa: BLE001 - the store may be gone; close what we can
+            log.warning("sweep: cannot read the jobs' runs (%s)", e)
+            counts = {}
+        finished = counts.get("FINISHED", 0)
+        failed = sum(counts.values()) - finished
+        missing = max(0, self._expected - sum(counts.values())) if self._expected is not None else 0
+        tracker.set_tags({"jobs_finished": finished, "jobs_failed": failed + missing})
+        if interrupted:
+            status = "KILLED"
+        elif failed or missing or (self._expected is None and not finished):
+            status = "FAILED"
+        else:
+            status = "FINISHED"
+        tracker.end(status)
+        if status != "FINISHED":
+            log.warning("sweep %s: %s (%d jobs finished, %d failed or never ran)", tracker.run_id, status, finished, failed + missing)
+        for key in ("MLFLOW_EXPERIMENT_ID", PARENT_RUN_ENV):
+            os.environ.pop(key, None)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        if self._run is None:
-            return
-        import mlflow
-
-        mlflow.end_run(status="FINISHED")
-        for key in ("MLFLOW_EXPERIMENT_ID", PARENT_RUN_ENV, "CRASH_AVOIDANCE_SWEEP_EXPERIMENT"):
-            os.environ.pop(key, None)
-        self._run = None
+        self._close(interrupted=False)

@@ -1,10 +1,18 @@
-"""Experiment tracking behind one small service object (MLflow inside).
+"""Experiment tracking behind one small service object (MLflow's client inside).
 
-Stages call `Tracker.run(...)` as a context manager and log through it; nothing else in the
-package imports mlflow. The tracking URI comes from the config (`tracking.uri`, which reads
-MLFLOW_TRACKING_URI when set, else a sqlite file under `paths.output_dir`). Experiments this
-project creates keep their artifacts under `tracking.artifact_root`, not the working directory;
-with an http(s) tracking server the server stores them (`mlflow server` proxies artifacts).
+Stages open a run with `Tracker.run(...)` (a context manager) and log through it. The tracker
+uses an explicit `MlflowClient` and run id, never MLflow's process-global "active run", so a
+sweep's parent run and its jobs' runs can live in one process (the basic launcher).
+
+Faults are bounded, and never cost local outputs:
+- before any work, `start` proves the tracking store answers (an unreachable server fails in a
+  few seconds, naming MLFLOW_TRACKING_URI and `tracking.enabled=false`);
+- HTTP retries are capped (MLFLOW_HTTP_REQUEST_* defaults below, ~30 s at worst per call);
+- once a call fails mid-run the tracker stops calling the server, keeps a list of what it could
+  not log, and reports it when the run ends (`not_logged`); the stage's files are all on disk.
+- a brand-new sqlite database is created under a file lock: concurrent first use is safe.
+
+The run ends FINISHED, FAILED (an exception) or KILLED (Ctrl-C, SIGTERM).
 
 Inside a sweep, the parent process creates the experiment and a parent run first and hands
 their ids to the jobs through MLFLOW_EXPERIMENT_ID / CRASH_AVOIDANCE_PARENT_RUN_ID (see
@@ -16,12 +24,37 @@ the experiment is named after it and the parent run carries it as a tag.
 from __future__ import annotations
 
 import contextlib
-import json
+import logging
 import os
+import time
+import urllib.error
+import urllib.parse
+import urllib.request
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
+from pipeline.errors import Terminated
+
+log = logging.getLogger(__name__)
+
 PARENT_RUN_ENV = "CRASH_AVOIDANCE_PARENT_RUN_ID"
+SWEEP_TAG = "sweep_dir"
+HTTP_LIMITS = {  # MLflow's own defaults retry a lost server for minutes; these cap one call near 30 s
+    "MLFLOW_HTTP_REQUEST_MAX_RETRIES": "2",
+    "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
+    "MLFLOW_HTTP_REQUEST_BACKOFF_JITTER": "0",
+    "MLFLOW_HTTP_REQUEST_TIMEOUT": "8",
+}
+PROBE_TIMEOUT_S = 4.0
+PROBE_ATTEMPTS = 2
+
+
+class TrackingError(RuntimeError):
+    """The tracking store cannot be used; says how to fix it or run without it."""
+
+
+def sweep_experiment_name(base: str, stage: str, sweep_dir: str) -> str:
+    return f"{base}/{stage}-sweep/{Path(sweep_dir).name}"
 
 
 def _flatten(d: Mapping, prefix: str = "") -> dict:
@@ -35,97 +68,210 @@ def _flatten(d: Mapping, prefix: str = "") -> dict:
     return out
 
 
+def _is_http(uri: str) -> bool:
+    return uri.startswith(("http://", "https://"))
+
+
+def probe(uri: str) -> None:
+    """Prove that the tracking server at `uri` answers HTTP at all (any status counts)."""
+    url = f"{uri.rstrip('/')}/api/2.0/mlflow/experiments/get-by-name?experiment_name=__probe__"
+    error = None
+    for _ in range(PROBE_ATTEMPTS):
+        try:
+            urllib.request.urlopen(url, timeout=PROBE_TIMEOUT_S).close()
+            return
+        except urllib.error.HTTPError:
+            return  # it answered (a 404 for the probe's name is fine)
+        except (urllib.error.URLError, OSError) as e:
+            error = getattr(e, "reason", e)
+            time.sleep(0.5)
+    raise TrackingError(
+        f"tracking server {uri} does not answer ({error}); it comes from MLFLOW_TRACKING_URI (or tracking.uri). "
+        "Start the server, unset MLFLOW_TRACKING_URI for the local sqlite store, or run with tracking.enabled=false"
+    )
+
+
+@contextlib.contextmanager
+def _sqlite_lock(uri: str) -> Iterator[None]:
+    """Serialise a process's first use of a sqlite store: MLflow creates its schema on first
+    use, and two processes doing it at once fail (duplicate column / alembic errors)."""
+    if not uri.startswith("sqlite:///"):
+        yield
+        return
+    import fcntl
+
+    db = Path(uri.removeprefix("sqlite:///"))
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 class Tracker:
     """Logs one stage run. With `enabled=False` every call is a no-op."""
 
     def __init__(self, uri: str, experiment: str, artifact_root: str, enabled: bool = True):
         self.uri, self.experiment, self.artifact_root, self.enabled = uri, experiment, artifact_root, enabled
-        self._mlflow = None
+        self._client = None
         self.run_id: str | None = None
+        self.lost: str | None = None  # why the store stopped answering mid-run
+        self.not_logged: list[str] = []
 
     @classmethod
     def from_config(cls, tracking) -> "Tracker":
         return cls(tracking.uri, tracking.experiment, tracking.artifact_root, tracking.enabled)
 
     def client(self):
-        """The configured `mlflow` module (imported on first use: it costs ~1 s)."""
-        if self._mlflow is None:
-            import mlflow
+        """The `MlflowClient` of this store (mlflow imported on first use: it costs ~1 s).
+        The first call proves the store works and creates a sqlite schema under a lock."""
+        if self._client is None:
+            for key, value in HTTP_LIMITS.items():
+                os.environ.setdefault(key, value)
+            if _is_http(self.uri):
+                probe(self.uri)
+            from mlflow.tracking import MlflowClient
 
-            if self.uri.startswith("sqlite:///"):
-                Path(self.uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-            mlflow.set_tracking_uri(self.uri)
-            self._mlflow = mlflow
-        return self._mlflow
+            try:
+                with _sqlite_lock(self.uri):
+                    client = MlflowClient(tracking_uri=self.uri)
+                    client.search_experiments(max_results=1)
+            except TrackingError:
+                raise
+            except Exception as e:  # noqa: BLE001 - the store's own error types vary by backend
+                raise TrackingError(
+                    f"tracking store {self.uri} cannot be used ({type(e).__name__}: {str(e)[:300]}); "
+                    "fix MLFLOW_TRACKING_URI (or tracking.uri), or run with tracking.enabled=false"
+                ) from None
+            self._client = client
+        return self._client
 
-    def experiment_id(self) -> str:
-        mlflow = self.client()
-        if os.environ.get("MLFLOW_EXPERIMENT_ID"):
-            return os.environ["MLFLOW_EXPERIMENT_ID"]
-        exp = mlflow.get_experiment_by_name(self.experiment)
+    def experiment_id(self, name: str | None = None) -> str:
+        name = name or self.experiment
+        client = self.client()
+        exp = client.get_experiment_by_name(name)
         if exp is not None:
             return exp.experiment_id
-        if self.uri.startswith(("http://", "https://")):
+        if _is_http(self.uri):
             artifact_location = None  # the server stores (proxies) artifacts: workers need no shared disk
         elif "://" in self.artifact_root:
             artifact_location = self.artifact_root
         else:
             artifact_location = Path(self.artifact_root).resolve().as_uri()
         try:
-            return mlflow.create_experiment(self.experiment, artifact_location=artifact_location)
+            return client.create_experiment(name, artifact_location=artifact_location)
         except Exception:  # noqa: BLE001 - created meanwhile by another process
-            exp = mlflow.get_experiment_by_name(self.experiment)
+            exp = client.get_experiment_by_name(name)
             if exp is None:
                 raise
             return exp.experiment_id
 
     def _sweep_parent(self, sweep_dir: str, stage: str) -> tuple[str, str] | None:
         """(experiment id, parent run id) of the sweep that owns `sweep_dir`, if tracked."""
-        from pipeline.sweep import SWEEP_TAG, sweep_experiment_name
-
-        mlflow = self.client()
-        exp = mlflow.get_experiment_by_name(sweep_experiment_name(self.experiment, stage, sweep_dir))
+        client = self.client()
+        exp = client.get_experiment_by_name(sweep_experiment_name(self.experiment, stage, sweep_dir))
         if exp is None:
             return None
-        runs = mlflow.search_runs(
-            experiment_ids=[exp.experiment_id], filter_string=f"tags.{SWEEP_TAG} = '{sweep_dir}'", output_format="list"
-        )
+        runs = client.search_runs([exp.experiment_id], filter_string=f"tags.{SWEEP_TAG} = '{sweep_dir}'")
         return (exp.experiment_id, runs[0].info.run_id) if runs else None
+
+    def start(self, name: str, tags: Mapping[str, str] | None = None, sweep_dir: str | None = None) -> str | None:
+        """Create the run (a child of the sweep's parent inside a sweep); fails before any work."""
+        if not self.enabled:
+            return None
+        try:
+            parent = os.environ.get(PARENT_RUN_ENV)
+            exp_id = os.environ.get("MLFLOW_EXPERIMENT_ID")
+            if not (parent and exp_id) and sweep_dir:
+                found = self._sweep_parent(sweep_dir, name)
+                exp_id, parent = found if found else (None, None)
+            exp_id = exp_id or self.experiment_id()
+            all_tags = dict(tags or {})
+            if parent:
+                all_tags["mlflow.parentRunId"] = parent
+            run = self.client().create_run(exp_id, run_name=name, tags=all_tags)
+        except TrackingError:
+            raise
+        except Exception as e:  # noqa: BLE001
+            raise TrackingError(
+                f"cannot open a run in {self.uri} ({type(e).__name__}: {str(e)[:300]}); "
+                "fix MLFLOW_TRACKING_URI (or tracking.uri), or run with tracking.enabled=false"
+            ) from None
+        self.run_id = run.info.run_id
+        return self.run_id
+
+    def end(self, status: str = "FINISHED") -> None:
+        if self.enabled and self.run_id:
+            self._call(f"run status {status}", lambda c: c.set_terminated(self.run_id, status=status))
 
     @contextlib.contextmanager
     def run(self, name: str, tags: Mapping[str, str] | None = None, sweep_dir: str | None = None) -> Iterator["Tracker"]:
-        """Open a run; `sweep_dir` (a multirun job's) makes it a child of that sweep's parent run."""
-        if not self.enabled:
+        """Open a run; `sweep_dir` (a multirun job's) makes it a child of that sweep's parent run.
+        Ends it FINISHED, FAILED on an exception, KILLED on Ctrl-C or SIGTERM."""
+        self.start(name, tags, sweep_dir)
+        status = "FAILED"
+        try:
             yield self
+            status = "FINISHED"
+        except (KeyboardInterrupt, Terminated):
+            status = "KILLED"
+            raise
+        finally:
+            self.end(status)
+            self.report_losses()
+
+    def _call(self, what: str, fn) -> None:
+        """Run one logging call; after the first failure, skip and remember the rest."""
+        if not (self.enabled and self.run_id):
             return
-        mlflow = self.client()
-        parent = os.environ.get(PARENT_RUN_ENV)
-        if parent or not sweep_dir:
-            exp_id = self.experiment_id()
-        else:
-            found = self._sweep_parent(sweep_dir, name)
-            exp_id, parent = found if found else (self.experiment_id(), None)
-        all_tags = dict(tags or {})
-        if parent:
-            all_tags["mlflow.parentRunId"] = parent
-        with mlflow.start_run(experiment_id=exp_id, run_name=name, tags=all_tags) as active:
-            self.run_id = active.info.run_id
-            yield self
+        if self.lost:
+            self.not_logged.append(what)
+            return
+        try:
+            fn(self.client())
+        except Exception as e:  # noqa: BLE001 - whatever the store raises, local outputs must survive
+            self.lost = f"{type(e).__name__}: {str(e)[:200]}"
+            self.not_logged.append(what)
+            log.warning("tracking: %s stopped answering (%s); the run goes on with local outputs only", self.uri, self.lost)
+
+    def report_losses(self) -> None:
+        if self.lost:
+            log.warning(
+                "tracking: not logged to %s for run %s: %s. Every local output is kept (metrics.json, figures, data).",
+                self.uri, self.run_id, "; ".join(self.not_logged),
+            )  # fmt: skip
 
     def log_params(self, params: Mapping) -> None:
-        if self.enabled:
-            flat = {k: ("" if v is None else v) for k, v in _flatten(params).items()}
-            self.client().log_params({k: str(v)[:6000] for k, v in flat.items()})
+        if not self.enabled:
+            return
+        from mlflow.entities import Param
+
+        flat = {k: ("" if v is None else v) for k, v in _flatten(params).items()}
+        items = [Param(k, str(v)[:6000]) for k, v in flat.items()]
+        for i in range(0, len(items), 100):
+            chunk = items[i : i + 100]
+            self._call(f"{len(chunk)} params", lambda c, chunk=chunk: c.log_batch(self.run_id, params=chunk))
 
     def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
-        if self.enabled:
-            numeric = {k: float(v) for k, v in metrics.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
-            self.client().log_metrics(numeric, step=step)
+        if not self.enabled:
+            return
+        from mlflow.entities import Metric
+
+        now_ms = int(time.time() * 1000)
+        numeric = {k: float(v) for k, v in metrics.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+        items = [Metric(k, v, now_ms, step or 0) for k, v in numeric.items()]
+        for i in range(0, len(items), 1000):
+            chunk = items[i : i + 1000]
+            label = f"metrics at step {step}" if step is not None else f"{len(chunk)} metrics"
+            self._call(label, lambda c, chunk=chunk: c.log_batch(self.run_id, metrics=chunk))
 
     def log_artifact(self, path: Path | str, artifact_path: str | None = None) -> None:
-        if self.enabled and Path(path).exists():
-            self.client().log_artifact(str(path), artifact_path=artifact_path)
+        if Path(path).exists():
+            where = f"{artifact_path}/" if artifact_path else ""
+            self._call(f"artifact {where}{Path(path).name}", lambda c: c.log_artifact(self.run_id, str(path), artifact_path))
 
-    def log_dict(self, d: Mapping, name: str) -> None:
-        if self.enabled:
-            self.client().log_text(json.dumps(d, indent=2, default=str), name)
+    def set_tags(self, tags: Mapping[str, str]) -> None:
+        for k, v in tags.items():
+            self._call(f"tag {k}", lambda c, k=k, v=v: c.set_tag(self.run_id, k, str(v)))

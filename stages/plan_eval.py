@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import asdict
 from pathlib import Path
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig
 
@@ -21,12 +20,11 @@ from pipeline.collect import episode_seeds, results_frame, run_episodes
 from pipeline.config import AppConfig
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
-from pipeline.io import claim_new
 from pipeline.planning.agents import build_planner
 from pipeline.planning.cost import TTCCost
-from pipeline.predictors.artifact import load_pair
+from pipeline.predictors.artifact import load_pair, read_manifest
 from pipeline.predictors.source import models_folder
-from pipeline.stage import stage_run
+from pipeline.stage import main_of, stage_run
 
 COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
 
@@ -95,13 +93,25 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
     return metrics, recorder.frame(), frames
 
 
+MODEL_FREE = ("noop", "brake", "idm", "oracle")  # planner kinds that load no predictors
+
+
+def _inputs(app: AppConfig) -> None:
+    if app.planner.kind not in MODEL_FREE and not app.predictor.source:
+        read_manifest(app.predictor.artifact)
+
+
+def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
+    return [("paths.experience_file", Path(app.paths.experience_file).parent)]
+
+
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg, extra_params={"planner": cfg.planner.name}) as sr:
+    with stage_run(cfg, extra_params={"planner": cfg.planner.name}, inputs=_inputs, outputs=_outputs) as sr:
         app = sr.cfg
         metrics, transitions, frames = evaluate(app, record=app.record)
         # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten
-        with claim_new(Path(app.paths.experience_file)) as claimed:
-            experience = write_buffer(transitions, claimed, config={"stage": "plan_eval", **asdict(app)})
+        config = {"stage": "plan_eval", **asdict(app)}
+        experience = write_buffer(transitions, Path(app.paths.experience_file), config=config, exclusive=True)
         metrics["experience"] = str(experience)
         if frames:
             from pipeline.reporting.animation import save_gif
@@ -110,15 +120,15 @@ def run(cfg: DictConfig) -> dict:
         return sr.finish(metrics)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="plan_eval")
-def main(cfg: DictConfig) -> None:
-    m = run(cfg)
-    print(
-        f"success {m['success_rate']:.0%} over {m['episodes']} episodes "
-        f"(crashes: " + ", ".join(f"{k} {m['crashes_' + k]}" for k in COLLISION_KINDS) + f"); "
+def _summary(m: dict) -> str:
+    crashes = ", ".join(f"{k} {m['crashes_' + k]}" for k in COLLISION_KINDS)
+    return (
+        f"success {m['success_rate']:.0%} over {m['episodes']} episodes (crashes: {crashes}); "
         f"decision p50 {m['decision_ms_p50']:.2f} ms, p99 {m['decision_ms_p99']:.2f} ms"
     )
 
+
+main = main_of("plan_eval", run, _summary)
 
 if __name__ == "__main__":
     main()

@@ -15,24 +15,40 @@ import copy
 import dataclasses
 from pathlib import Path
 
-import hydra
 from omegaconf import DictConfig
 
-from pipeline.data.buffer import BufferError, read_buffers
-from pipeline.io import claim_new
-from pipeline.predictors.artifact import load_pair
+from pipeline.config import AppConfig
+from pipeline.data.buffer import BufferError, check_buffer_file, read_buffers
+from pipeline.predictors.artifact import load_pair, read_manifest
 from pipeline.predictors.source import models_folder
-from pipeline.stage import stage_run
+from pipeline.stage import main_of, stage_run
 from stages.plan_eval import evaluate
-from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, save_artifacts, save_figures
+from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, log_pair, save_artifacts, save_figures
+
+
+def experience_files(app: AppConfig) -> list[Path]:
+    files = sorted(Path(app.paths.experience_dir).glob("*.parquet"))
+    if not files:
+        raise BufferError(f"{app.paths.experience_dir}: no experience buffers (they are written by the `plan_eval` stage)")
+    return files
+
+
+def _inputs(app: AppConfig) -> None:
+    check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect")
+    for path in experience_files(app):
+        check_buffer_file(path, made_by="plan_eval")
+    if not app.predictor.source:
+        read_manifest(app.predictor.artifact)
+
+
+def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
+    return [("retrain.artifact", Path(app.retrain.artifact).parent)]
 
 
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg) as sr:
+    with stage_run(cfg, inputs=_inputs, outputs=_outputs) as sr:
         app = sr.cfg
-        experience = sorted(Path(app.paths.experience_dir).glob("*.parquet"))
-        if not experience:
-            raise BufferError(f"{app.paths.experience_dir}: no experience buffers (they are written by the `plan_eval` stage)")
+        experience = experience_files(app)
         old_dir = models_folder(app.predictor, app.paths, app.tracking)
         old = dict(zip(AGENTS, load_pair(old_dir, window=app.window, kind=app.predictor.kind)))
         merged = read_buffers([Path(app.paths.warmup_buffer), *experience])
@@ -49,8 +65,9 @@ def run(cfg: DictConfig) -> dict:
         for agent, pred in old.items():
             metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix="before_"))
         # a new folder (name-2, name-3... if taken): never the model a finished run used
-        with claim_new(Path(rt.artifact), directory=True) as new_dir:
-            save_artifacts(preds, new_dir, {"retrained_from": str(old_dir), "experience_files": len(experience)})
+        meta = {"retrained_from": str(old_dir), "experience_files": len(experience)}
+        new_dir = save_artifacts(preds, Path(rt.artifact), meta, metrics, exclusive=True)
+        log_pair(sr, new_dir)
         save_figures(sr, preds, histories, val_windows, tag="_retrained")
 
         eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)
@@ -69,20 +86,21 @@ def run(cfg: DictConfig) -> dict:
             }
         )
         for key in ("cav_pos_rmse_1step_m", "hdv_pos_rmse_1step_m", "cav_pos_err_10step_m", "hdv_pos_err_10step_m"):
-            metrics[f"change_{key}"] = metrics[f"after_{key}"] - metrics[f"before_{key}"]
+            before_value, after_value = metrics[f"before_{key}"], metrics[f"after_{key}"]
+            metrics[f"change_{key}"] = None if before_value is None or after_value is None else after_value - before_value
         return sr.finish(metrics)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="retrain")
-def main(cfg: DictConfig) -> None:
-    m = run(cfg)
-    print(
+def _summary(m: dict) -> str:
+    return (
         f"retrained on {m['merged_episodes']} episodes -> {m['artifact_after']}; "
         f"CAV 1-step RMSE {m['before_cav_pos_rmse_1step_m']:.4f} -> {m['after_cav_pos_rmse_1step_m']:.4f} m, "
         f"HDV {m['before_hdv_pos_rmse_1step_m']:.4f} -> {m['after_hdv_pos_rmse_1step_m']:.4f} m; "
         f"success {m['success_rate_before']:.0%} -> {m['success_rate_after']:.0%} on the same {m['eval_episodes']} seeds"
     )
 
+
+main = main_of("retrain", run, _summary)
 
 if __name__ == "__main__":
     main()

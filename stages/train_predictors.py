@@ -12,21 +12,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import hydra
 import numpy as np
 import pandas as pd
 import torch
 from omegaconf import DictConfig
 
 from pipeline.config import AppConfig
-from pipeline.data.buffer import read_buffer
+from pipeline.data.buffer import check_buffer_file, read_buffer
 from pipeline.data.windows import Windows, build_windows, split_by_episode
-from pipeline.predictors.artifact import save_predictor
+from pipeline.predictors.artifact import MANIFEST, save_pair
 from pipeline.predictors.evaluate import position_rmse_1step_m, rollout_position_error_m
 from pipeline.predictors.predictor import Predictor
 from pipeline.predictors.trainer import History, normalised_mse, train_predictor
 from pipeline.reporting.plots import prediction_examples, training_curves
-from pipeline.stage import StageRun, stage_run
+from pipeline.stage import StageRun, main_of, non_finite_metrics, stage_run
 
 AGENTS = ("cav", "hdv")
 ROLLOUT_STEPS = 10
@@ -89,7 +88,8 @@ def evaluate_agent(pred: Predictor, frame: pd.DataFrame, window: int, agent: str
     return {
         f"{prefix}{agent}_val_mse": normalised_mse(pred, one),
         f"{prefix}{agent}_pos_rmse_1step_m": position_rmse_1step_m(pred, one),
-        f"{prefix}{agent}_pos_err_{ROLLOUT_STEPS}step_m": rollout_position_error_m(pred, ten) if len(ten) else float("nan"),
+        # None: no validation episode is long enough for a 10-step rollout
+        f"{prefix}{agent}_pos_err_{ROLLOUT_STEPS}step_m": rollout_position_error_m(pred, ten) if len(ten) else None,
     }
 
 
@@ -101,32 +101,49 @@ def save_figures(sr: StageRun, preds, histories, val_windows, tag: str = "") -> 
         sr.tracker.log_artifact(path, "figures")
 
 
-def save_artifacts(preds: dict[str, Predictor], folder: Path, meta: dict) -> dict[str, Path]:
-    return {agent: save_predictor(pred, folder / f"{agent}.pt", meta={**meta, "agent": agent}) for agent, pred in preds.items()}
+def save_artifacts(preds: dict[str, Predictor], folder: Path, meta: dict, metrics: dict, *, exclusive: bool = False) -> Path:
+    """Publish the pair (one folder, one step); refused if a metric is not finite (the model
+    did not train to numbers). Returns the folder written."""
+    bad = non_finite_metrics(metrics)
+    if bad:
+        raise ValueError(f"{folder}: not published, non-finite (NaN or inf) validation metrics {bad}")
+    return save_pair(preds, folder, meta, exclusive=exclusive)
+
+
+def log_pair(sr: StageRun, folder: Path) -> None:
+    for name in ("cav.pt", "hdv.pt", MANIFEST):
+        sr.tracker.log_artifact(folder / name, "model")
+
+
+def _inputs(app: AppConfig) -> None:
+    check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect")
+
+
+def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
+    return [("predictor.artifact", Path(app.predictor.artifact).parent)]
 
 
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg) as sr:
+    with stage_run(cfg, inputs=_inputs, outputs=_outputs) as sr:
         app = sr.cfg
         frame = read_buffer(app.paths.warmup_buffer, made_by="warmup_collect")
         preds, histories, metrics, val_windows, _ = fit_agents(sr, frame)
-        folder = Path(app.predictor.artifact)
-        paths = save_artifacts(preds, folder, {"buffer": app.paths.warmup_buffer, "seed": app.seed})
-        for path in paths.values():
-            sr.tracker.log_artifact(path, "model")
+        folder = save_artifacts(preds, Path(app.predictor.artifact), {"buffer": app.paths.warmup_buffer, "seed": app.seed}, metrics)
+        log_pair(sr, folder)
         save_figures(sr, preds, histories, val_windows)
         metrics.update({"predictor": app.predictor.kind, "artifact": str(folder), "mlflow_run_id": sr.tracker.run_id or ""})
         return sr.finish(metrics)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="train_predictors")
-def main(cfg: DictConfig) -> None:
-    m = run(cfg)
-    print(
+def _summary(m: dict) -> str:
+    drift = " ".join(f"{a.upper()} {m[f'{a}_pos_err_10step_m']:.3f} m" for a in AGENTS if m[f"{a}_pos_err_10step_m"] is not None)
+    return (
         f"{m['predictor']}: CAV 1-step RMSE {m['cav_pos_rmse_1step_m']:.4f} m, HDV {m['hdv_pos_rmse_1step_m']:.4f} m; "
-        f"10-step drift CAV {m['cav_pos_err_10step_m']:.3f} m, HDV {m['hdv_pos_err_10step_m']:.3f} m -> {m['artifact']}"
+        f"10-step drift {drift or 'n/a'} -> {m['artifact']}"
     )
 
+
+main = main_of("train_predictors", run, _summary)
 
 if __name__ == "__main__":
     main()

@@ -8,18 +8,21 @@ from __future__ import annotations
 from dataclasses import asdict
 from pathlib import Path
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig
 
 from pipeline.collect import WARMUP_SEED_OFFSET, RandomPolicy, episode_seeds, run_episodes
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
-from pipeline.stage import stage_run
+from pipeline.stage import main_of, stage_run
+
+
+def _outputs(app) -> list[tuple[str, Path]]:
+    return [("paths.warmup_buffer", Path(app.paths.warmup_buffer).parent)]
 
 
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg) as sr:
+    with stage_run(cfg, outputs=_outputs) as sr:
         app = sr.cfg
         rng = np.random.default_rng(app.seed)
         recorder = EpisodeRecorder()
@@ -47,11 +50,7 @@ def run(cfg: DictConfig) -> dict:
         )
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="warmup_collect")
-def main(cfg: DictConfig) -> None:
-    metrics = run(cfg)
-    print(f"warm-up buffer: {metrics['buffer']} ({metrics['transitions_cav']} CAV transitions)")
-
+main = main_of("warmup_collect", run, lambda m: f"warm-up buffer: {m['buffer']} ({m['transitions_cav']} CAV transitions)")
 
 if __name__ == "__main__":
     main()

@@ -22,9 +22,10 @@ R_CAV (X_t, A_t, X_t+1) and R_HDV (X_t, X_t+1) windows are built from consecutiv
 one (episode, vehicle_id) by `pipeline.data.windows`. The parquet metadata records the
 config that made the file (`pipeline.config`, JSON) and the schema version.
 
-Writes are atomic (temporary file in the same folder, then rename): an interrupted stage
-never leaves a partial buffer. Reading a missing, truncated or wrong-schema file raises
-`BufferError` naming the file and the problem.
+Writes are atomic (`pipeline.io.publish`: temporary file in the same folder, then one rename):
+an interrupted stage never leaves a partial buffer. Reading a missing, truncated, empty or
+wrong-schema file, or one with non-finite numbers, raises `BufferError` naming the file and
+the problem; writing non-finite numbers is refused the same way.
 """
 
 from __future__ import annotations
@@ -36,7 +37,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pipeline.io import atomic_path
+import numpy as np
+
+from pipeline.io import publish
 
 SCHEMA_VERSION = "1"
 
@@ -63,6 +66,7 @@ SCHEMA = pa.schema(
     ]
 )
 COLUMNS = tuple(SCHEMA.names)
+FLOAT_COLUMNS = tuple(f.name for f in SCHEMA if pa.types.is_floating(f.type))
 
 
 class BufferError(RuntimeError):
@@ -86,6 +90,19 @@ def _check_schema(schema: pa.Schema, path: Path) -> None:
         raise BufferError(f"{path}: unexpected column(s) {extra}")
 
 
+def _check_finite(table: pa.Table, path: Path, verb: str) -> None:
+    """Refuse NaN, infinite or null values in any float column, naming the column and the count."""
+    bad = {}
+    for name in FLOAT_COLUMNS:
+        values = table[name].to_numpy()  # nulls come back as NaN
+        count = int((~np.isfinite(values)).sum())
+        if count:
+            bad[name] = count
+    if bad:
+        detail = ", ".join(f"{name}: {count} of {table.num_rows} rows" for name, count in bad.items())
+        raise BufferError(f"{path}: {verb}, non-finite values (NaN or inf) in {detail}")
+
+
 def to_table(df: pd.DataFrame, config: dict | None = None, *, path: Path | str = "<table>") -> pa.Table:
     """The DataFrame as an Arrow table in the schema (column order fixed), with metadata."""
     path = Path(path)
@@ -99,6 +116,7 @@ def to_table(df: pd.DataFrame, config: dict | None = None, *, path: Path | str =
         table = pa.Table.from_pandas(df[list(COLUMNS)], schema=SCHEMA, preserve_index=False)
     except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError) as e:
         raise BufferError(f"{path}: cannot write, a column does not fit the schema: {e}") from None
+    _check_finite(table, path, "cannot write")
     meta = {
         b"pipeline.schema_version": SCHEMA_VERSION.encode(),
         b"pipeline.config": json.dumps(config or {}, default=str).encode(),
@@ -106,20 +124,21 @@ def to_table(df: pd.DataFrame, config: dict | None = None, *, path: Path | str =
     return table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
 
 
-def write_buffer(df: pd.DataFrame, path: Path | str, config: dict | None = None) -> Path:
-    """Write transitions atomically; `config` (JSON-able) goes into the file's metadata."""
+def write_buffer(df: pd.DataFrame, path: Path | str, config: dict | None = None, *, exclusive: bool = False) -> Path:
+    """Write transitions atomically; `config` (JSON-able) goes into the file's metadata.
+    `exclusive`: never overwrite, take `name-2.parquet`, `name-3.parquet`... instead.
+    Returns the path written."""
     path = Path(path)
     table = to_table(df, config, path=path)
-    with atomic_path(path) as tmp:
-        pq.write_table(table, tmp)
-    return path
+    with publish(path, exclusive=exclusive) as out:
+        pq.write_table(table, out.tmp)
+    return out.path
 
 
 def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.DataFrame:
     """Read and check a buffer file. `made_by` names the stage to run if the file is missing."""
     path = Path(path)
-    if not path.is_file():
-        raise BufferError(f"{path}: no such buffer file (it is written by the `{made_by}` stage)")
+    check_buffer_file(path, made_by=made_by)
     try:
         table = pq.read_table(path)
     except (pa.ArrowException, OSError) as e:
@@ -128,7 +147,22 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
     version = (table.schema.metadata or {}).get(b"pipeline.schema_version", b"").decode()
     if version != SCHEMA_VERSION:
         raise BufferError(f"{path}: schema version {version or 'absent'!r}, expected {SCHEMA_VERSION!r}")
+    if table.num_rows == 0:
+        raise BufferError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
+    _check_finite(table, path, "refused")
     return table.to_pandas()
+
+
+def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect") -> Path:
+    """Cheap checks before any work: the buffer exists, is a file, and is not empty."""
+    path = Path(path)
+    if path.is_dir():
+        raise BufferError(f"{path}: is a folder, expected a parquet buffer file (written by the `{made_by}` stage)")
+    if not path.exists():
+        raise BufferError(f"{path}: no such buffer file (it is written by the `{made_by}` stage)")
+    if path.stat().st_size == 0:
+        raise BufferError(f"{path}: is an empty (0-byte) file, not a parquet buffer; rerun the `{made_by}` stage")
+    return path
 
 
 def buffer_config(path: Path | str) -> dict:

@@ -1,22 +1,34 @@
 """Predictor artifacts: weights plus everything needed to rebuild and check them.
 
-Saved with `torch.save` (atomically: temporary file, then rename) as a dict of plain
-values and tensors, so loading works with `torch.load(..., weights_only=True)`. Loading
-checks the artifact against what the caller expects (agent, window, features) and refuses
-a mismatch with an `ArtifactError` naming the file and the field.
+Each predictor is saved with `torch.save` as a dict of plain values and tensors, so loading
+works with `torch.load(..., weights_only=True)`. Loading checks the artifact against what the
+caller expects (agent, window, features) and refuses a mismatch with an `ArtifactError` naming
+the file and the field.
+
+The pair f_CAV / f_HDV is one unit: a folder holding `cav.pt`, `hdv.pt` and `manifest.json`
+(the pair's id and each file's SHA-256), published in one step (`pipeline.io.publish`), so a
+reader sees the old pair or the new pair, never a mix. `load_pair` refuses a folder whose files
+do not match its manifest, naming both files. Weights or normalisation that are not finite are
+never saved, and refused on load.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import secrets
 from pathlib import Path
 
 import torch
 
-from pipeline.io import atomic_path
+from pipeline.io import publish
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim import CONTROL_FEATURES, STATE_FEATURES
 
 FORMAT = "crash-avoidance-predictor/1"
+PAIR_FORMAT = "crash-avoidance-predictor-pair/1"
+AGENTS = ("cav", "hdv")
+MANIFEST = "manifest.json"
 
 
 class ArtifactError(RuntimeError):
@@ -27,9 +39,15 @@ def _features(agent: str) -> list[str]:
     return list(STATE_FEATURES) + (list(CONTROL_FEATURES) if agent == "cav" else [])
 
 
-def save_predictor(pred: Predictor, path: Path | str, meta: dict | None = None) -> Path:
-    path = Path(path)
-    payload = {
+def _non_finite(state_dict: dict) -> list[str]:
+    return [k for k, v in state_dict.items() if torch.is_tensor(v) and v.is_floating_point() and not torch.isfinite(v).all()]
+
+
+def _payload(pred: Predictor, meta: dict | None) -> dict:
+    bad = _non_finite(pred.state_dict())
+    if bad:
+        raise ArtifactError(f"{pred.agent} predictor: non-finite (NaN or inf) values in {bad}; refusing to save it")
+    return {
         "format": FORMAT,
         "kind": pred.kind,
         "agent": pred.agent,
@@ -40,9 +58,33 @@ def save_predictor(pred: Predictor, path: Path | str, meta: dict | None = None) 
         "state_dict": {k: v.detach().clone() for k, v in pred.state_dict().items()},
         "meta": {k: v for k, v in (meta or {}).items() if isinstance(v, (str, int, float, bool))},
     }
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
-    return path
+
+
+def save_predictor(pred: Predictor, path: Path | str, meta: dict | None = None) -> Path:
+    """One predictor to one file (atomically). Pipelines save pairs with `save_pair`."""
+    payload = _payload(pred, meta)
+    with publish(path) as out:
+        torch.save(payload, out.tmp)
+    return out.path
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def save_pair(preds: dict[str, Predictor], folder: Path | str, meta: dict | None = None, *, exclusive: bool = False) -> Path:
+    """Publish f_CAV and f_HDV with their manifest as one folder; returns the folder.
+    `exclusive`: never replace an existing folder, take `folder-2`, `folder-3`... instead."""
+    pair_id = secrets.token_hex(8)
+    payloads = {agent: _payload(preds[agent], {**(meta or {}), "agent": agent, "pair_id": pair_id}) for agent in AGENTS}
+    with publish(folder, directory=True, exclusive=exclusive) as out:
+        files = {}
+        for agent, payload in payloads.items():
+            torch.save(payload, out.tmp / f"{agent}.pt")
+            files[f"{agent}.pt"] = _sha256(out.tmp / f"{agent}.pt")
+        manifest = {"format": PAIR_FORMAT, "pair_id": pair_id, "kind": preds["cav"].kind, "window": preds["cav"].window, "files": files}
+        (out.tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True))
+    return out.path
 
 
 def load_predictor(
@@ -74,6 +116,9 @@ def load_predictor(
                 f"{path}: artifact {key} is {payload.get(key)!r} but {value!r} is expected here; "
                 f"retrain with the current config (stage `{made_by}`)"
             )
+    bad = _non_finite(payload.get("state_dict", {}))
+    if bad:
+        raise ArtifactError(f"{path}: non-finite (NaN or inf) values in {bad}; retrain (stage `{made_by}`)")
     pred = Predictor(payload["kind"], payload["agent"], payload["window"], payload["hidden"])
     try:
         pred.load_state_dict(payload["state_dict"])
@@ -84,10 +129,37 @@ def load_predictor(
     return pred
 
 
-def load_pair(folder: Path | str, *, window: int, kind: str | None = None) -> tuple[Predictor, Predictor]:
-    """(f_CAV, f_HDV) from a folder holding cav.pt and hdv.pt."""
+def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict:
+    """The pair's manifest; refuses a folder that is missing, not a folder, or has none."""
     folder = Path(folder)
-    return (
-        load_predictor(folder / "cav.pt", agent="cav", window=window, kind=kind),
-        load_predictor(folder / "hdv.pt", agent="hdv", window=window, kind=kind),
-    )
+    if not folder.exists():
+        raise ArtifactError(f"{folder}: no such model folder (it is written by the `{made_by}` stage)")
+    if not folder.is_dir():
+        raise ArtifactError(f"{folder}: is a file, expected a model folder holding cav.pt, hdv.pt and {MANIFEST}")
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise ArtifactError(f"{path}: missing; {folder} is not a published model pair (rerun the `{made_by}` stage)")
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ArtifactError(f"{path}: not a readable manifest: {e}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != PAIR_FORMAT:
+        raise ArtifactError(f"{path}: not a {PAIR_FORMAT} manifest")
+    return manifest
+
+
+def load_pair(folder: Path | str, *, window: int, kind: str | None = None) -> tuple[Predictor, Predictor]:
+    """(f_CAV, f_HDV) from a published pair folder; refuses files that are not its pair."""
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    files = [folder / f"{agent}.pt" for agent in AGENTS]
+    changed = [p.name for p in files if p.is_file() and _sha256(p) != manifest["files"].get(p.name)]
+    preds = tuple(load_predictor(p, agent=agent, window=window, kind=kind) for p, agent in zip(files, AGENTS))
+    ids = [pred.meta.get("pair_id") for pred in preds]
+    if changed or ids[0] != ids[1] or ids[0] != manifest.get("pair_id"):
+        raise ArtifactError(
+            f"{files[0]} and {files[1]} are not one published pair (pair ids {ids[0]!r} and {ids[1]!r}, "
+            f"manifest {manifest.get('pair_id')!r}; changed since publishing: {changed or 'none'}); "
+            "retrain, or restore both files together"
+        )
+    return preds

@@ -12,14 +12,7 @@ import numpy as np  # noqa: E402
 
 from pipeline.data.windows import Windows  # noqa: E402
 from pipeline.predictors.predictor import Predictor  # noqa: E402
-
-
-def _save(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+from pipeline.reporting.figures import save_figure  # noqa: E402
 
 
 def training_curves(histories: dict, path: Path, title: str = "") -> Path:
@@ -37,7 +30,7 @@ def training_curves(histories: dict, path: Path, title: str = "") -> Path:
         ax.set_ylabel("MSE (normalised next-state delta)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def prediction_examples(preds: dict, windows: dict, path: Path, rng: np.random.Generator, k: int = 5) -> Path:
@@ -64,4 +57,4 @@ def prediction_examples(preds: dict, windows: dict, path: Path, rng: np.random.G
             ax.set_xlabel("step (0 = now)")
             ax.set_ylabel(f"{name} - {name}_t [m]")
             ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from pipeline.reporting.figures import save_figure  # noqa: E402
 from pipeline.reporting.paper import DECISION_MS, SUCCESS_RANGES  # noqa: E402
 
 CELL_KEYS = ["speed", "n", "h"]
@@ -53,10 +54,7 @@ def heatmaps(table: pd.DataFrame, path: Path) -> Path:
         ax.set_xlabel("planning horizon h [steps]")
         ax.set_ylabel("trajectories n")
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="success rate")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, tight=False, bbox_inches="tight")
 
 
 def lines(table: pd.DataFrame, path: Path) -> Path:
@@ -76,10 +74,7 @@ def lines(table: pd.DataFrame, path: Path) -> Path:
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_ylabel("success rate")
     axes[0, -1].legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def markdown(table: pd.DataFrame) -> str:

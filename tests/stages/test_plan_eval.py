@@ -100,8 +100,8 @@ def test_oracle_runs_without_model_artifacts(tiny):
 
 
 def test_missing_model_artifact_names_the_path_and_the_stage(tiny, tmp_path):
-    expected = tmp_path / "outputs" / "models" / "linreg" / "cav.pt"
-    with pytest.raises(ArtifactError, match=r"train_predictors") as info:
+    expected = tmp_path / "outputs" / "models" / "linreg"  # the pair's folder: the unit that is published
+    with pytest.raises(ArtifactError, match=r"no such model folder.*train_predictors") as info:
         plan_eval.run(tiny("plan_eval", "episodes=1", "n=5", "h=2"))
     assert str(expected) in str(info.value)
     assert not (tmp_path / "run" / "metrics.json").exists()

@@ -1,0 +1,12 @@
+"""Errors shared across layers: each names the key or file at fault, so a stage can print it
+as one line. `Terminated` is what SIGTERM raises inside a stage (see `pipeline.stage.main_of`)."""
+
+from __future__ import annotations
+
+
+class StageInputError(RuntimeError):
+    """An input or output of a stage is missing, of the wrong type, empty or not writable."""
+
+
+class Terminated(BaseException):
+    """SIGTERM (e.g. Slurm preemption) arrived: unwind like Ctrl-C so runs and files close."""
