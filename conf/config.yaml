@@ -29,9 +29,9 @@ warmup:
 
 hydra:
   run:
-    dir: ${paths.output_dir}/runs/${stage}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${paths.output_dir}/runs/${stage}/${now:%Y-%m-%d_%H-%M-%S}_${run_tag:}   # unique even within one second
   sweep:
-    dir: ${paths.output_dir}/multirun/${stage}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${paths.output_dir}/multirun/${stage}/${now:%Y-%m-%d_%H-%M-%S}_${run_tag:}
     subdir: ${hydra.job.num}
   job:
     chdir: false

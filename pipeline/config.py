@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -28,6 +29,10 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("repo"):
         OmegaConf.register_new_resolver("repo", lambda: str(REPO_ROOT))
+    if not OmegaConf.has_resolver("run_tag"):
+        # a random tag, drawn once per run (cached like Hydra's `now`, and copied to sweep jobs):
+        # two runs started in the same second never share a run or sweep folder
+        OmegaConf.register_new_resolver("run_tag", lambda: secrets.token_hex(3), use_cache=True)
 
 
 _register_resolvers()

@@ -105,9 +105,11 @@ def stage_run(
     app = validate(cfg)
     if inputs is not None:
         inputs(app)
+    tracker = Tracker.from_config(app.tracking)
+    if tracker.enabled:
+        tracker.client()  # an unusable tracking store fails here, in seconds, before any folder is made
     run_dir = Path(app.paths.run_dir)
     check_outputs([("paths.run_dir", run_dir), *(outputs(app) if outputs else [])])
-    tracker = Tracker.from_config(app.tracking)
     with tracker.run(name=app.stage, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
         tracker.log_params(params_of(app, extra_params))
         resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))

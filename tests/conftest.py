@@ -1,5 +1,11 @@
+import contextlib
 import os
+import signal
 import socket
+import subprocess
+import sys
+import time
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -49,3 +55,47 @@ def trained(tiny, tmp_path):
     warmup_collect.run(tiny("warmup_collect", "episodes=4", run="warm"))
     train_predictors.run(tiny("train_predictors", "predictor.epochs=2", run="train"))
     return tmp_path
+
+
+@contextlib.contextmanager
+def mlflow_server_at(folder: Path):
+    """A real `mlflow server` on a free loopback port, its store and log inside `folder`; yields
+    (url, stop(signal)). A failed start raises with the server's own output; the server and its
+    workers are stopped whatever happens."""
+    folder.mkdir(parents=True, exist_ok=True)
+    port = free_port()
+    log_path = folder / "server.log"
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "mlflow", "server", "--host", "127.0.0.1", "--port", str(port),
+             "--backend-store-uri", f"sqlite:///{folder}/mlflow.db", "--artifacts-destination", str(folder / "artifacts"),
+             "--workers", "1"],  # fmt: skip
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env={k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")},
+            start_new_session=True,  # its own process group: the server's workers are stopped with it
+        )
+    url = f"http://127.0.0.1:{port}"
+
+    def stop(sig=signal.SIGTERM) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+    try:
+        deadline = time.time() + 90
+        while True:
+            try:
+                urllib.request.urlopen(f"{url}/health", timeout=2).close()
+                break
+            except OSError:
+                if proc.poll() is not None or time.time() > deadline:
+                    raise RuntimeError(f"mlflow server did not start (exit {proc.poll()}):\n{log_path.read_text()[-3000:]}")
+                time.sleep(0.5)
+        yield url, stop
+    finally:
+        stop()

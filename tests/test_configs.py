@@ -57,8 +57,36 @@ def test_misspelt_key_fails_at_composition_naming_it(tiny):
 
 
 def test_wrong_type_names_the_key(tiny):
-    with pytest.raises(Exception, match="n"):
+    with pytest.raises(Exception, match=r"\bn\b.*many|many.*\bn\b"):
         validate(tiny("train_predictors", "n=many"))
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("+spead=20", r"^spead: unknown key .*did you mean `speed`"),
+        ("+scenario.bogus=1", r"^scenario\.bogus: unknown key \(not in the ScenarioConfig schema\)"),
+        ("+predictor.hiden=3", r"^predictor\.hiden: unknown key .*did you mean `predictor\.hidden`"),
+    ],
+)
+def test_keys_added_with_plus_are_refused_too(tiny, override, message):
+    with pytest.raises(ConfigError, match=message):
+        validate(tiny("plan_eval", override))
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("planner.cost.lambda=inf", r"planner\.cost\.lambda"),
+        ("warmup.speeds=[15,inf]", r"warmup\.speeds\[1\]"),
+        ("predictor.weight_decay=nan", r"predictor\.weight_decay"),
+        ("planner.cem_alpha=nan", r"planner\.cem_alpha"),
+    ],
+)
+def test_every_number_must_be_finite(tiny, override, key):
+    """Refused naming the key: by the finiteness check, or first by a range check that NaN fails."""
+    with pytest.raises(ConfigError, match=rf"^{key}: .*(finite number, got inf|got nan)"):
+        validate(tiny("plan_eval", override))
 
 
 def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):

@@ -13,10 +13,6 @@ from tests.conftest import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 
-
-
-
-
 # Ray turns 127.0.0.1 into the machine's interface address unless told it is a single-host
 # cluster; this keeps every connection of the test cluster on the loopback interface.
 LOOPBACK_RAY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token"}
@@ -47,23 +43,40 @@ def child_runs(tmp_path: Path):
     return parents, runs[runs["tags.mlflow.parentRunId"].notna()]
 
 
+def _ray(args: list[str], env: dict, timeout_s: float) -> subprocess.CompletedProcess:
+    proc = subprocess.run(["ray", *args], env=env, capture_output=True, text=True, timeout=timeout_s)
+    if proc.returncode != 0:
+        raise RuntimeError(f"`ray {' '.join(args)}` exited {proc.returncode}:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
+    return proc
+
+
 @pytest.fixture
 def ray_head():
+    """A loopback Ray head that owns everything it needs: its HOME (so the auth token that
+    RAY_AUTH_MODE=token requires is made here, not taken from the machine), temp dir and port.
+    Stopped and removed whatever happens; a failed start shows Ray's own output."""
     pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's unix socket paths have a length limit
+    home = temp / "home"
+    home.mkdir()
+    env = clean_env(HOME=str(home))
     port = free_port()
-    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's unix socket paths have a length limit
-    env = clean_env()
-    start = ["ray", "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
-             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"]  # fmt: skip
-    subprocess.run(start, check=True, env=env, capture_output=True, timeout=180)
-    yield f"127.0.0.1:{port}"
-    subprocess.run(["ray", "stop", "--force"], env=env, capture_output=True, timeout=120)
-    shutil.rmtree(temp, ignore_errors=True)
+    start = ["start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
+             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp / 'ray'}"]  # fmt: skip
+    try:
+        _ray(["get-auth-token", "--generate"], env, 60)
+        assert (home / ".ray" / "auth_token").is_file()
+        _ray(start, env, 180)
+        yield f"127.0.0.1:{port}", env
+    finally:
+        subprocess.run(["ray", "stop", "--force"], env=env, capture_output=True, timeout=120)
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 def test_sweep_on_a_ray_cluster_by_its_address(trained, ray_head):
     tmp_path = trained
-    proc = sweep(tmp_path, ["hydra/launcher=ray", f"hydra.launcher.ray.init.address={ray_head}"], clean_env())
+    address, env = ray_head
+    proc = sweep(tmp_path, ["hydra/launcher=ray", f"hydra.launcher.ray.init.address={address}"], env)
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert "Ray Launcher is launching 4 jobs" in proc.stdout + proc.stderr
     parents, children = child_runs(tmp_path)

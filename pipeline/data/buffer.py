@@ -147,14 +147,12 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
     version = (table.schema.metadata or {}).get(b"pipeline.schema_version", b"").decode()
     if version != SCHEMA_VERSION:
         raise BufferError(f"{path}: schema version {version or 'absent'!r}, expected {SCHEMA_VERSION!r}")
-    if table.num_rows == 0:
-        raise BufferError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
     _check_finite(table, path, "refused")
     return table.to_pandas()
 
 
 def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect") -> Path:
-    """Cheap checks before any work: the buffer exists, is a file, and is not empty."""
+    """Cheap checks before any work: the buffer exists, is a file, is parquet, has rows."""
     path = Path(path)
     if path.is_dir():
         raise BufferError(f"{path}: is a folder, expected a parquet buffer file (written by the `{made_by}` stage)")
@@ -162,6 +160,12 @@ def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect") -> P
         raise BufferError(f"{path}: no such buffer file (it is written by the `{made_by}` stage)")
     if path.stat().st_size == 0:
         raise BufferError(f"{path}: is an empty (0-byte) file, not a parquet buffer; rerun the `{made_by}` stage")
+    try:
+        rows = pq.read_metadata(path).num_rows
+    except (pa.ArrowException, OSError) as e:
+        raise BufferError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
+    if rows == 0:
+        raise BufferError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
     return path
 
 
