@@ -1,6 +1,8 @@
 # The pipeline: warm-up -> predictors -> planning -> retraining -> evaluation of the retrained model.
 # `dvc repro` runs what changed; params are read from the Hydra configs in conf/.
 # Every stage writes under data/ and outputs/dvc/ (its Hydra run dir holds metrics.json and figures).
+# Deps list every code path a stage runs and params every key it reads, so a change anywhere
+# a stage's result depends on reruns it (and a planner-only change leaves the first two cached).
 stages:
   warmup_collect:
     cmd: python -m stages.warmup_collect hydra.run.dir=outputs/dvc/warmup_collect
@@ -9,12 +11,19 @@ stages:
       - pipeline/sim
       - pipeline/data
       - pipeline/collect.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io.py
+      - pipeline/stage.py
+      - pipeline/tracking.py
     params:
       - conf/config.yaml:
           - seed
           - warmup
       - conf/warmup_collect.yaml:
           - episodes
+      - conf/scenario/mixed.yaml:
     outs:
       - data/warmup.parquet
     metrics:
@@ -27,6 +36,14 @@ stages:
       - stages/train_predictors.py
       - pipeline/predictors
       - pipeline/data
+      - pipeline/reporting
+      - pipeline/sim
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io.py
+      - pipeline/stage.py
+      - pipeline/tracking.py
       - data/warmup.parquet
     params:
       - conf/config.yaml:
@@ -52,6 +69,15 @@ stages:
       - stages/plan_eval.py
       - pipeline/planning
       - pipeline/sim
+      - pipeline/predictors
+      - pipeline/data
+      - pipeline/collect.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io.py
+      - pipeline/stage.py
+      - pipeline/tracking.py
       - outputs/models/linreg
     params:
       - conf/config.yaml:
@@ -75,7 +101,19 @@ stages:
     deps:
       - stages/retrain.py
       - stages/train_predictors.py
+      - stages/plan_eval.py
       - pipeline/predictors
+      - pipeline/planning
+      - pipeline/sim
+      - pipeline/data
+      - pipeline/reporting
+      - pipeline/collect.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io.py
+      - pipeline/stage.py
+      - pipeline/tracking.py
       - data/warmup.parquet
       - data/dvc-experience/plan_eval.parquet
       - outputs/models/linreg
@@ -86,8 +124,12 @@ stages:
           - h
           - seed
           - window
+          - episodes
       - conf/retrain.yaml:
           - retrain
+      - conf/predictor/linreg.yaml:
+      - conf/planner/mpc.yaml:
+      - conf/scenario/mixed.yaml:
     outs:
       - outputs/models/linreg-retrained
     metrics:
@@ -105,6 +147,16 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/planning
+      - pipeline/sim
+      - pipeline/predictors
+      - pipeline/data
+      - pipeline/collect.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/errors.py
+      - pipeline/io.py
+      - pipeline/stage.py
+      - pipeline/tracking.py
       - outputs/models/linreg-retrained
     params:
       - conf/config.yaml:
@@ -112,9 +164,11 @@ stages:
           - n
           - h
           - seed
+          - window
       - conf/plan_eval.yaml:
           - episodes
       - conf/planner/mpc.yaml:
+      - conf/scenario/mixed.yaml:
     outs:
       - data/dvc-experience-retrained/plan_eval.parquet
     metrics:

@@ -5,3 +5,23 @@ defaults:
 
 stage: plan_eval
 episodes: 20    # the paper's 20 episodes per setting
+
+hydra:
+  help:
+    app_name: plan_eval
+    header: |
+      Drive the CAV with the configured planner (Algorithm 1, #3) and measure crash
+      avoidance: metrics.json (success rate, crashes by kind, min TTC, decision time) and the
+      executed transitions as a new experience buffer (never overwritten).
+
+      Main keys:
+        planner=mpc|cem|mpc_paper|oracle|oracle_cem|noop|brake|idm
+        predictor=linreg|fcn|lstm   (predictor.source=<run id> to load from a tracking run)
+        speed=20 n=30 h=3 episodes=20 seed=0
+        scenario=mixed|side_left|side_right|cut_in
+        planner.cost.T_safe=5 planner.cost.d_s=0.5 planner.cost.lambda=1 planner.cost.circles=3
+        record=true                 an animated GIF of the first episode
+        -m speed=15,20,25 n=5,10,20,30 h=1,3,5,7,10   the paper's grid as a sweep
+
+      Usage: python -m stages.plan_eval [key=value ...]   (or cav-plan-eval [key=value ...])
+      Hydra's own options: --hydra-help; the composed config: --cfg job [--resolve]

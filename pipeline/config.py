@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import os
 import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,9 +27,27 @@ from pipeline.sim.config import ConfigError, ScenarioConfig
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
+def _hydra_output_dir() -> str:
+    """The job's output folder; also resolvable where Hydra has not made it yet (`--cfg job
+    --resolve`, `--info`), where `${hydra:runtime.output_dir}` fails."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hc = HydraConfig.get()
+    out = OmegaConf.select(hc, "runtime.output_dir", default=None, throw_on_missing=False)
+    if out:
+        return str(out)
+    return f"{hc.sweep.dir}/{hc.sweep.subdir}" if hc.mode == RunMode.MULTIRUN else str(hc.run.dir)
+
+
 def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("repo"):
         OmegaConf.register_new_resolver("repo", lambda: str(REPO_ROOT))
+    if not OmegaConf.has_resolver("hydra_output_dir"):
+        OmegaConf.register_new_resolver("hydra_output_dir", _hydra_output_dir)
+    if not OmegaConf.has_resolver("env_or"):
+        # like oc.env with a default, but an empty variable counts as unset
+        OmegaConf.register_new_resolver("env_or", lambda name, default: os.environ.get(name) or default)
     if not OmegaConf.has_resolver("run_tag"):
         # a random tag, drawn once per run (cached like Hydra's `now`, and copied to sweep jobs):
         # two runs started in the same second never share a run or sweep folder
@@ -49,7 +68,7 @@ class PathsConfig:
 
     data_dir: str = "${repo:}/data"
     output_dir: str = "${repo:}/outputs"
-    run_dir: str = "${hydra:runtime.output_dir}"  # where metrics.json and figures of this run go
+    run_dir: str = "${hydra_output_dir:}"  # where metrics.json and figures of this run go
     warmup_buffer: str = "${paths.data_dir}/warmup.parquet"
     experience_dir: str = "${paths.data_dir}/experience"
     experience_file: str = (
@@ -70,7 +89,7 @@ class PredictorConfig:
     weight_decay: float = 0.0
     val_fraction: float = 0.2  # share of episodes held out for validation
     artifact: str = "${paths.models_dir}/${predictor.kind}"  # folder holding cav.pt and hdv.pt
-    source: Optional[str] = None  # load from a tracking run instead: a run id or runs:/<id>/model
+    source: Optional[str] = None  # load from tracking instead: a run id, runs:/<id>/model, models:/<name>/<version> or @<alias>
 
     def __post_init__(self) -> None:
         from pipeline.predictors.models import MODELS
@@ -137,7 +156,7 @@ class TrackingConfig:
 
     enabled: bool = True
     experiment: str = "crash-avoidance"
-    uri: str = "${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.output_dir}/mlflow.db}"
+    uri: str = "${env_or:MLFLOW_TRACKING_URI,sqlite:///${paths.output_dir}/mlflow.db}"
     artifact_root: str = "${paths.output_dir}/mlartifacts"  # for experiments this project creates
 
 
@@ -213,11 +232,9 @@ class AppConfig:
 
 def register_configs() -> None:
     cs = ConfigStore.instance()
+    # one root schema: its typed fields check every group option merged onto them, and no
+    # internal `*_schema` entry shows up (or can be picked) as a group option
     cs.store(name="app_schema", node=AppConfig)
-    cs.store(group="scenario", name="scenario_schema", node=ScenarioConfig, package="scenario")
-    cs.store(group="predictor", name="predictor_schema", node=PredictorConfig, package="predictor")
-    cs.store(group="paths", name="paths_schema", node=PathsConfig, package="paths")
-    cs.store(group="planner", name="planner_schema", node=PlannerConfig, package="planner")
 
 
 register_configs()
@@ -275,3 +292,24 @@ def validate(cfg: DictConfig) -> AppConfig:
         raise ConfigError("the config root is not an AppConfig (missing `app_schema` in defaults?)")
     _non_finite(obj, "")
     return obj
+
+
+def portable_path(path: str | Path) -> str:
+    """`path` relative to the repo when inside it: what goes into hashed outputs must not
+    depend on where the repo was cloned."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(path)
+
+
+def recorded_config(app: AppConfig, stage: str) -> dict:
+    """The config as recorded inside outputs (buffer metadata): everything that shapes the
+    data, without machine-specific locations and tracking (two clones give identical files)."""
+    values = dataclasses.asdict(app)
+    for key in ("paths", "tracking", "report", "record"):
+        values.pop(key, None)
+    values["predictor"].pop("artifact", None)
+    values["retrain"].pop("artifact", None)
+    return {**values, "stage": stage}

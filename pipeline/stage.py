@@ -29,12 +29,13 @@ from omegaconf import DictConfig, OmegaConf
 from pipeline.config import REPO_ROOT, AppConfig, validate
 from pipeline.errors import StageInputError, Terminated
 from pipeline.io import check_writable_dir, write_text_atomic
-from pipeline.tracking import Tracker
+from pipeline.tracking import SWEPT_KEYS_ENV, Tracker
 
 log = logging.getLogger(__name__)
 
 LOGGED_PARAMS = ("stage", "speed", "n", "h", "episodes", "seed", "window")
 CONF_DIR = REPO_ROOT / "conf"
+NAMED_KEYS = ("speed", "n", "h", "planner", "predictor")  # already in every plan_eval run name
 
 
 def write_json_atomic(path: Path, payload: dict) -> Path:
@@ -51,18 +52,24 @@ class StageRun:
     cfg: AppConfig
     run_dir: Path
     tracker: Tracker
+    model: dict | None = None  # the predictors this run uses (see `stage_run`)
 
     def finish(self, metrics: dict) -> dict:
-        """Write metrics.json (flat, finite) and log it; returns the metrics."""
+        """Write the numbers to metrics.json (flat, finite, strict JSON: what DVC and MLflow read
+        as metrics) and the strings (paths, ids) to run_info.json; log both. Returns all."""
         bad = [k for k, v in metrics.items() if isinstance(v, (dict, list))]
         if bad:
             raise TypeError(f"metrics must be flat, got nested values for {bad}")
         bad = non_finite_metrics(metrics)
         if bad:
             raise ValueError(f"{self.cfg.stage}: non-finite (NaN or inf) metrics {bad}; nothing was published as metrics.json")
-        path = write_json_atomic(self.run_dir / "metrics.json", metrics)
-        self.tracker.log_metrics(metrics)
-        self.tracker.log_artifact(path)
+        info = {k: v for k, v in metrics.items() if isinstance(v, str)}
+        numbers = {k: v for k, v in metrics.items() if k not in info}
+        paths = [write_json_atomic(self.run_dir / "run_info.json", info)] if info else []
+        paths.append(write_json_atomic(self.run_dir / "metrics.json", numbers))
+        self.tracker.log_metrics(numbers)
+        for path in paths:
+            self.tracker.log_artifact(path)
         return metrics
 
 
@@ -71,8 +78,31 @@ def params_of(cfg: AppConfig, extra: dict | None = None) -> dict:
     params["family"] = cfg.scenario.family
     params["predictor"] = cfg.predictor.kind
     params.update({f"predictor.{k}": v for k, v in vars(cfg.predictor).items() if k != "artifact"})
+    params.update({f"planner.cost.{k}": v for k, v in cfg.planner.cost.items()})
     params.update(extra or {})
     return params
+
+
+def run_name(app: AppConfig, model: str | None = None) -> str:
+    """The stage and what distinguishes this run, e.g. `plan_eval speed=25 n=30 h=3 mpc/linreg`:
+    plus, inside a sweep, the values of the other swept keys (`scenario=cut_in`). `model`: the
+    predictor folder's name when it is not the kind's default (`linreg-retrained`)."""
+    parts = [app.stage]
+    if app.stage == "plan_eval":
+        parts += [f"speed={app.speed:g}", f"n={app.n}", f"h={app.h}", f"{app.planner.name}/{model or app.predictor.kind}"]
+    elif app.stage in ("train_predictors", "retrain"):
+        parts.append(model or app.predictor.kind)
+    elif app.stage == "warmup_collect":
+        parts.append(f"episodes={app.episodes}")
+    swept = [k for k in os.environ.get(SWEPT_KEYS_ENV, "").split(",") if k and k not in NAMED_KEYS]
+    if swept and _sweep_dir():
+        from hydra.core.hydra_config import HydraConfig
+
+        for override in HydraConfig.get().overrides.task:
+            key = override.split("=", 1)[0].lstrip("+~")
+            if key in swept:
+                parts.append(override.lstrip("+~"))
+    return " ".join(parts)
 
 
 def _sweep_dir() -> str | None:
@@ -99,9 +129,12 @@ def stage_run(
     *,
     inputs: Callable[[AppConfig], None] | None = None,
     outputs: Callable[[AppConfig], Iterable[tuple[str, str | Path]]] | None = None,
+    model: Callable[[AppConfig], dict] | None = None,
 ) -> Iterator[StageRun]:
     """Validate `cfg`, check inputs (`inputs(app)` raises if one is unusable) and output
-    folders (`outputs(app)` lists (key, folder)), then open the tracked run of this stage."""
+    folders (`outputs(app)` lists (key, folder)), then open the tracked run of this stage.
+    `model(app)` describes the predictors the run uses ({"folder", "pair_id", "source"}):
+    logged as `model.*` params and named in the run name."""
     app = validate(cfg)
     if inputs is not None:
         inputs(app)
@@ -110,11 +143,13 @@ def stage_run(
         tracker.client()  # an unusable tracking store fails here, in seconds, before any folder is made
     run_dir = Path(app.paths.run_dir)
     check_outputs([("paths.run_dir", run_dir), *(outputs(app) if outputs else [])])
-    with tracker.run(name=app.stage, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
-        tracker.log_params(params_of(app, extra_params))
+    used = model(app) if model else None
+    name = run_name(app, Path(used["folder"]).name if used and not used.get("source") else None)
+    with tracker.run(name=name, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
+        tracker.log_params(params_of(app, {**(extra_params or {}), **{f"model.{k}": v for k, v in (used or {}).items()}}))
         resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))
         tracker.log_artifact(resolved)
-        yield StageRun(app, run_dir, tracker)
+        yield StageRun(app, run_dir, tracker, used)
 
 
 def user_errors() -> tuple[type[BaseException], ...]:
@@ -150,7 +185,7 @@ def main_of(config_name: str, run: Callable[[DictConfig], dict], summary: Callab
                 raise
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
-        log.info(summary(metrics))
+        log.info("%s: %s", run_name(validate(cfg)), summary(metrics))
 
     def main() -> None:
         from pipeline.sweep import close_open_sweeps

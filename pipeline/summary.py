@@ -13,8 +13,13 @@ DVC_DIR = REPO_ROOT / "outputs" / "dvc"
 
 
 def _load(stage: str) -> dict:
-    path = DVC_DIR / stage / "metrics.json"
-    return json.loads(path.read_text()) if path.exists() else {}
+    """A stage's numbers (metrics.json) and strings (run_info.json), merged."""
+    out = {}
+    for name in ("metrics.json", "run_info.json"):
+        path = DVC_DIR / stage / name
+        if path.exists():
+            out.update(json.loads(path.read_text()))
+    return out
 
 
 def main() -> None:

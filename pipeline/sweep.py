@@ -25,7 +25,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from pipeline.tracking import PARENT_RUN_ENV, SWEEP_TAG, Tracker, sweep_experiment_name
+from pipeline.tracking import PARENT_RUN_ENV, SWEEP_TAG, SWEPT_KEYS_ENV, Tracker, sweep_experiment_name
 
 log = logging.getLogger(__name__)
 _OPEN: list["MlflowSweepCallback"] = []
@@ -37,22 +37,21 @@ def close_open_sweeps(interrupted: bool) -> None:
         callback._close(interrupted)
 
 
-def expected_jobs(overrides: list[str]) -> int | None:
-    """Jobs of a grid sweep (the product of the swept values' counts); None if not a grid."""
+def grid_of(overrides: list[str]) -> tuple[dict[str, str], int | None]:
+    """({swept key: its values as written}, number of jobs of the grid or None when a key is
+    not a plain list, e.g. an interval for the optuna sweeper)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except Exception:  # noqa: BLE001 - not ours to validate here; Hydra reports it
-        return None
-    counts = []
+        return {}, None
+    swept, counts = {}, []
     for o in parsed:
         if o.is_sweep_override():
-            if o.is_discrete_sweep():
-                counts.append(len(list(o.sweep_string_iterator())))
-            else:
-                return None  # a range/interval for another sweeper (e.g. optuna)
-    return math.prod(counts)
+            swept[o.key_or_group] = o.input_line.split("=", 1)[1]
+            counts.append(len(list(o.sweep_string_iterator())) if o.is_discrete_sweep() else None)
+    return swept, (None if None in counts else math.prod(counts))
 
 
 def child_statuses(tracker: Tracker, exp_id: str, parent_id: str) -> dict[str, int]:
@@ -83,11 +82,14 @@ class MlflowSweepCallback(Callback):
             f"sweep {Path(sweep_dir).name}",
             tags={"stage": f"{config.stage}-sweep", SWEEP_TAG: sweep_dir, "overrides": " ".join(overrides)},
         )
-        self._tracker, self._expected, self._closed = tracker, expected_jobs(overrides), False
+        swept, self._expected = grid_of(overrides)
+        self._tracker, self._closed = tracker, False
+        tracker.log_params({o.split("=", 1)[0].lstrip("+~"): o.split("=", 1)[1] for o in overrides if "=" in o})  # the grid
         if self._expected is not None:
             tracker.set_tags({"jobs_expected": self._expected})
         os.environ["MLFLOW_EXPERIMENT_ID"] = self._exp_id
         os.environ[PARENT_RUN_ENV] = tracker.run_id
+        os.environ[SWEPT_KEYS_ENV] = ",".join(swept)
         _OPEN.append(self)
         atexit.register(self._close, interrupted=False)  # Hydra skips on_multirun_end after a failed job
 
@@ -116,7 +118,7 @@ class MlflowSweepCallback(Callback):
         tracker.end(status)
         if status != "FINISHED":
             log.warning("sweep %s: %s (%d jobs finished, %d failed or never ran)", tracker.run_id, status, finished, failed + missing)
-        for key in ("MLFLOW_EXPERIMENT_ID", PARENT_RUN_ENV):
+        for key in ("MLFLOW_EXPERIMENT_ID", PARENT_RUN_ENV, SWEPT_KEYS_ENV):
             os.environ.pop(key, None)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:

@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 
 PARENT_RUN_ENV = "CRASH_AVOIDANCE_PARENT_RUN_ID"
 SWEEP_TAG = "sweep_dir"
+SWEPT_KEYS_ENV = "CRASH_AVOIDANCE_SWEPT_KEYS"  # the keys a sweep varies, for its jobs' run names
 HTTP_LIMITS = {  # MLflow's own defaults retry a lost server for minutes; these cap one call near 30 s
     "MLFLOW_HTTP_REQUEST_MAX_RETRIES": "2",
     "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
@@ -185,7 +186,7 @@ class Tracker:
             parent = os.environ.get(PARENT_RUN_ENV)
             exp_id = os.environ.get("MLFLOW_EXPERIMENT_ID")
             if not (parent and exp_id) and sweep_dir:
-                found = self._sweep_parent(sweep_dir, name)
+                found = self._sweep_parent(sweep_dir, (tags or {}).get("stage", name))
                 exp_id, parent = found if found else (None, None)
             exp_id = exp_id or self.experiment_id()
             all_tags = dict(tags or {})
@@ -271,6 +272,24 @@ class Tracker:
         if Path(path).exists():
             where = f"{artifact_path}/" if artifact_path else ""
             self._call(f"artifact {where}{Path(path).name}", lambda c: c.log_artifact(self.run_id, str(path), artifact_path))
+
+    def log_artifacts(self, folder: Path | str, artifact_path: str) -> None:
+        self._call(f"artifacts {artifact_path}/", lambda c: c.log_artifacts(self.run_id, str(folder), artifact_path))
+
+    def register(self, name: str, artifact_path: str) -> str | None:
+        """Register this run's `artifact_path` as a new version of model `name`; the version."""
+        versions = []
+
+        def register(c) -> None:
+            try:
+                c.create_registered_model(name)
+            except Exception:  # noqa: BLE001 - it exists already
+                pass
+            source = f"{c.get_run(self.run_id).info.artifact_uri.rstrip('/')}/{artifact_path}"
+            versions.append(c.create_model_version(name, source=source, run_id=self.run_id).version)
+
+        self._call(f"model version of {name}", register)
+        return str(versions[0]) if versions else None
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
         for k, v in tags.items():

@@ -10,21 +10,24 @@ and adds the executed transitions to the experience buffer for `retrain`.
 
 from __future__ import annotations
 
-from dataclasses import asdict
+import logging
+import os
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig
 
 from pipeline.collect import episode_seeds, results_frame, run_episodes
-from pipeline.config import AppConfig
+from pipeline.config import AppConfig, recorded_config
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner
 from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import load_pair, read_manifest
-from pipeline.predictors.source import models_folder
+from pipeline.predictors.source import describe_models, models_folder
 from pipeline.stage import main_of, stage_run
+
+log = logging.getLogger(__name__)
 
 COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
 
@@ -105,18 +108,30 @@ def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
     return [("paths.experience_file", Path(app.paths.experience_file).parent)]
 
 
+def _model(app: AppConfig) -> dict | None:
+    if app.planner.kind in MODEL_FREE:
+        return None
+    return describe_models(app.predictor, app.paths, app.tracking)
+
+
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg, extra_params={"planner": cfg.planner.name}, inputs=_inputs, outputs=_outputs) as sr:
+    # offscreen SDL renders real frames without a display and without SDL's XDG_RUNTIME_DIR
+    # complaint ("dummy" would give black frames)
+    os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+    with stage_run(cfg, extra_params={"planner": cfg.planner.name}, inputs=_inputs, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
-        metrics, transitions, frames = evaluate(app, record=app.record)
+        metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record)
         # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten
-        config = {"stage": "plan_eval", **asdict(app)}
+        config = recorded_config(app, "plan_eval")
         experience = write_buffer(transitions, Path(app.paths.experience_file), config=config, exclusive=True)
         metrics["experience"] = str(experience)
         if frames:
             from pipeline.reporting.animation import save_gif
 
-            sr.tracker.log_artifact(save_gif(frames, sr.run_dir / "episode.gif"), "figures")
+            gif = save_gif(frames, sr.run_dir / "episode.gif")
+            sr.tracker.log_artifact(gif, "figures")
+            metrics["episode_gif"] = str(gif)
+            log.info("animation of the first episode: %s", gif)
         return sr.finish(metrics)
 
 

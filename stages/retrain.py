@@ -17,10 +17,10 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from pipeline.config import AppConfig
+from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferError, check_buffer_file, read_buffers
 from pipeline.predictors.artifact import load_pair, read_manifest
-from pipeline.predictors.source import models_folder
+from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
 from stages.plan_eval import evaluate
 from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, log_pair, save_artifacts, save_figures
@@ -45,11 +45,15 @@ def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
     return [("retrain.artifact", Path(app.retrain.artifact).parent)]
 
 
+def _model(app: AppConfig) -> dict:
+    return describe_models(app.predictor, app.paths, app.tracking)
+
+
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg, inputs=_inputs, outputs=_outputs) as sr:
+    with stage_run(cfg, inputs=_inputs, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
         experience = experience_files(app)
-        old_dir = models_folder(app.predictor, app.paths, app.tracking)
+        old_dir = Path(sr.model["folder"])
         old = dict(zip(AGENTS, load_pair(old_dir, window=app.window, kind=app.predictor.kind)))
         merged = read_buffers([Path(app.paths.warmup_buffer), *experience])
         rt = app.retrain
@@ -65,9 +69,10 @@ def run(cfg: DictConfig) -> dict:
         for agent, pred in old.items():
             metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix="before_"))
         # a new folder (name-2, name-3... if taken): never the model a finished run used
-        meta = {"retrained_from": str(old_dir), "experience_files": len(experience)}
+        meta = {"retrained_from": portable_path(old_dir), "experience_files": len(experience)}
         new_dir = save_artifacts(preds, Path(rt.artifact), meta, metrics, exclusive=True)
         log_pair(sr, new_dir)
+        sr.tracker.log_params({"model.retrained_pair_id": read_manifest(new_dir)["pair_id"]})
         save_figures(sr, preds, histories, val_windows, tag="_retrained")
 
         eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)

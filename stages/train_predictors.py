@@ -10,6 +10,7 @@ and the HDVs (one HDV model applied to each HDV), saves `cav.pt` and `hdv.pt` un
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -17,15 +18,18 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig
 
-from pipeline.config import AppConfig
+from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import check_buffer_file, read_buffer
 from pipeline.data.windows import Windows, build_windows, split_by_episode
-from pipeline.predictors.artifact import MANIFEST, save_pair
+from pipeline.predictors.artifact import MANIFEST, read_manifest, save_pair
+from pipeline.predictors.mlflow_model import log_pair_model, registered_name
 from pipeline.predictors.evaluate import position_rmse_1step_m, rollout_position_error_m
 from pipeline.predictors.predictor import Predictor
 from pipeline.predictors.trainer import History, normalised_mse, train_predictor
 from pipeline.reporting.plots import prediction_examples, training_curves
 from pipeline.stage import StageRun, main_of, non_finite_metrics, stage_run
+
+log = logging.getLogger(__name__)
 
 AGENTS = ("cav", "hdv")
 ROLLOUT_STEPS = 10
@@ -110,9 +114,16 @@ def save_artifacts(preds: dict[str, Predictor], folder: Path, meta: dict, metric
     return save_pair(preds, folder, meta, exclusive=exclusive)
 
 
-def log_pair(sr: StageRun, folder: Path) -> None:
+def log_pair(sr: StageRun, folder: Path) -> str | None:
+    """Log the pair's files (`model/`) and the pair as a registered MLflow Model
+    (`crash-avoidance-<kind>`, a new version); returns the version (None if not tracked)."""
     for name in ("cav.pt", "hdv.pt", MANIFEST):
         sr.tracker.log_artifact(folder / name, "model")
+    version = log_pair_model(sr.tracker, folder, sr.cfg.predictor.kind)
+    if version:
+        log.info("registered %s version %s (load: models:/%s/%s)", registered_name(sr.cfg.predictor.kind), version,
+                 registered_name(sr.cfg.predictor.kind), version)  # fmt: skip
+    return version
 
 
 def _inputs(app: AppConfig) -> None:
@@ -128,8 +139,9 @@ def run(cfg: DictConfig) -> dict:
         app = sr.cfg
         frame = read_buffer(app.paths.warmup_buffer, made_by="warmup_collect")
         preds, histories, metrics, val_windows, _ = fit_agents(sr, frame)
-        folder = save_artifacts(preds, Path(app.predictor.artifact), {"buffer": app.paths.warmup_buffer, "seed": app.seed}, metrics)
+        folder = save_artifacts(preds, Path(app.predictor.artifact), {"buffer": portable_path(app.paths.warmup_buffer), "seed": app.seed}, metrics)
         log_pair(sr, folder)
+        sr.tracker.log_params({"model.pair_id": read_manifest(folder)["pair_id"]})  # the id runs that use it log too
         save_figures(sr, preds, histories, val_windows)
         metrics.update({"predictor": app.predictor.kind, "artifact": str(folder), "mlflow_run_id": sr.tracker.run_id or ""})
         return sr.finish(metrics)

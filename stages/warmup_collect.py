@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ from omegaconf import DictConfig
 from pipeline.collect import WARMUP_SEED_OFFSET, RandomPolicy, episode_seeds, run_episodes
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
+from pipeline.config import recorded_config
 from pipeline.stage import main_of, stage_run
 
 
@@ -36,7 +36,7 @@ def run(cfg: DictConfig) -> dict:
             desc="warm-up episodes",
         )
         frame = recorder.frame()
-        out = write_buffer(frame, Path(app.paths.warmup_buffer), config={"stage": "warmup_collect", **asdict(app)})
+        out = write_buffer(frame, Path(app.paths.warmup_buffer), config=recorded_config(app, "warmup_collect"))
         steps = int(sum(r.steps for r in results))
         return sr.finish(
             {

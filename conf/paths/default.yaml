@@ -1,11 +1,7 @@
 # Every location; override paths.data_dir and paths.output_dir to move all reads and writes.
-defaults:
-  - paths_schema
-  - _self_
-
 data_dir: ${repo:}/data
 output_dir: ${repo:}/outputs
-run_dir: ${hydra:runtime.output_dir}
+run_dir: ${hydra_output_dir:}   # this run's Hydra output folder
 warmup_buffer: ${paths.data_dir}/warmup.parquet
 experience_dir: ${paths.data_dir}/experience
 models_dir: ${paths.output_dir}/models

@@ -1,8 +1,4 @@
 # Baseline: automatic emergency braking below a TTC threshold to a vehicle ahead.
-defaults:
-  - planner_schema
-  - _self_
-
 name: brake
 kind: brake
 brake_ttc_s: 1.5

@@ -1,8 +1,4 @@
 # The paper's planner with the authors' cost: one circle per vehicle, d_s 2 m, lambda 0.3.
-defaults:
-  - planner_schema
-  - _self_
-
 name: mpc_paper
 kind: mpc
 optimizer: random_shooting

@@ -1,8 +1,4 @@
 # CEM on copies of the true simulator.
-defaults:
-  - planner_schema
-  - _self_
-
 name: oracle_cem
 kind: oracle
 optimizer: cem

@@ -1,8 +1,4 @@
 # Three fully connected layers (ReLU) over the flattened, normalised history window.
-defaults:
-  - predictor_schema
-  - _self_
-
 kind: fcn
 hidden: 64
 epochs: 150

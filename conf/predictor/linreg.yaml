@@ -1,8 +1,4 @@
 # One linear layer over the flattened, normalised history window.
-defaults:
-  - predictor_schema
-  - _self_
-
 kind: linreg
 epochs: 100
 batch_size: 64

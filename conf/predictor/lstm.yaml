@@ -1,8 +1,4 @@
 # One LSTM layer over the normalised history window, a linear head on its last output.
-defaults:
-  - predictor_schema
-  - _self_
-
 kind: lstm
 hidden: 64
 epochs: 100

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import secrets
 from pathlib import Path
 
 import torch
@@ -72,10 +71,21 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def pair_id_of(preds: dict[str, Predictor]) -> str:
+    """A content id of the pair: the same weights give the same id (and the same file hashes,
+    so DVC sees an unchanged output), different weights a different one."""
+    h = hashlib.sha256()
+    for agent in AGENTS:
+        for key, value in sorted(preds[agent].state_dict().items()):
+            h.update(f"{agent}.{key}".encode())
+            h.update(value.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
 def save_pair(preds: dict[str, Predictor], folder: Path | str, meta: dict | None = None, *, exclusive: bool = False) -> Path:
     """Publish f_CAV and f_HDV with their manifest as one folder; returns the folder.
     `exclusive`: never replace an existing folder, take `folder-2`, `folder-3`... instead."""
-    pair_id = secrets.token_hex(8)
+    pair_id = pair_id_of(preds)
     payloads = {agent: _payload(preds[agent], {**(meta or {}), "agent": agent, "pair_id": pair_id}) for agent in AGENTS}
     with publish(folder, directory=True, exclusive=exclusive) as out:
         files = {}

@@ -1,6 +1,7 @@
 """Where a stage takes its predictors from: the local artifact folder, or a tracking run.
 
-`predictor.source` set to an MLflow run id (or `runs:/<run id>/model`) downloads that run's
+`predictor.source` set to an MLflow run id (or `runs:/<run id>/model`, or a registered
+version `models:/crash-avoidance-linreg/3` / `models:/crash-avoidance-linreg@champion`) downloads that run's
 `model/` artifacts (cav.pt, hdv.pt and manifest.json, as logged by train_predictors) through the
 tracking server into `paths.output_dir/model-cache/<run id>/` (published whole, like any model
 folder), so remote workers need no access to the trainer's disk. The downloaded files then go
@@ -13,29 +14,45 @@ import re
 from pathlib import Path
 
 from pipeline.io import publish
-from pipeline.predictors.artifact import ArtifactError
+from pipeline.predictors.artifact import ArtifactError, read_manifest
 
 _RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
 
-def parse_source(source: str) -> tuple[str, str]:
-    """(run id, artifact path) of `runs:/<id>/<path>` or a bare 32-hex run id."""
+_MODEL_URI = re.compile(r"^models:/([^/@]+)(?:/(\d+)|@([A-Za-z0-9_\-]+))$")
+SOURCE_FORMS = "an MLflow run id, runs:/<run id>/<path>, models:/<name>/<version> or models:/<name>@<alias>"
+
+
+def parse_source(source: str, client=None) -> tuple[str, str]:
+    """(run id, artifact path) of a bare 32-hex run id, `runs:/<id>/<path>`, or a registered
+    model version `models:/<name>/<version>` / `models:/<name>@<alias>` (resolved through
+    `client` to the run that logged it: its `model/` files are the pair)."""
     if _RUN_ID.match(source):
         return source, "model"
     m = re.match(r"^runs:/([0-9a-f]{32})/(.+)$", source)
+    if m:
+        return m.group(1), m.group(2).strip("/")
+    m = _MODEL_URI.match(source)
     if not m:
-        raise ArtifactError(f"predictor.source: expected an MLflow run id or runs:/<run id>/<path>, got {source!r}")
-    return m.group(1), m.group(2).strip("/")
+        raise ArtifactError(f"predictor.source: expected {SOURCE_FORMS}, got {source!r}")
+    if client is None:
+        raise ArtifactError(f"predictor.source={source}: a registered model needs the tracking store")
+    name, version, alias = m.groups()
+    try:
+        mv = client.get_model_version(name, version) if version else client.get_model_version_by_alias(name, alias)
+    except Exception as e:  # noqa: BLE001 - mlflow raises RestException / MlflowException
+        raise ArtifactError(f"predictor.source={source}: no such registered model version ({str(e)[:200]})") from None
+    return mv.run_id, "model"
 
 
 def models_folder(predictor_cfg, paths_cfg, tracking_cfg) -> Path:
     """The folder holding cav.pt and hdv.pt for this run (downloaded if from a tracking run)."""
     if not predictor_cfg.source:
         return Path(predictor_cfg.artifact)
-    run_id, artifact_path = parse_source(predictor_cfg.source)
     from pipeline.tracking import Tracker
 
     client = Tracker.from_config(tracking_cfg).client()
+    run_id, artifact_path = parse_source(predictor_cfg.source, client)
     dest = Path(paths_cfg.output_dir) / "model-cache" / run_id / Path(artifact_path).name
     try:
         with publish(dest, directory=True) as out:
@@ -46,3 +63,10 @@ def models_folder(predictor_cfg, paths_cfg, tracking_cfg) -> Path:
     except Exception as e:  # noqa: BLE001 - mlflow raises several types for a missing run/path
         raise ArtifactError(f"predictor.source={predictor_cfg.source}: cannot download {artifact_path!r} of run {run_id}: {e}") from None
     return dest
+
+
+def describe_models(predictor_cfg, paths_cfg, tracking_cfg) -> dict:
+    """What a run's predictors are, for its params: folder, the pair's content id (the same id
+    is a param of the run that trained it) and the tracking source if any."""
+    folder = models_folder(predictor_cfg, paths_cfg, tracking_cfg)
+    return {"folder": str(folder), "pair_id": read_manifest(folder)["pair_id"], "source": predictor_cfg.source or ""}

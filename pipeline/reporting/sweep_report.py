@@ -40,50 +40,84 @@ def runs_table(runs: pd.DataFrame) -> pd.DataFrame:
     return out.sort_values(CELL_KEYS, kind="stable").reset_index(drop=True)
 
 
+VARIANT_KEYS = ["planner", "predictor", "family"]
+
+
+def variants(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """(label, rows) per combination of the non-grid keys that vary in the sweep, e.g.
+    `predictor=fcn family=cut_in`; one ("", table) when only speed, n and h vary. Cells are
+    never averaged across predictors, planners or families."""
+    varying = [k for k in VARIANT_KEYS if table[k].nunique() > 1]
+    if not varying:
+        return [("", table)]
+    return [(" ".join(f"{k}={v}" for k, v in zip(varying, key if isinstance(key, tuple) else (key,))), g)
+            for key, g in table.groupby(varying, sort=True)]  # fmt: skip
+
+
+def _panel_title(label: str, speed: float, suffix: str = "") -> str:
+    return f"{label}\n{speed:g} m/s{suffix}" if label else f"{speed:g} m/s{suffix}"
+
+
 def heatmaps(table: pd.DataFrame, path: Path) -> Path:
     speeds = sorted(table["speed"].unique())
-    fig, axes = plt.subplots(1, len(speeds), figsize=(4.2 * len(speeds), 3.6), squeeze=False)
-    for ax, speed in zip(axes[0], speeds):
-        grid = table[table["speed"] == speed].pivot_table(index="n", columns="h", values="success_rate", aggfunc="mean")
-        im = ax.imshow(grid.to_numpy(), vmin=0, vmax=1, cmap="RdYlGn", origin="lower", aspect="auto")
-        ax.set_xticks(range(len(grid.columns)), [str(c) for c in grid.columns])
-        ax.set_yticks(range(len(grid.index)), [str(i) for i in grid.index])
-        for (i, j), v in np.ndenumerate(grid.to_numpy()):
-            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
-        ax.set_title(f"{speed:g} m/s")
-        ax.set_xlabel("planning horizon h [steps]")
-        ax.set_ylabel("trajectories n")
-    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="success rate")
+    groups = variants(table)
+    fig, axes = plt.subplots(len(groups), len(speeds), figsize=(4.2 * len(speeds), 3.6 * len(groups)), squeeze=False)
+    for row, (label, sub_table) in enumerate(groups):
+        for ax, speed in zip(axes[row], speeds):
+            sub = sub_table[sub_table["speed"] == speed]
+            grid = sub.pivot_table(index="n", columns="h", values="success_rate", aggfunc="mean")
+            im = ax.imshow(grid.to_numpy(), vmin=0, vmax=1, cmap="RdYlGn", origin="lower", aspect="auto")
+            ax.set_xticks(range(len(grid.columns)), [str(c) for c in grid.columns])
+            ax.set_yticks(range(len(grid.index)), [str(i) for i in grid.index])
+            for (i, j), v in np.ndenumerate(grid.to_numpy()):
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
+            ax.set_title(_panel_title(label, speed))
+            ax.set_xlabel("planning horizon h [steps]")
+            ax.set_ylabel("trajectories n")
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="success rate")
     return save_figure(fig, path, tight=False, bbox_inches="tight")
 
 
 def lines(table: pd.DataFrame, path: Path) -> Path:
     speeds = sorted(table["speed"].unique())
-    fig, axes = plt.subplots(1, len(speeds), figsize=(4.2 * len(speeds), 3.4), squeeze=False, sharey=True)
-    for ax, speed in zip(axes[0], speeds):
-        sub = table[table["speed"] == speed]
-        for n, g in sub.groupby("n"):
-            g = g.groupby("h")["success_rate"].mean()
-            ax.plot(g.index, g.values, marker="o", label=f"n={n}")
-        for (s, h), (lo, hi) in SUCCESS_RANGES.items():
-            if s == speed:
-                ax.vlines(h, lo - 0.015, hi + 0.015, colors="k", linewidth=4, alpha=0.35)  # visible even if lo == hi
-        ax.set_title(f"{speed:g} m/s (grey bars: the authors' results)")
-        ax.set_xlabel("planning horizon h [steps]")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(True, alpha=0.3)
-    axes[0, 0].set_ylabel("success rate")
-    axes[0, -1].legend()
+    horizons = sorted(table["h"].unique())
+    groups = variants(table)
+    fig, axes = plt.subplots(len(groups), len(speeds), figsize=(4.2 * len(speeds), 3.4 * len(groups)), squeeze=False, sharey=True)
+    for row, (label, sub_table) in enumerate(groups):
+        for ax, speed in zip(axes[row], speeds):
+            sub = sub_table[sub_table["speed"] == speed]
+            for n, g in sub.groupby("n"):
+                g = g.groupby("h")["success_rate"].mean()
+                ax.plot(g.index, g.values, marker="o", label=f"n={n}")
+            for (s, h), (lo, hi) in SUCCESS_RANGES.items():
+                if s == speed:
+                    ax.vlines(h, lo - 0.015, hi + 0.015, colors="k", linewidth=4, alpha=0.35)  # visible even if lo == hi
+            ax.set_title(_panel_title(label, speed, " (grey bars: the authors)"))
+            ax.set_xticks(horizons)  # the swept h, not matplotlib's own ticks
+            ax.set_xlabel("planning horizon h [steps]")
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+        axes[row, 0].set_ylabel("success rate")
     return save_figure(fig, path)
 
 
-def markdown(table: pd.DataFrame) -> str:
+def _grids(table: pd.DataFrame) -> list[str]:
     parts = []
     for speed, sub in table.groupby("speed"):
         grid = sub.pivot_table(index="n", columns="h", values="success_rate", aggfunc="mean")
         head = "| n \\ h | " + " | ".join(str(h) for h in grid.columns) + " |"
         rows = [f"| {n} | " + " | ".join(f"{v:.2f}" for v in grid.loc[n]) + " |" for n in grid.index]
         parts.append(f"**{speed:g} m/s**\n\n{head}\n|---|" + "---|" * len(grid.columns) + "\n" + "\n".join(rows))
+    return parts
+
+
+def markdown(table: pd.DataFrame) -> str:
+    parts = []
+    for label, sub in variants(table):
+        if label:
+            parts.append(f"### {label}")
+        parts += _grids(sub)
     ref = ["| speed | h | ours (min-max over n) | authors (over n) |", "|---|---|---|---|"]
     for (speed, h), (lo, hi) in sorted(SUCCESS_RANGES.items()):
         sub = table[(table["speed"] == speed) & (table["h"] == h)]

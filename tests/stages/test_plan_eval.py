@@ -156,3 +156,31 @@ def test_models_from_a_tracking_run_give_the_same_success_as_local_files(tiny, t
     assert (remote["success_rate"], remote["successes"]) == (local["success_rate"], local["successes"])
     with pytest.raises(ArtifactError, match="predictor.source"):
         plan_eval.run(tiny("plan_eval", "episodes=1", "predictor.source=not-a-run", run="bad"))
+
+
+def test_the_pair_is_a_registered_mlflow_model_loadable_by_version_and_alias(tiny, tmp_path):
+    import mlflow
+    import mlflow.pyfunc
+
+    from pipeline.predictors.mlflow_model import example_input
+
+    warmup_collect.run(tiny("warmup_collect", "episodes=4", run="w"))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=2", run="t", tracking=True))
+    train_predictors.run(tiny("train_predictors", "predictor.epochs=1", run="t2", tracking=True))
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    client = mlflow.tracking.MlflowClient()
+    versions = sorted(int(v.version) for v in client.search_model_versions("name='crash-avoidance-linreg'"))
+    assert versions == [1, 2]
+    client.set_registered_model_alias("crash-avoidance-linreg", "champion", "1")
+
+    model = mlflow.pyfunc.load_model("models:/crash-avoidance-linreg/1")
+    assert model.metadata.signature is not None
+    out = model.predict(example_input(5))
+    assert list(out.columns) == ["x", "y", "vx", "vy", "ax", "ay"] and np.isfinite(out.to_numpy()).all()
+    mlflow.set_tracking_uri("")
+
+    by_version = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "predictor.source=models:/crash-avoidance-linreg/1", run="v1", tracking=True))
+    by_alias = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "predictor.source=models:/crash-avoidance-linreg@champion", run="al", tracking=True))
+    assert by_version["successes"] == by_alias["successes"]
+    with pytest.raises(ArtifactError, match="no such registered model version"):
+        plan_eval.run(tiny("plan_eval", "episodes=1", "predictor.source=models:/crash-avoidance-linreg/9", run="bad", tracking=True))
