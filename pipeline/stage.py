@@ -171,13 +171,16 @@ def _in_multirun() -> bool:
     return _sweep_dir() is not None
 
 
-def main_of(config_name: str, run: Callable[[DictConfig], dict], summary: Callable[[dict], str]) -> Callable[[], None]:
+def main_of(
+    config_name: str, run: Callable[[DictConfig], dict], summary: Callable[[dict], str], objective: str | None = None
+) -> Callable[[], None]:
     """The `python -m stages.<name>` entry point of a stage: Hydra around `run`, with the
-    error, Ctrl-C and SIGTERM behaviour of the module docstring. `summary(metrics)` is logged."""
+    error, Ctrl-C and SIGTERM behaviour of the module docstring. `summary(metrics)` is logged.
+    The task returns `metrics[objective]` (a float) for sweepers that optimise it (optuna)."""
     import hydra
 
     @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=config_name)
-    def task(cfg: DictConfig) -> None:
+    def task(cfg: DictConfig) -> float | None:
         try:
             metrics = run(cfg)
         except user_errors() as e:
@@ -186,6 +189,7 @@ def main_of(config_name: str, run: Callable[[DictConfig], dict], summary: Callab
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
         log.info("%s: %s", run_name(validate(cfg)), summary(metrics))
+        return float(metrics[objective]) if objective else None
 
     def main() -> None:
         from pipeline.sweep import close_open_sweeps

@@ -82,9 +82,13 @@ class MlflowSweepCallback(Callback):
             f"sweep {Path(sweep_dir).name}",
             tags={"stage": f"{config.stage}-sweep", SWEEP_TAG: sweep_dir, "overrides": " ".join(overrides)},
         )
-        swept, self._expected = grid_of(overrides)
+        # the sweeper's own params (an experiment's grid, optuna's search space) unless the command line sets the key
+        cli_keys = {o.split("=", 1)[0].lstrip("+~") for o in overrides if "=" in o}
+        space = {str(k): str(v) for k, v in (config.hydra.sweeper.get("params") or {}).items() if str(k) not in cli_keys}
+        swept, self._expected = grid_of(overrides + [f"{k}={v}" for k, v in space.items()])
         self._tracker, self._closed = tracker, False
-        tracker.log_params({o.split("=", 1)[0].lstrip("+~"): o.split("=", 1)[1] for o in overrides if "=" in o})  # the grid
+        fixed = {o.split("=", 1)[0].lstrip("+~"): o.split("=", 1)[1] for o in overrides if "=" in o}
+        tracker.log_params({**fixed, **space})  # the grid (or search space) and the fixed overrides
         if self._expected is not None:
             tracker.set_tags({"jobs_expected": self._expected})
         os.environ["MLFLOW_EXPERIMENT_ID"] = self._exp_id

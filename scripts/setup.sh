@@ -8,4 +8,4 @@ PY="${PYTHON:-python}"
 if ! "$PY" -c "import torch" >/dev/null 2>&1; then
     "$PY" -m pip install --quiet "torch==2.13.0" || echo "setup: torch==2.13.0 unavailable here; the project's torch range will be used"
 fi
-"$PY" -m pip install --quiet -e ".[dev,ray,slurm]"
+"$PY" -m pip install --quiet -e ".[dev,ray,slurm,tune]"

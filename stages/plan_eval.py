@@ -143,7 +143,7 @@ def _summary(m: dict) -> str:
     )
 
 
-main = main_of("plan_eval", run, _summary)
+main = main_of("plan_eval", run, _summary, objective="success_rate")
 
 if __name__ == "__main__":
     main()

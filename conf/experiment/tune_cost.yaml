@@ -1,0 +1,26 @@
+# @package _global_
+# Tune the TTC cost for success rate with Optuna (TPE), every trial a child run in MLflow:
+#   python -m stages.plan_eval -m +experiment=tune_cost [hydra.sweeper.n_trials=40]
+# Trials are scored on validation seeds (seed=1: episode seeds 10,000,000+), never on the
+# evaluation seeds of seed=0; check the best values on seed=0 afterwards.
+defaults:
+  - override /hydra/sweeper: optuna
+
+seed: 1
+episodes: 20
+
+hydra:
+  sweeper:
+    direction: maximize
+    study_name: tune_cost
+    storage: null
+    n_trials: 20
+    n_jobs: 2          # trials per batch, run by the launcher (parallel by default)
+    sampler:
+      _target_: optuna.samplers.TPESampler
+      seed: 0
+    params:
+      planner.cost.T_safe: interval(1.0, 8.0)
+      planner.cost.d_s: interval(0.1, 2.0)
+      planner.cost.lambda: interval(0.1, 3.0)
+      planner.cost.circles: choice(1, 3)
