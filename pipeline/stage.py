@@ -67,6 +67,7 @@ class StageRun:
         numbers = {k: v for k, v in metrics.items() if k not in info}
         paths = [write_json_atomic(self.run_dir / "run_info.json", info)] if info else []
         paths.append(write_json_atomic(self.run_dir / "metrics.json", numbers))
+        log.info("%s: metrics -> %s", self.cfg.stage, paths[-1])
         self.tracker.log_metrics(numbers)
         for path in paths:
             self.tracker.log_artifact(path)
@@ -147,6 +148,7 @@ def stage_run(
     name = run_name(app, Path(used["folder"]).name if used and not used.get("source") else None)
     with tracker.run(name=name, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
         tracker.log_params(params_of(app, {**(extra_params or {}), **{f"model.{k}": v for k, v in (used or {}).items()}}))
+        log.info("%s: inputs checked; run folder %s; MLflow run %s", name, run_dir, tracker.run_id or "(tracking off)")
         resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))
         tracker.log_artifact(resolved)
         yield StageRun(app, run_dir, tracker, used)

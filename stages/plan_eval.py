@@ -124,6 +124,7 @@ def run(cfg: DictConfig) -> dict:
         # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten
         config = recorded_config(app, "plan_eval")
         experience = write_buffer(transitions, Path(app.paths.experience_file), config=config, exclusive=True)
+        log.info("experience -> %s (%d rows)", experience, len(transitions))
         metrics["experience"] = str(experience)
         if frames:
             from pipeline.reporting.animation import save_gif

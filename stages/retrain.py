@@ -11,6 +11,7 @@ models: prediction error on the same validation episodes, and plan_eval success 
 
 from __future__ import annotations
 
+import logging
 import copy
 import dataclasses
 from pathlib import Path
@@ -25,6 +26,8 @@ from pipeline.stage import main_of, stage_run
 from stages.plan_eval import evaluate
 from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, log_pair, save_artifacts, save_figures
 
+
+log = logging.getLogger(__name__)
 
 def experience_files(app: AppConfig) -> list[Path]:
     files = sorted(Path(app.paths.experience_dir).glob("*.parquet"))
@@ -76,6 +79,7 @@ def run(cfg: DictConfig) -> dict:
         save_figures(sr, preds, histories, val_windows, tag="_retrained")
 
         eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)
+        log.info("retrained pair -> %s; evaluating before/after on %d episodes", new_dir, rt.eval_episodes)
         before, _, _ = evaluate(eval_cfg, models_dir=str(old_dir))
         after, _, _ = evaluate(eval_cfg, models_dir=str(new_dir))
         metrics.update(

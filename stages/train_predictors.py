@@ -140,6 +140,7 @@ def run(cfg: DictConfig) -> dict:
         frame = read_buffer(app.paths.warmup_buffer, made_by="warmup_collect")
         preds, histories, metrics, val_windows, _ = fit_agents(sr, frame)
         folder = save_artifacts(preds, Path(app.predictor.artifact), {"buffer": portable_path(app.paths.warmup_buffer), "seed": app.seed}, metrics)
+        log.info("model pair -> %s", folder)
         log_pair(sr, folder)
         sr.tracker.log_params({"model.pair_id": read_manifest(folder)["pair_id"]})  # the id runs that use it log too
         save_figures(sr, preds, histories, val_windows)

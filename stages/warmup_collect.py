@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,8 @@ from pipeline.data.recorder import EpisodeRecorder
 from pipeline.config import recorded_config
 from pipeline.stage import main_of, stage_run
 
+
+log = logging.getLogger(__name__)
 
 def _outputs(app) -> list[tuple[str, Path]]:
     return [("paths.warmup_buffer", Path(app.paths.warmup_buffer).parent)]
@@ -37,6 +40,7 @@ def run(cfg: DictConfig) -> dict:
         )
         frame = recorder.frame()
         out = write_buffer(frame, Path(app.paths.warmup_buffer), config=recorded_config(app, "warmup_collect"))
+        log.info("warm-up buffer -> %s (%d episodes, %d rows)", out, len(results), len(frame))
         steps = int(sum(r.steps for r in results))
         return sr.finish(
             {

@@ -115,3 +115,22 @@ def test_dvc_repro_runs_all_stages_then_is_a_no_op(tmp_path):
     assert "Running stage 'plan_eval'" in third.stdout
     assert "Running stage 'warmup_collect'" not in third.stdout and "Running stage 'train_predictors'" not in third.stdout
     shutil.rmtree(clone, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_a_fresh_clone_reproduces_the_committed_dvc_lock(tmp_path):
+    """The committed dvc.lock matches the committed code, and outputs carry no absolute path:
+    `dvc repro` in a clone at another path changes nothing in dvc.lock. Metrics are numbers."""
+    clone = tmp_path / "elsewhere" / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}
+    proc = subprocess.run(["dvc", "repro"], cwd=clone, env=env, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    status = subprocess.run(["git", "status", "--porcelain", "--", "dvc.lock"], cwd=clone, capture_output=True, text=True)
+    diff = subprocess.run(["git", "diff", "--", "dvc.lock"], cwd=clone, capture_output=True, text=True).stdout
+    assert status.stdout == "", diff[:3000]
+    shown = subprocess.run(["dvc", "metrics", "show", "--json"], cwd=clone, env=env, capture_output=True, text=True)
+    metrics = json.loads(shown.stdout)
+    values = [v for run in metrics.values() for f in run["data"].values() for v in f["data"].values()]
+    assert values and all(v is None or isinstance(v, (int, float)) for v in values)
+    shutil.rmtree(clone, ignore_errors=True)
