@@ -34,6 +34,7 @@ stages:
     cmd: python -m stages.train_predictors hydra.run.dir=outputs/dvc/train_predictors
     deps:
       - stages/train_predictors.py
+      - pipeline/training.py
       - pipeline/predictors
       - pipeline/data
       - pipeline/reporting
@@ -67,6 +68,7 @@ stages:
       paths.experience_file=data/dvc-experience/plan_eval.parquet
     deps:
       - stages/plan_eval.py
+      - pipeline/evaluation.py
       - pipeline/planning
       - pipeline/sim
       - pipeline/predictors
@@ -100,8 +102,8 @@ stages:
     cmd: python -m stages.retrain hydra.run.dir=outputs/dvc/retrain paths.experience_dir=data/dvc-experience
     deps:
       - stages/retrain.py
-      - stages/train_predictors.py
-      - stages/plan_eval.py
+      - pipeline/training.py
+      - pipeline/evaluation.py
       - pipeline/predictors
       - pipeline/planning
       - pipeline/sim
@@ -146,6 +148,7 @@ stages:
       paths.experience_file=data/dvc-experience-retrained/plan_eval.parquet
     deps:
       - stages/plan_eval.py
+      - pipeline/evaluation.py
       - pipeline/planning
       - pipeline/sim
       - pipeline/predictors

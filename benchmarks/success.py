@@ -39,7 +39,7 @@ def cell(planner: str, speed: float, episodes: int, models: Path) -> dict:
     from hydra import compose, initialize_config_dir
 
     from pipeline.config import validate
-    from stages.plan_eval import evaluate
+    from pipeline.evaluation import evaluate
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose(

@@ -159,10 +159,11 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from pipeline.data.buffer import BufferError
     from pipeline.io import OutputError
     from pipeline.predictors.artifact import ArtifactError
+    from pipeline.reporting.sweep_report import ReportError
     from pipeline.sim.config import ConfigError
     from pipeline.tracking import TrackingError
 
-    return (ConfigError, BufferError, ArtifactError, TrackingError, StageInputError, OutputError)
+    return (ConfigError, BufferError, ArtifactError, TrackingError, StageInputError, OutputError, ReportError)
 
 
 def _raise_terminated(signum, frame) -> None:

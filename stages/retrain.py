@@ -23,8 +23,8 @@ from pipeline.data.buffer import BufferError, check_buffer_file, read_buffers
 from pipeline.predictors.artifact import load_pair, read_manifest
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
-from stages.plan_eval import evaluate
-from stages.train_predictors import AGENTS, evaluate_agent, fit_agents, log_pair, save_artifacts, save_figures
+from pipeline.evaluation import evaluate
+from pipeline.training import AGENTS, evaluate_agent, fit_agents, log_pair, save_artifacts, save_figures
 
 
 log = logging.getLogger(__name__)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import matplotlib
@@ -13,6 +14,8 @@ import pandas as pd  # noqa: E402
 
 from pipeline.reporting.figures import save_figure  # noqa: E402
 from pipeline.reporting.paper import DECISION_MS, SUCCESS_RANGES  # noqa: E402
+
+log = logging.getLogger(__name__)
 
 CELL_KEYS = ["speed", "n", "h"]
 
@@ -136,3 +139,43 @@ def markdown(table: pd.DataFrame) -> str:
         + "\n".join(lat)
         + "\n"
     )
+
+
+class ReportError(RuntimeError):
+    pass
+
+
+def _runs(tracker, exp):
+    """(all runs frame, finished child runs frame) of one sweep experiment."""
+    import mlflow
+
+    mlflow.set_tracking_uri(tracker.uri)
+    runs = mlflow.search_runs(experiment_ids=[exp.experiment_id])
+    if "tags.mlflow.parentRunId" not in runs:
+        return runs, runs.iloc[:0]
+    children = runs[runs["tags.mlflow.parentRunId"].notna()]
+    return runs, children[children["status"] == "FINISHED"]
+
+
+def find_sweep(tracker, name: str | None):
+    """(experiment, runs, finished children) of the sweep called `name`; else of the newest
+    sweep with finished jobs (saying which newer ones it skipped)."""
+    client = tracker.client()
+    if name:
+        exp = client.get_experiment_by_name(name)
+        if exp is None:
+            raise ReportError(f"report.experiment: no MLflow experiment named {name!r}")
+        runs, children = _runs(tracker, exp)
+        if children.empty:
+            raise ReportError(f"report.experiment: sweep {name!r} has no finished job runs ({len(runs)} runs in all)")
+        return exp, runs, children
+    sweeps = sorted((e for e in client.search_experiments() if "-sweep/" in e.name), key=lambda e: e.creation_time or 0, reverse=True)
+    if not sweeps:
+        raise ReportError("report.experiment: no sweep experiment in the tracking store; run a multirun first")
+    for skipped, exp in enumerate(sweeps):
+        runs, children = _runs(tracker, exp)
+        if not children.empty:
+            if skipped:
+                log.warning("report: the %d newest sweep(s) have no finished jobs (newest: %s); reporting %s", skipped, sweeps[0].name, exp.name)
+            return exp, runs, children
+    raise ReportError(f"report.experiment: none of the {len(sweeps)} sweep experiments has a finished job run")

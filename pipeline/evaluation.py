@@ -1,0 +1,84 @@
+"""Evaluating a planner: seeded episodes of the scenario, success rate, crash counts by what was
+hit, the episodes' minimum TTC and the decision-time percentiles (Algorithm 1, #3). Used by the
+plan_eval and retrain stages and by the benchmarks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.collect import episode_seeds, results_frame, run_episodes
+from pipeline.config import AppConfig
+from pipeline.data.recorder import EpisodeRecorder
+from pipeline.planning.agents import build_planner
+from pipeline.planning.cost import TTCCost
+from pipeline.predictors.artifact import load_pair
+from pipeline.predictors.source import models_folder
+
+COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
+
+
+class MinTTC:
+    """Tracks each episode's minimum TTC [s] from the CAV to any HDV: true states, no cap,
+    until the 3-circle footprints touch (the same measure whatever the planner's cost)."""
+
+    def __init__(self):
+        self.ttc = TTCCost(t_safe_s=np.inf, d_s_m=0.0, circles=3)
+        self.per_episode: list[float] = []
+        self._current = np.inf
+
+    def on_step(self, env, obs, action) -> None:
+        ttc = self.ttc.vehicle_ttc(obs[0, 0:2], obs[0, 2:4], obs[1:, 0:2], obs[1:, 2:4])
+        self._current = min(self._current, float(ttc.min()))
+        if env.steps >= env.max_steps or env.collision is not None:
+            self.per_episode.append(self._current)
+            self._current = np.inf
+
+
+def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
+    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames)."""
+    rng = np.random.default_rng(app.seed)
+    def load_models():
+        folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
+        return load_pair(folder, window=app.window, kind=app.predictor.kind)
+
+    policy = build_planner(app, rng, load_models)
+    recorder = EpisodeRecorder()
+    min_ttc = MinTTC()
+    frames: list[np.ndarray] = []
+
+    def on_step(env, obs, action):
+        first_episode = len(min_ttc.per_episode) == 0
+        min_ttc.on_step(env, obs, action)
+        if record and first_episode:  # up to and including the crash frame
+            frames.append(env.render())
+
+    render_mode = "rgb_array" if record else None
+    results = run_episodes(
+        app.scenario,
+        policy,
+        episode_seeds(app.seed, app.episodes),
+        recorder=recorder,
+        on_step=on_step,
+        progress=progress,
+        desc=f"{app.planner.name} v={app.speed} n={app.n} h={app.h}",
+        render_mode=render_mode,
+    )
+    table = results_frame(results)
+    decision_ms = np.asarray(policy.decision_ms)
+    median_min_ttc = float(np.median(min_ttc.per_episode))
+    metrics = {
+        "success_rate": float(table["success"].mean()),
+        "episodes": len(table),
+        "successes": int(table["success"].sum()),
+        **{f"crashes_{kind}": int((table["collision"] == kind).sum()) for kind in COLLISION_KINDS},
+        "min_ttc_s": median_min_ttc if np.isfinite(median_min_ttc) else None,  # None: most never closed in
+        "decision_ms_p50": float(np.percentile(decision_ms, 50)),
+        "decision_ms_p99": float(np.percentile(decision_ms, 99)),
+        "decisions": len(decision_ms),
+    }
+    for family, group in table.groupby("family"):
+        metrics[f"success_rate_{family}"] = float(group["success"].mean())
+    return metrics, recorder.frame(), frames
+
+
+MODEL_FREE = ("noop", "brake", "idm", "oracle")  # planner kinds that load no predictors

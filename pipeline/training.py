@@ -1,0 +1,118 @@
+"""Fitting the state predictors f_CAV(X, A) and f_HDV(X) (Algorithm 1, #2): training per agent
+with an episode-wise validation split, validation metrics, figures, and publishing the pair
+(files, manifest, registered MLflow Model). Used by the train_predictors and retrain stages."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from pipeline.config import AppConfig
+from pipeline.data.windows import Windows, build_windows, split_by_episode
+from pipeline.predictors.artifact import MANIFEST, save_pair
+from pipeline.predictors.evaluate import position_rmse_1step_m, rollout_position_error_m
+from pipeline.predictors.mlflow_model import log_pair_model, registered_name
+from pipeline.predictors.predictor import Predictor
+from pipeline.predictors.trainer import History, normalised_mse, train_predictor
+from pipeline.reporting.plots import prediction_examples, training_curves
+from pipeline.stage import StageRun, non_finite_metrics
+
+log = logging.getLogger(__name__)
+
+AGENTS = ("cav", "hdv")
+ROLLOUT_STEPS = 10
+
+
+def fit_agents(
+    sr: StageRun,
+    frame: pd.DataFrame,
+    *,
+    init: dict[str, Predictor] | None = None,
+    metric_prefix: str = "",
+    epochs: int | None = None,
+    lr: float | None = None,
+) -> tuple[dict[str, Predictor], dict[str, History], dict, dict[str, Windows], pd.DataFrame]:
+    """Train one predictor per agent on `frame` (split by episode); `init` continues from
+    given predictors (their normalisation kept); `epochs`/`lr` override the predictor config.
+    Returns predictors, histories, metrics, validation windows and the validation rows."""
+    app: AppConfig = sr.cfg
+    p = app.predictor
+    rng = np.random.default_rng(app.seed)
+    torch_gen = torch.Generator().manual_seed(app.seed)
+    torch.manual_seed(app.seed)
+    samples = {agent: build_windows(frame, app.window, agent) for agent in AGENTS}
+    train_eps, val_eps = split_by_episode(samples["cav"], p.val_fraction, rng)
+    preds, histories, metrics, val_windows = {}, {}, {}, {}
+    val_frame = frame[frame["episode"].isin(val_eps)]
+    for agent in AGENTS:
+        w = samples[agent]
+        train, val = w.subset(np.isin(w.episode, train_eps)), w.subset(np.isin(w.episode, val_eps))
+        pred = init[agent] if init else Predictor(p.kind, agent, app.window, p.hidden)
+
+        def log_epoch(epoch, tr, va, agent=agent):
+            sr.tracker.log_metrics({f"{metric_prefix}{agent}_train_loss": tr, f"{metric_prefix}{agent}_val_loss": va}, step=epoch)
+
+        histories[agent] = train_predictor(
+            pred,
+            train,
+            val,
+            epochs=epochs or p.epochs,
+            batch_size=p.batch_size,
+            lr=lr or p.lr,
+            weight_decay=p.weight_decay,
+            generator=torch_gen,
+            refit_normaliser=init is None,
+            on_epoch=log_epoch,
+            desc=f"{p.kind} {agent}",
+        )
+        pred.eval()
+        metrics.update(evaluate_agent(pred, val_frame, app.window, agent, prefix=metric_prefix))
+        metrics[f"{metric_prefix}{agent}_train_samples"] = len(train)
+        metrics[f"{metric_prefix}{agent}_val_samples"] = len(val)
+        preds[agent], val_windows[agent] = pred, val
+    return preds, histories, metrics, val_windows, val_frame
+
+
+def evaluate_agent(pred: Predictor, frame: pd.DataFrame, window: int, agent: str, prefix: str = "") -> dict:
+    """Validation metrics of one agent's predictor on the episodes in `frame`."""
+    one = build_windows(frame, window, agent)
+    ten = build_windows(frame, window, agent, horizon=ROLLOUT_STEPS)
+    return {
+        f"{prefix}{agent}_val_mse": normalised_mse(pred, one),
+        f"{prefix}{agent}_pos_rmse_1step_m": position_rmse_1step_m(pred, one),
+        # None: no validation episode is long enough for a 10-step rollout
+        f"{prefix}{agent}_pos_err_{ROLLOUT_STEPS}step_m": rollout_position_error_m(pred, ten) if len(ten) else None,
+    }
+
+
+def save_figures(sr: StageRun, preds, histories, val_windows, tag: str = "") -> None:
+    rng = np.random.default_rng(sr.cfg.seed)
+    curves = training_curves({a: histories[a] for a in ("hdv", "cav")}, sr.run_dir / f"training_curves{tag}.png", title=f"({sr.cfg.predictor.kind})")
+    examples = prediction_examples(preds, val_windows, sr.run_dir / f"prediction_examples{tag}.png", rng)
+    for path in (curves, examples):
+        sr.tracker.log_artifact(path, "figures")
+
+
+def save_artifacts(preds: dict[str, Predictor], folder: Path, meta: dict, metrics: dict, *, exclusive: bool = False) -> Path:
+    """Publish the pair (one folder, one step); refused if a metric is not finite (the model
+    did not train to numbers). Returns the folder written."""
+    bad = non_finite_metrics(metrics)
+    if bad:
+        raise ValueError(f"{folder}: not published, non-finite (NaN or inf) validation metrics {bad}")
+    return save_pair(preds, folder, meta, exclusive=exclusive)
+
+
+def log_pair(sr: StageRun, folder: Path) -> str | None:
+    """Log the pair's files (`model/`) and the pair as a registered MLflow Model
+    (`crash-avoidance-<kind>`, a new version); returns the version (None if not tracked)."""
+    for name in ("cav.pt", "hdv.pt", MANIFEST):
+        sr.tracker.log_artifact(folder / name, "model")
+    version = log_pair_model(sr.tracker, folder, sr.cfg.predictor.kind)
+    if version:
+        log.info("registered %s version %s (load: models:/%s/%s)", registered_name(sr.cfg.predictor.kind), version,
+                 registered_name(sr.cfg.predictor.kind), version)  # fmt: skip
+    return version
