@@ -8,5 +8,9 @@ class StageInputError(RuntimeError):
     """An input or output of a stage is missing, of the wrong type, empty or not writable."""
 
 
+class NonFiniteError(ValueError):
+    """A computed value (a metric, a weight) is NaN or infinite: it is refused, never published."""
+
+
 class Terminated(BaseException):
     """SIGTERM (e.g. Slurm preemption) arrived: unwind like Ctrl-C so runs and files close."""

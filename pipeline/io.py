@@ -28,6 +28,7 @@ import errno
 import os
 import secrets
 import shutil
+import socket
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -81,6 +82,23 @@ def _numbered(path: Path, k: int) -> Path:
     return path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
 
 
+HOST = socket.gethostname().replace(".", "_").replace("-", "_") or "host"
+
+
+def temp_name(path: Path) -> Path:
+    """`.<name>.<host>-<pid>.<token>.tmp` beside `path`: its writer can be told dead or alive."""
+    return path.with_name(f".{path.name}.{HOST}-{os.getpid()}.{secrets.token_hex(4)}.tmp")
+
+
+def _owner(name: str) -> tuple[str, int] | None:
+    """(host, pid) of a temporary's name, None if it has no parseable owner."""
+    parts = name[1:-4].rsplit(".", 2)
+    if len(parts) != 3 or "-" not in parts[1]:
+        return None
+    host, _, pid = parts[1].rpartition("-")
+    return (host, int(pid)) if pid.isdigit() else None
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -92,7 +110,8 @@ def _pid_alive(pid: int) -> bool:
 
 
 def clean_stale(folder: Path | str) -> list[Path]:
-    """Remove the temporaries of dead writers in `folder`; returns what was removed."""
+    """Remove the temporaries of dead writers in `folder`: this host's whose pid is gone, and
+    any (another host's on a shared disk, or of unknown owner) older than a day."""
     folder = Path(folder)
     removed = []
     if not folder.is_dir():
@@ -101,13 +120,13 @@ def clean_stale(folder: Path | str) -> list[Path]:
         name = entry.name
         if not (name.startswith(".") and name.endswith(".tmp")):
             continue
-        parts = name[1:-4].rsplit(".", 2)
-        pid = int(parts[1]) if len(parts) == 3 and parts[1].isdigit() else None
+        owner = _owner(name)
         try:
             age_s = time.time() - entry.lstat().st_mtime
         except FileNotFoundError:
             continue
-        if (pid is not None and pid != os.getpid() and not _pid_alive(pid)) or (pid is None and age_s > STALE_AFTER_S):
+        dead_here = owner is not None and owner[0] == HOST and owner[1] != os.getpid() and not _pid_alive(owner[1])
+        if dead_here or age_s > STALE_AFTER_S:
             if entry.is_dir() and not entry.is_symlink():
                 shutil.rmtree(entry, ignore_errors=True)
             else:
@@ -172,9 +191,13 @@ def _commit(tmp: Path, target: Path, *, exclusive: bool) -> bool:
     if tmp.is_dir() and target.is_dir():
         old = tmp  # after the exchange, tmp's name holds the old folder
         if not _renameat2(tmp, target, RENAME_EXCHANGE):
-            old = tmp.with_name(tmp.name + ".old.tmp")
+            old = temp_name(target)
             os.rename(target, old)  # fallback: a short window where target is missing
-            os.rename(tmp, target)
+            try:
+                os.rename(tmp, target)
+            except BaseException:
+                os.rename(old, target)  # put the previous folder back
+                raise
         _remove(old)
         return True
     if tmp.is_dir() and target.exists():
@@ -198,7 +221,7 @@ def publish(path: Path | str, *, directory: bool = False, exclusive: bool = Fals
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     clean_stale(path.parent)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    tmp = temp_name(path)
     if directory:
         tmp.mkdir()
     out = Publication(tmp)
@@ -234,9 +257,11 @@ def check_writable_dir(folder: Path | str, key: str) -> Path:
     """Create `folder` if needed and prove a file can be published in it (as root, permission
     bits do not tell: a real probe does). Raises OSError naming `key` and the folder."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{key}: {folder} is a file, expected a folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".write-probe.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+        probe = temp_name(folder / ".write-probe")
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as e:

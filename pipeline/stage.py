@@ -27,7 +27,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.config import REPO_ROOT, AppConfig, validate
-from pipeline.errors import StageInputError, Terminated
+from pipeline.errors import NonFiniteError, StageInputError, Terminated
 from pipeline.io import check_writable_dir, write_text_atomic
 from pipeline.tracking import SWEPT_KEYS_ENV, Tracker
 
@@ -62,10 +62,10 @@ class StageRun:
             raise TypeError(f"metrics must be flat, got nested values for {bad}")
         bad = non_finite_metrics(metrics)
         if bad:
-            raise ValueError(f"{self.cfg.stage}: non-finite (NaN or inf) metrics {bad}; nothing was published as metrics.json")
+            raise NonFiniteError(f"{self.cfg.stage}: non-finite (NaN or inf) metrics {bad}; nothing was published as metrics.json")
         info = {k: v for k, v in metrics.items() if isinstance(v, str)}
         numbers = {k: v for k, v in metrics.items() if k not in info}
-        paths = [write_json_atomic(self.run_dir / "run_info.json", info)] if info else []
+        paths = [write_json_atomic(self.run_dir / "run_info.json", info)]  # always: no stale one in a reused folder
         paths.append(write_json_atomic(self.run_dir / "metrics.json", numbers))
         log.info("%s: metrics -> %s", self.cfg.stage, paths[-1])
         self.tracker.log_metrics(numbers)
@@ -163,7 +163,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from pipeline.sim.config import ConfigError
     from pipeline.tracking import TrackingError
 
-    return (ConfigError, BufferError, ArtifactError, TrackingError, StageInputError, OutputError, ReportError)
+    return (ConfigError, BufferError, ArtifactError, TrackingError, StageInputError, OutputError, ReportError, NonFiniteError)
 
 
 def _raise_terminated(signum, frame) -> None:

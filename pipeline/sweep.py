@@ -55,7 +55,7 @@ def grid_of(overrides: list[str]) -> tuple[dict[str, str], int | None]:
 
 
 def child_statuses(tracker: Tracker, exp_id: str, parent_id: str) -> dict[str, int]:
-    runs = tracker.client().search_runs([exp_id], filter_string=f"tags.mlflow.parentRunId = '{parent_id}'")
+    runs = tracker.search_all_runs([exp_id], filter_string=f"tags.mlflow.parentRunId = '{parent_id}'")
     counts: dict[str, int] = {}
     for run in runs:
         counts[run.info.status] = counts.get(run.info.status, 0) + 1

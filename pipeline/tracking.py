@@ -46,8 +46,9 @@ HTTP_LIMITS = {  # MLflow's own defaults retry a lost server for minutes; these 
     "MLFLOW_HTTP_REQUEST_BACKOFF_JITTER": "0",
     "MLFLOW_HTTP_REQUEST_TIMEOUT": "8",
 }
-PROBE_TIMEOUT_S = 4.0
-PROBE_ATTEMPTS = 2
+PROBE_TIMEOUT_S = 3.0  # one attempt: an unreachable or hung server fails in seconds, before any work
+REFUSED_CODES = {"INVALID_PARAMETER_VALUE", "RESOURCE_ALREADY_EXISTS", "RESOURCE_DOES_NOT_EXIST", "BAD_REQUEST",
+                 "INVALID_STATE", "PERMISSION_DENIED"}  # fmt: skip  # the store answered and refused one call
 
 
 class TrackingError(RuntimeError):
@@ -76,16 +77,13 @@ def _is_http(uri: str) -> bool:
 def probe(uri: str) -> None:
     """Prove that the tracking server at `uri` answers HTTP at all (any status counts)."""
     url = f"{uri.rstrip('/')}/api/2.0/mlflow/experiments/get-by-name?experiment_name=__probe__"
-    error = None
-    for _ in range(PROBE_ATTEMPTS):
-        try:
-            urllib.request.urlopen(url, timeout=PROBE_TIMEOUT_S).close()
-            return
-        except urllib.error.HTTPError:
-            return  # it answered (a 404 for the probe's name is fine)
-        except (urllib.error.URLError, OSError) as e:
-            error = getattr(e, "reason", e)
-            time.sleep(0.5)
+    try:
+        urllib.request.urlopen(url, timeout=PROBE_TIMEOUT_S).close()
+        return
+    except urllib.error.HTTPError:
+        return  # it answered (a 404 for the probe's name is fine)
+    except (urllib.error.URLError, OSError) as e:
+        error = getattr(e, "reason", e)
     raise TrackingError(
         f"tracking server {uri} does not answer ({error}); it comes from MLFLOW_TRACKING_URI (or tracking.uri). "
         "Start the server, unset MLFLOW_TRACKING_URI for the local sqlite store, or run with tracking.enabled=false"
@@ -233,16 +231,29 @@ class Tracker:
         try:
             fn(self.client())
         except Exception as e:  # noqa: BLE001 - whatever the store raises, local outputs must survive
-            self.lost = f"{type(e).__name__}: {str(e)[:200]}"
             self.not_logged.append(what)
+            if getattr(e, "error_code", None) in REFUSED_CODES:  # it answered: skip this call, keep tracking
+                log.warning("tracking: %s refused %s (%s)", self.uri, what, str(e)[:200])
+                return
+            self.lost = f"{type(e).__name__}: {str(e)[:200]}"
             log.warning("tracking: %s stopped answering (%s); the run goes on with local outputs only", self.uri, self.lost)
 
     def report_losses(self) -> None:
-        if self.lost:
+        if self.not_logged:
             log.warning(
                 "tracking: not logged to %s for run %s: %s. Every local output is kept (metrics.json, figures, data).",
                 self.uri, self.run_id, "; ".join(self.not_logged),
             )  # fmt: skip
+
+    def search_all_runs(self, experiment_ids: list[str], filter_string: str = "") -> list:
+        """Every matching run, page by page (one page holds at most 1,000)."""
+        client, runs, token = self.client(), [], None
+        while True:
+            page = client.search_runs(experiment_ids, filter_string=filter_string, max_results=1000, page_token=token)
+            runs.extend(page)
+            token = page.token
+            if not token:
+                return runs
 
     def log_params(self, params: Mapping) -> None:
         if not self.enabled:

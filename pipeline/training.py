@@ -12,6 +12,7 @@ import pandas as pd
 import torch
 
 from pipeline.config import AppConfig
+from pipeline.errors import NonFiniteError
 from pipeline.data.windows import Windows, build_windows, split_by_episode
 from pipeline.predictors.artifact import MANIFEST, save_pair
 from pipeline.predictors.evaluate import position_rmse_1step_m, rollout_position_error_m
@@ -102,7 +103,7 @@ def save_artifacts(preds: dict[str, Predictor], folder: Path, meta: dict, metric
     did not train to numbers). Returns the folder written."""
     bad = non_finite_metrics(metrics)
     if bad:
-        raise ValueError(f"{folder}: not published, non-finite (NaN or inf) validation metrics {bad}")
+        raise NonFiniteError(f"{folder}: not published, non-finite (NaN or inf) validation metrics {bad}")
     return save_pair(preds, folder, meta, exclusive=exclusive)
 
 

@@ -19,7 +19,7 @@ from omegaconf import DictConfig
 from pipeline.config import AppConfig, recorded_config
 from pipeline.data.buffer import write_buffer
 from pipeline.evaluation import COLLISION_KINDS, MODEL_FREE, evaluate
-from pipeline.predictors.artifact import read_manifest
+from pipeline.predictors.artifact import check_pair
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
 
@@ -27,17 +27,18 @@ log = logging.getLogger(__name__)
 
 def _inputs(app: AppConfig) -> None:
     if app.planner.kind not in MODEL_FREE and not app.predictor.source:
-        read_manifest(app.predictor.artifact)
+        check_pair(app.predictor.artifact, kind=app.predictor.kind, window=app.window)
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
-    return [("paths.experience_file", Path(app.paths.experience_file).parent)]
+    folder = Path(app.paths.experience_file).parent
+    return [("paths.experience_dir" if folder == Path(app.paths.experience_dir) else "paths.experience_file", folder)]
 
 
 def _model(app: AppConfig) -> dict | None:
     if app.planner.kind in MODEL_FREE:
         return None
-    return describe_models(app.predictor, app.paths, app.tracking)
+    return describe_models(app.predictor, app.paths, app.tracking, app.window)
 
 
 def run(cfg: DictConfig) -> dict:

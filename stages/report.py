@@ -16,7 +16,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import validate
 from pipeline.io import write_text_atomic
-from pipeline.reporting.sweep_report import find_sweep, heatmaps, lines, markdown, runs_table
+from pipeline.reporting.sweep_report import failed_jobs, find_sweep, heatmaps, lines, markdown, runs_table, swept_keys
 from pipeline.stage import check_outputs, main_of
 from pipeline.tracking import SWEEP_TAG, Tracker
 
@@ -30,11 +30,11 @@ def run(cfg: DictConfig) -> dict:
     exp, runs, children = find_sweep(tracker, app.report.experiment)
     job_runs = runs[runs["tags.mlflow.parentRunId"].notna()]
     parents = runs[runs[f"tags.{SWEEP_TAG}"].notna()] if f"tags.{SWEEP_TAG}" in runs else runs.iloc[:0]
-    table = runs_table(children)
+    table = runs_table(children, swept_keys(parents))
     files = [heatmaps(table, out / "success_heatmaps.png"), lines(table, out / "success_lines.png")]
     write_text_atomic(out / "success.csv", table.to_csv(index=False))
-    failed = len(job_runs) - len(children)
-    counts = f"{len(children)} finished job(s), {failed} failed or unfinished"
+    failed = failed_jobs(parents, job_runs, children)
+    counts = f"{len(children)} finished job(s), {failed} failed or never ran"
     write_text_atomic(out / "success.md", f"# Success rate, sweep `{exp.name}`\n\n{counts}\n\n" + markdown(table))
     files += [out / "success.csv", out / "success.md"]
     client = tracker.client()

@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferError, check_buffer_file, read_buffers
-from pipeline.predictors.artifact import load_pair, read_manifest
+from pipeline.predictors.artifact import check_pair, load_pair, read_manifest
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
 from pipeline.evaluation import evaluate
@@ -37,11 +37,11 @@ def experience_files(app: AppConfig) -> list[Path]:
 
 
 def _inputs(app: AppConfig) -> None:
-    check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect")
+    check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect", min_episodes=2)
     for path in experience_files(app):
         check_buffer_file(path, made_by="plan_eval")
     if not app.predictor.source:
-        read_manifest(app.predictor.artifact)
+        check_pair(app.predictor.artifact, kind=app.predictor.kind, window=app.window)
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
@@ -49,7 +49,7 @@ def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
 
 
 def _model(app: AppConfig) -> dict:
-    return describe_models(app.predictor, app.paths, app.tracking)
+    return describe_models(app.predictor, app.paths, app.tracking, app.window)
 
 
 def run(cfg: DictConfig) -> dict:

@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 
 
 def _inputs(app: AppConfig) -> None:
-    check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect")
+    check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect", min_episodes=2)
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:

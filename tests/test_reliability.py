@@ -17,7 +17,7 @@ import torch
 
 import pipeline.io
 from pipeline.data.buffer import SCHEMA, SCHEMA_VERSION, BufferError, read_buffer, write_buffer
-from pipeline.io import OutputError, clean_stale, publish
+from pipeline.io import HOST, OutputError, clean_stale, publish
 from pipeline.predictors import ArtifactError, Predictor, load_pair, save_pair
 from pipeline.tracking import TrackingError
 from stages import plan_eval, retrain, train_predictors, warmup_collect
@@ -99,15 +99,17 @@ def test_a_failure_at_each_publish_leaves_previous_outputs_intact(stage, tiny, t
 def test_a_killed_writer_leaves_no_visible_placeholder_and_its_temporaries_are_cleaned(tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stale_file = tmp_path / f".plan_eval.parquet.{dead.pid}.abcd1234.tmp"
+    stale_file = tmp_path / f".plan_eval.parquet.{HOST}-{dead.pid}.abcd1234.tmp"
     stale_file.write_bytes(b"half")
-    stale_dir = tmp_path / f".linreg.{dead.pid}.abcd1234.tmp"
+    stale_dir = tmp_path / f".linreg.{HOST}-{dead.pid}.abcd1234.tmp"
     stale_dir.mkdir()
-    live = tmp_path / f".other.{os.getpid()}.abcd1234.tmp"  # a live writer's temporary is left alone
+    live = tmp_path / f".other.{HOST}-{os.getpid()}.abcd1234.tmp"  # a live writer's temporary is left alone
     live.write_bytes(b"in progress")
+    elsewhere = tmp_path / f".shared.otherhost-{dead.pid}.abcd1234.tmp"  # another host's (shared disk): not ours to judge
+    elsewhere.write_bytes(b"another node writing")
     with publish(tmp_path / "plan_eval.parquet", exclusive=True) as out:
         out.tmp.write_bytes(b"whole")
-    assert not stale_file.exists() and not stale_dir.exists() and live.exists()
+    assert not stale_file.exists() and not stale_dir.exists() and live.exists() and elsewhere.exists()
     assert out.path.read_bytes() == b"whole"
     # exclusive names never overwrite and never show an empty placeholder
     with publish(tmp_path / "plan_eval.parquet", exclusive=True) as out2:
@@ -115,6 +117,9 @@ def test_a_killed_writer_leaves_no_visible_placeholder_and_its_temporaries_are_c
         out2.tmp.write_bytes(b"second")
     assert out2.path.name == "plan_eval-2.parquet"
     assert clean_stale(tmp_path) == []
+    old = time.time() - 2 * 24 * 3600
+    os.utime(elsewhere, (old, old))
+    assert clean_stale(tmp_path) == [elsewhere]  # abandoned for days: removed whoever wrote it
 
 
 def test_a_model_folder_is_swapped_whole(tmp_path):
@@ -353,3 +358,26 @@ def test_a_validation_error_is_one_line_naming_the_key(tmp_path):
     full = subprocess.run(stage_cmd(tmp_path, "warmup_collect", "+spead=20"), cwd=REPO, env={**clean_env(), "HYDRA_FULL_ERROR": "1"},
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert full.returncode == 1 and "Traceback" in full.stderr
+
+
+def test_a_pair_of_another_kind_or_window_is_refused_before_the_run_opens(tiny, trained, monkeypatch):
+    simulated = []
+    monkeypatch.setattr(plan_eval, "evaluate", lambda *a, **k: simulated.append(1))
+    with pytest.raises(ArtifactError, match=r"manifest\.json: the pair's window is 5 but window=3"):
+        plan_eval.run(tiny("plan_eval", "window=3", "predictor.artifact=${paths.models_dir}/linreg", run="w3", tracking=True))
+    with pytest.raises(ArtifactError, match=r"the pair's kind is 'linreg' but predictor\.kind='fcn'"):
+        plan_eval.run(tiny("plan_eval", "predictor=fcn", "predictor.artifact=${paths.models_dir}/linreg", run="fcn", tracking=True))
+    assert simulated == [] and not (trained / "outputs" / "mlflow.db").exists()  # no run was opened
+
+
+def test_training_needs_two_episodes_and_says_so_before_work(tiny, tmp_path):
+    warmup_collect.run(tiny("warmup_collect", "episodes=1", run="w"))
+    with pytest.raises(BufferError, match=r"warmup\.parquet: holds 1 episode\(s\); training needs at least 2"):
+        train_predictors.run(tiny("train_predictors", run="t"))
+    assert not (tmp_path / "t").exists()
+
+
+def test_an_output_folder_that_is_a_file_is_named_as_such(tiny, trained):
+    (trained / "data" / "experience").write_text("not a folder")
+    with pytest.raises(OutputError, match=r"^paths\.experience_dir: .*experience is a file, expected a folder"):
+        plan_eval.run(tiny("plan_eval", "episodes=1"))

@@ -151,8 +151,9 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
     return table.to_pandas()
 
 
-def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect") -> Path:
-    """Cheap checks before any work: the buffer exists, is a file, is parquet, has rows."""
+def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect", min_episodes: int = 1) -> Path:
+    """Cheap checks before any work: the buffer exists, is a file, is parquet, has rows (and
+    at least `min_episodes` episodes: training splits by episode)."""
     path = Path(path)
     if path.is_dir():
         raise BufferError(f"{path}: is a folder, expected a parquet buffer file (written by the `{made_by}` stage)")
@@ -166,6 +167,13 @@ def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect") -> P
         raise BufferError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
     if rows == 0:
         raise BufferError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
+    if min_episodes > 1:
+        episodes = len(pq.read_table(path, columns=["episode"])["episode"].unique())
+        if episodes < min_episodes:
+            raise BufferError(
+                f"{path}: holds {episodes} episode(s); training needs at least {min_episodes} "
+                f"(a validation split by episode); rerun `{made_by}` with more episodes"
+            )
     return path
 
 

@@ -158,6 +158,18 @@ def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict
     return manifest
 
 
+def check_pair(folder: Path | str, *, kind: str, window: int, made_by: str = "train_predictors") -> dict:
+    """Before any work: the folder is a published pair of the configured kind and window."""
+    manifest = read_manifest(folder, made_by)
+    for key, expected, config_key in (("kind", kind, "predictor.kind"), ("window", window, "window")):
+        if manifest.get(key) != expected:
+            raise ArtifactError(
+                f"{Path(folder) / MANIFEST}: the pair's {key} is {manifest.get(key)!r} but {config_key}={expected!r}; "
+                f"use a matching {config_key}, or train a pair for it (stage `{made_by}`)"
+            )
+    return manifest
+
+
 def load_pair(folder: Path | str, *, window: int, kind: str | None = None) -> tuple[Predictor, Predictor]:
     """(f_CAV, f_HDV) from a published pair folder; refuses files that are not its pair."""
     folder = Path(folder)

@@ -14,7 +14,7 @@ import re
 from pathlib import Path
 
 from pipeline.io import publish
-from pipeline.predictors.artifact import ArtifactError, read_manifest
+from pipeline.predictors.artifact import ArtifactError, check_pair
 
 _RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
@@ -65,8 +65,10 @@ def models_folder(predictor_cfg, paths_cfg, tracking_cfg) -> Path:
     return dest
 
 
-def describe_models(predictor_cfg, paths_cfg, tracking_cfg) -> dict:
+def describe_models(predictor_cfg, paths_cfg, tracking_cfg, window: int) -> dict:
     """What a run's predictors are, for its params: folder, the pair's content id (the same id
-    is a param of the run that trained it) and the tracking source if any."""
+    is a param of the run that trained it) and the tracking source if any. Refuses, before any
+    work, a pair that is not of the configured kind and window."""
     folder = models_folder(predictor_cfg, paths_cfg, tracking_cfg)
-    return {"folder": str(folder), "pair_id": read_manifest(folder)["pair_id"], "source": predictor_cfg.source or ""}
+    manifest = check_pair(folder, kind=predictor_cfg.kind, window=window)
+    return {"folder": str(folder), "pair_id": manifest["pair_id"], "source": predictor_cfg.source or ""}

@@ -20,37 +20,60 @@ log = logging.getLogger(__name__)
 CELL_KEYS = ["speed", "n", "h"]
 
 
-def runs_table(runs: pd.DataFrame) -> pd.DataFrame:
+GRID_KEYS = {"speed", "n", "h"}
+BASE_VARIANT_KEYS = ["planner", "predictor", "family"]  # always in the table; split on when they vary
+PARAM_OF_KEY = {"scenario": "family", "scenario.family": "family"}  # override key -> the child's param
+
+
+def swept_keys(parents: pd.DataFrame) -> list[str]:
+    """The child-run params a sweep varied besides speed, n and h, from the parent's params
+    (the grid: values with a comma, or an optuna search space)."""
+    keys = []
+    for col in parents.columns:
+        if col.startswith("params.") and parents[col].astype(str).str.contains(r",|\(").any():
+            key = PARAM_OF_KEY.get(col.removeprefix("params."), col.removeprefix("params."))
+            if key not in GRID_KEYS and key not in keys:
+                keys.append(key)
+    return keys
+
+
+def failed_jobs(parents: pd.DataFrame, job_runs: pd.DataFrame, finished: pd.DataFrame) -> int:
+    """Jobs that failed or never ran: the parent's count (it knows the grid, and the jobs that
+    failed before opening a run), else the unfinished child runs."""
+    if "tags.jobs_failed" in parents and parents["tags.jobs_failed"].notna().any():
+        return int(parents["tags.jobs_failed"].dropna().astype(int).sum())
+    return len(job_runs) - len(finished)
+
+
+def runs_table(runs: pd.DataFrame, extra_keys: list[str] | None = None) -> pd.DataFrame:
     """MLflow `search_runs` frame -> one row per job: speed, n, h, planner, predictor, family,
-    success_rate, episodes, decision_ms_p50 (params come back as strings)."""
+    the other swept `extra_keys`, success_rate, episodes, decision_ms_p50 (params come back as
+    strings)."""
     need = ["params.speed", "params.n", "params.h", "metrics.success_rate"]
     missing = [c for c in need if c not in runs.columns]
     if missing:
         raise ValueError(f"the runs lack {missing}: not a plan_eval sweep?")
-    out = pd.DataFrame(
-        {
-            "speed": runs["params.speed"].astype(float),
-            "n": runs["params.n"].astype(int),
-            "h": runs["params.h"].astype(int),
-            "planner": runs.get("params.planner", pd.Series(["?"] * len(runs))).astype(str),
-            "predictor": runs.get("params.predictor", pd.Series(["?"] * len(runs))).astype(str),
-            "family": runs.get("params.family", pd.Series(["?"] * len(runs))).astype(str),
-            "success_rate": runs["metrics.success_rate"].astype(float),
-            "episodes": runs.get("metrics.episodes", pd.Series([np.nan] * len(runs))).astype(float),
-            "decision_ms_p50": runs.get("metrics.decision_ms_p50", pd.Series([np.nan] * len(runs))).astype(float),
-        }
-    )
+    columns = {
+        "speed": runs["params.speed"].astype(float),
+        "n": runs["params.n"].astype(int),
+        "h": runs["params.h"].astype(int),
+        **{k: runs.get(f"params.{k}", pd.Series(["?"] * len(runs), index=runs.index)).astype(str) for k in BASE_VARIANT_KEYS},
+        **{k: runs.get(f"params.{k}", pd.Series(["?"] * len(runs), index=runs.index)).astype(str)
+           for k in (extra_keys or []) if k not in BASE_VARIANT_KEYS},  # fmt: skip
+        "success_rate": runs["metrics.success_rate"].astype(float),
+        "episodes": runs.get("metrics.episodes", pd.Series([np.nan] * len(runs), index=runs.index)).astype(float),
+        "decision_ms_p50": runs.get("metrics.decision_ms_p50", pd.Series([np.nan] * len(runs), index=runs.index)).astype(float),
+    }
+    out = pd.DataFrame(columns)
     return out.sort_values(CELL_KEYS, kind="stable").reset_index(drop=True)
-
-
-VARIANT_KEYS = ["planner", "predictor", "family"]
 
 
 def variants(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     """(label, rows) per combination of the non-grid keys that vary in the sweep, e.g.
     `predictor=fcn family=cut_in`; one ("", table) when only speed, n and h vary. Cells are
     never averaged across predictors, planners or families."""
-    varying = [k for k in VARIANT_KEYS if table[k].nunique() > 1]
+    keys = [c for c in table.columns if c not in (*CELL_KEYS, "success_rate", "episodes", "decision_ms_p50")]
+    varying = [k for k in keys if table[k].nunique() > 1]
     if not varying:
         return [("", table)]
     return [(" ".join(f"{k}={v}" for k, v in zip(varying, key if isinstance(key, tuple) else (key,))), g)
@@ -121,7 +144,8 @@ def markdown(table: pd.DataFrame) -> str:
         if label:
             parts.append(f"### {label}")
         parts += _grids(sub)
-    ref = ["| speed | h | ours (min-max over n) | authors (over n) |", "|---|---|---|---|"]
+    pooled = " (min-max over n and over every variant above)" if len(variants(table)) > 1 else " (min-max over n)"
+    ref = [f"| speed | h | ours{pooled} | authors (over n) |", "|---|---|---|---|"]
     for (speed, h), (lo, hi) in sorted(SUCCESS_RANGES.items()):
         sub = table[(table["speed"] == speed) & (table["h"] == h)]
         ours = f"{sub['success_rate'].min():.2f}-{sub['success_rate'].max():.2f}" if len(sub) else "not run"
