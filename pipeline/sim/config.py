@@ -11,6 +11,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, fields
 
+from pipeline.sim.dynamics import DRY_ASPHALT_MU, VehicleParams
+
 FAMILIES = ("side_left", "side_right", "cut_in", "mixed")
 """Scenario families; `mixed` draws one of the other three per episode."""
 
@@ -32,7 +34,7 @@ def _non_negative(name: str, value: float) -> None:
 
 
 def _fraction(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and 0 <= value <= 1):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= 1):
         raise ConfigError(f"{name} must lie in [0, 1], got {value!r}")
 
 
@@ -79,6 +81,12 @@ class ScenarioConfig:
     steering_step: float = 0.1  # wheel units moved by a left/right action (wheel in [-1, 1])
     max_steering_rad: float = 0.25  # [rad] front-wheel angle at full wheel lock (|wheel| = 1)
 
+    # --- physics, every vehicle (pipeline/sim/dynamics.py: single track, Pacejka tyres, BMW 320i) ---
+    friction_coefficient: float = DRY_ASPHALT_MU  # [-] mu: |acceleration| <= mu * 9.81 m/s^2; wet: 0.6
+    steering_rate_radps: float = 0.4  # [rad/s] front-wheel angle rate limit (CommonRoad's BMW 320i)
+    brake_build_up_s: float = 0.3  # [s] from the brake command to full braking force (and for release)
+    throttle_build_up_s: float = 0.5  # [s] from no drive force to full throttle (`max_accel_mps2`)
+
     # --- rendering ---
     screen_width: int = 800  # [px]
     screen_height: int = 200  # [px]
@@ -95,6 +103,10 @@ class ScenarioConfig:
         _positive("max_decel_mps2", self.max_decel_mps2)
         _positive("steering_step", self.steering_step)
         _positive("max_steering_rad", self.max_steering_rad)
+        _positive("friction_coefficient", self.friction_coefficient)
+        _positive("steering_rate_radps", self.steering_rate_radps)
+        _positive("brake_build_up_s", self.brake_build_up_s)
+        _positive("throttle_build_up_s", self.throttle_build_up_s)
         _positive("follower_time_headway_s", self.follower_time_headway_s)
         _positive("scaling", self.scaling)
         _positive("screen_width", self.screen_width)
@@ -125,6 +137,18 @@ class ScenarioConfig:
             raise ConfigError(
                 f"follower_behind_m must be at least one vehicle length (5 m), got {self.follower_behind_m}"
             )
+
+    def vehicle_params(self) -> VehicleParams:
+        """The physics every vehicle of the scenario shares."""
+        return VehicleParams(
+            friction_coefficient=self.friction_coefficient,
+            max_steering_rad=self.max_steering_rad,
+            steering_rate_radps=self.steering_rate_radps,
+            max_accel_mps2=self.max_accel_mps2,
+            max_decel_mps2=self.max_decel_mps2,
+            throttle_build_up_s=self.throttle_build_up_s,
+            brake_build_up_s=self.brake_build_up_s,
+        )
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:

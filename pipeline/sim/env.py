@@ -1,9 +1,10 @@
 """`CrashImminent-v0`: a CAV beside an HDV that is about to change lane into it.
 
-Built on highway-env's `AbstractEnv`: its straight-road network, kinematic vehicles and
-collision checks. What this module adds is the scenario (who is where, at what speed,
-doing what), the paper's discrete pedal/steering action logic, and a numpy observation
-(highway-env's Kinematics observation builds a pandas DataFrame every step).
+Built on highway-env's `AbstractEnv`: its straight-road network, vehicles and collision
+checks. What this module adds is the scenario (who is where, at what speed, doing what),
+friction-limited single-track dynamics for every vehicle (`pipeline.sim.dynamics`), the
+paper's discrete pedal/steering action logic, and a numpy observation (highway-env's
+Kinematics observation builds a pandas DataFrame every step).
 
 Coordinates: x along the road [m], y across it [m], y grows towards the right-hand lanes
 (highway-env's screen convention); lane 0 is the leftmost. Steering left is negative.
@@ -49,9 +50,8 @@ class _StateObservation(ObservationType):
     """(4, 9) float64: one row per role (ROLES order), columns OBS_FEATURES.
 
     HDV rows have zeros in the control columns. Velocities and accelerations are finite
-    differences over the last step (so they include the slip angle that highway-env's
-    `velocity` ignores); at reset velocity is the heading direction times speed and
-    acceleration is zero.
+    differences of the recorded positions over the last step; at reset velocity is the
+    vehicle's (speed along its heading, no slip yet) and acceleration is zero.
     """
 
     def space(self) -> spaces.Space:
@@ -169,6 +169,7 @@ class CrashImminentEnv(AbstractEnv):
         sc = self.scenario
         road = self.road
         w = sc.lane_width_m
+        params = sc.vehicle_params()
         noise = rng.normal(0.0, sc.speed_noise, size=len(ROLES)) if sc.speed_noise > 0 else np.zeros(len(ROLES))
         speeds = dict(zip(ROLES, sc.speed + noise))
         speeds["lead"] += sc.lead_speed_delta_mps
@@ -185,12 +186,13 @@ class CrashImminentEnv(AbstractEnv):
             # a faster at-fault driver starts further back: it is in the CAV's blind spot when it merges
             ahead -= (speeds["at_fault"] - speeds["cav"]) * (sc.lane_change_start_s + sc.lane_change_duration_s / 2)
 
-        cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"])
+        cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"], params=params)
         at_fault = AtFaultVehicle(
             road,
             [ahead, side_lane * w],
             0.0,
             speeds["at_fault"],
+            params=params,
             target_y_m=CAV_LANE * w,
             lane_change_start_s=sc.lane_change_start_s,
             lane_change_duration_s=sc.lane_change_duration_s,
@@ -198,12 +200,15 @@ class CrashImminentEnv(AbstractEnv):
             brake_after_s=sc.cut_in_brake_after_s,
             speed_drop_mps=sc.cut_in_speed_drop_mps if cut_in else 0.0,
         )
-        lead = LeadVehicle(road, [ahead + sc.lead_ahead_m, side_lane * w], 0.0, max(speeds["lead"], 0.0))
+        lead = LeadVehicle(
+            road, [ahead + sc.lead_ahead_m, side_lane * w], 0.0, max(speeds["lead"], 0.0), params=params
+        )
         follower = FollowerVehicle(
             road,
             [-sc.follower_behind_m, CAV_LANE * w],
             0.0,
             speeds["follower"],
+            params=params,
             delay_steps=int(round(sc.reaction_delay_s * SIMULATION_HZ)),
             time_headway_s=sc.follower_time_headway_s,
             min_gap_m=sc.follower_min_gap_m,
@@ -214,6 +219,8 @@ class CrashImminentEnv(AbstractEnv):
 
     # --- dynamics ------------------------------------------------------------------------
     def apply_cav_action(self, action: int) -> None:
+        """Pedals and wheel after `action`, as targets for the CAV's actuators (which then
+        ramp at their rate limits; the tyres deliver what friction allows)."""
         sc = self.scenario
         self.controls = apply_action(self.controls, action, sc)
         self.vehicle.act(

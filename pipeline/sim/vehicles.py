@@ -1,7 +1,10 @@
 """The four road users of the scenario and the road edges, as highway-env objects.
 
-Dynamics are highway-env's kinematic bicycle (`Vehicle.step`) and collisions its
-separating-axis test (`RoadObject.handle_collisions`); this module only adds behaviour:
+Every vehicle moves by the same friction-limited single-track model (`pipeline.sim.dynamics`,
+which replaces highway-env's kinematic `Vehicle.step`): behaviours only choose a front-wheel
+angle and an acceleration target, and the actuators and tyres decide what actually happens, so
+a lane change or a braking the tyres cannot deliver does not happen. Collisions are
+highway-env's separating-axis test (`RoadObject.handle_collisions`). Behaviours:
 
 - `CAV`: the ego vehicle, driven by the environment's discrete pedal/steering actions.
 - `AtFaultVehicle`: the HDV that makes a scripted aggressive lane change into the CAV's lane.
@@ -12,6 +15,7 @@ separating-axis test (`RoadObject.handle_collisions`); this module only adds beh
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -20,6 +24,8 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark
+
+from pipeline.sim.dynamics import SingleTrack, VehicleParams
 
 ROLES = ("cav", "at_fault", "lead", "follower")
 """Vehicle roles, in the row order of the observation."""
@@ -67,14 +73,55 @@ _NO_IMPACT = np.zeros(2)
 
 
 class _ScenarioVehicle:
-    """Mixin: a role, a colour, the fast road-edge test, and a record of what was hit first."""
+    """Mixin: a role, a colour, the fast road-edge test, a record of what was hit first, and
+    the single-track dynamics in place of highway-env's kinematic step.
+
+    `self.action` holds targets: 'steering' a front-wheel angle [rad], 'acceleration' [m/s^2].
+    `position`, `heading` (body yaw) and `speed` (of the CoG) mirror the dynamic state after
+    every step, so highway-env's lanes, IDM and collision checks read the true motion;
+    `velocity` includes the side slip.
+    """
 
     role: str = ""
 
-    def _init_scenario(self, role: str) -> None:
+    def _init_scenario(self, role: str, params: VehicleParams) -> None:
         self.role = role
         self.color = COLORS[role]
         self.collided_with: str | None = None
+        self.dynamics = SingleTrack(params, self.position[0], self.position[1], self.heading, self.speed)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return np.array(self.dynamics.velocity)
+
+    def step(self, dt: float) -> None:
+        """Advance the dynamics by dt [s]; a crashed vehicle straightens its wheel and brakes."""
+        if self.crashed:
+            steering, accel = 0.0, -self.dynamics.p.max_decel_mps2
+        else:
+            steering, accel = float(self.action["steering"]), float(self.action["acceleration"])
+        car = self.dynamics
+        car.step(steering, accel, dt)
+        if self.impact is not None:
+            car.x += self.impact[0]
+            car.y += self.impact[1]
+            self.crashed = True
+            self.impact = None
+        self.position = np.array([car.x, car.y])
+        self.heading = car.psi
+        self.speed = car.v
+        self.on_state_update()
+
+    def on_state_update(self) -> None:
+        """The current lane, from y alone: the road is straight lanes along x, lane i centred
+        at y = i * width (highway-env's generic closest-lane search costs ~70 us a call)."""
+        if self.road is None:
+            return
+        lanes = self.road.network.graph["a"]["b"]
+        index = int(round(self.position[1] / lanes[0].width_at(0)))
+        index = min(max(index, 0), len(lanes) - 1)
+        self.lane_index = ("a", "b", index)
+        self.lane = lanes[index]
 
     def _is_colliding(self, other, dt):
         if isinstance(other, RoadEdge):
@@ -90,21 +137,23 @@ class _ScenarioVehicle:
 
 
 class CAV(_ScenarioVehicle, Vehicle):
-    """The ego connected automated vehicle: accepts {'acceleration', 'steering'} commands."""
+    """The ego connected automated vehicle: accepts {'acceleration', 'steering'} targets."""
 
-    def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0):
+    def __init__(self, road, position, heading: float, speed: float, *, params: VehicleParams):
         super().__init__(road, position, heading, speed)
-        self._init_scenario("cav")
+        self._init_scenario("cav", params)
 
 
 class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
     """Drives straight, then at `lane_change_start_s` changes into the CAV's lane without
     checking it: its lateral position follows a cosine profile from its lane centre to
-    `target_y_m` over `lane_change_duration_s` (peak lateral speed pi/2 * 4 m / duration),
-    tracked by highway-env's heading-to-steering chain. In the cut_in family it then brakes
-    at `brake_mps2` until it has shed `speed_drop_mps`, and drives on."""
+    `target_y_m` over `lane_change_duration_s` (peak lateral speed pi/2 * 4 m / duration, peak
+    lateral acceleration pi^2/2 * 4 m / duration^2), tracked by a lateral-acceleration
+    controller through its own tyres. In the cut_in family it then brakes at `brake_mps2`
+    until it has shed `speed_drop_mps`, and drives on."""
 
-    KP_LATERAL = 1 / 0.3  # [1/s] correction of the lateral error to the profile
+    KP_LATERAL = 2.5**2  # [1/s^2] lateral position error -> lateral acceleration
+    KD_LATERAL = 2 * 2.5  # [1/s] lateral speed error -> lateral acceleration (critically damped)
 
     def __init__(
         self,
@@ -113,6 +162,7 @@ class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
         heading: float,
         speed: float,
         *,
+        params: VehicleParams,
         target_y_m: float,
         lane_change_start_s: float,
         lane_change_duration_s: float,
@@ -121,7 +171,7 @@ class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
         speed_drop_mps: float = 0.0,
     ):
         super().__init__(road, position, heading, speed, target_speed=speed)
-        self._init_scenario("at_fault")
+        self._init_scenario("at_fault", params)
         self.start_y_m = float(position[1])
         self.target_y_m = target_y_m
         self.lane_change_start_s = lane_change_start_s
@@ -131,25 +181,28 @@ class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
         self.brake_until_mps = speed - speed_drop_mps
         self.timer_s = 0.0
 
-    def lateral_reference(self, t_s: float) -> tuple[float, float]:
-        """(y [m], dy/dt [m/s]) of the scripted lane change at time t_s."""
-        tau = np.clip((t_s - self.lane_change_start_s) / self.lane_change_duration_s, 0.0, 1.0)
+    def lateral_reference(self, t_s: float) -> tuple[float, float, float]:
+        """(y [m], dy/dt [m/s], d2y/dt2 [m/s^2]) of the scripted lane change at time t_s."""
+        tau = min(max((t_s - self.lane_change_start_s) / self.lane_change_duration_s, 0.0), 1.0)
         dy = self.target_y_m - self.start_y_m
-        y = self.start_y_m + dy * (1 - np.cos(np.pi * tau)) / 2
-        vy = dy * np.pi / (2 * self.lane_change_duration_s) * np.sin(np.pi * tau) if 0 < tau < 1 else 0.0
-        return float(y), float(vy)
+        y = self.start_y_m + dy * (1 - math.cos(math.pi * tau)) / 2
+        if not 0 < tau < 1:
+            return y, 0.0, 0.0
+        rate = math.pi / self.lane_change_duration_s  # [rad/s]
+        return y, dy * rate / 2 * math.sin(math.pi * tau), dy * rate**2 / 2 * math.cos(math.pi * tau)
 
     def act(self, action=None) -> None:
-        y_ref, vy_ref = self.lateral_reference(self.timer_s)
-        lateral_speed_command = vy_ref + self.KP_LATERAL * (y_ref - self.position[1])
-        heading_ref = np.arcsin(np.clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1))
-        heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
-        slip_angle = np.arcsin(np.clip(self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command, -1, 1))
-        steering = float(np.clip(np.arctan(2 * np.tan(slip_angle)), -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+        car = self.dynamics
+        y_ref, vy_ref, ay_ref = self.lateral_reference(self.timer_s)
+        vx, vy = car.velocity
+        ay_command = ay_ref + self.KD_LATERAL * (vy_ref - vy) + self.KP_LATERAL * (y_ref - car.y)
+        course_rate = ay_command / utils.not_zero(vx)  # [rad/s] of the velocity direction
+        # the BMW tyres' cornering stiffness is proportional to load: neutral steer, r = v * delta / l
+        steering = course_rate * car.p.wheelbase_m / utils.not_zero(car.v)
         accel = 0.0
         if self.brake_mps2 > 0 and self.timer_s >= self.brake_start_s and self.speed > self.brake_until_mps:
             accel = -self.brake_mps2
-        Vehicle.act(self, {"steering": steering, "acceleration": accel})
+        Vehicle.act(self, {"steering": float(steering), "acceleration": accel})
 
     def step(self, dt: float) -> None:
         self.timer_s += dt
@@ -159,9 +212,9 @@ class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
 class LeadVehicle(_ScenarioVehicle, IDMVehicle):
     """The slower HDV ahead of the at-fault one: IDM at its initial speed, keeps its lane."""
 
-    def __init__(self, road, position, heading: float, speed: float):
+    def __init__(self, road, position, heading: float, speed: float, *, params: VehicleParams):
         super().__init__(road, position, heading, speed, target_speed=speed, enable_lane_change=False)
-        self._init_scenario("lead")
+        self._init_scenario("lead", params)
 
 
 class FollowerVehicle(_ScenarioVehicle, IDMVehicle):
@@ -176,12 +229,13 @@ class FollowerVehicle(_ScenarioVehicle, IDMVehicle):
         heading: float,
         speed: float,
         *,
+        params: VehicleParams,
         delay_steps: int,
         time_headway_s: float,
         min_gap_m: float,
     ):
         super().__init__(road, position, heading, speed, target_speed=speed, enable_lane_change=False)
-        self._init_scenario("follower")
+        self._init_scenario("follower", params)
         self.TIME_WANTED = time_headway_s
         self.DISTANCE_WANTED = min_gap_m + self.LENGTH  # IDM measures the gap centre to centre
         self._pending = deque([0.0] * delay_steps)

@@ -1,0 +1,254 @@
+"""Friction-limited vehicle dynamics: a dynamic single-track model with saturating tyres and
+rate-limited actuators, shared by every vehicle of the scenario.
+
+Why not highway-env's `Vehicle.step`: it is a kinematic bicycle whose velocity direction jumps
+with the steering angle and whose lateral acceleration is unbounded (escapes at 1.3 g). Here
+lateral motion builds up through yaw rate and side slip, and no tyre force exceeds the friction
+circle, so the vehicle's acceleration never exceeds `mu * g`.
+
+The equations are those of CommonRoad's single-track drift model (`vehiclemodels`
+`vehicle_dynamics_std`, Althoff & Wuersching 2020), with the BMW 320i parameters of
+`parameters_vehicle2` and the same Pacejka lateral formula, except for the longitudinal tyre
+force: instead of wheel-spin states (stiff, ~1 ms steps) the commanded force is applied
+directly, split between the axles and clipped to each axle's friction limit (an ideal ABS /
+traction control). Each axle's total force then satisfies |F| <= mu * F_z, and since the axle
+loads sum to m * g, |a| <= mu * g for the whole vehicle. `benchmarks/vehicle_dynamics.py`
+drives both models through standard manoeuvres to show that they agree.
+
+State (CoG reference, like CommonRoad): position x, y [m], yaw psi [rad], speed v [m/s] of the
+CoG, side-slip angle beta [rad] (velocity direction = psi + beta), yaw rate r [rad/s], front
+wheel angle delta [rad], and the actuator outputs drive and brake [m/s^2].
+Below `KINEMATIC_SPEED_MPS` (where the tyre equations become stiff) the model falls back to the
+kinematic single track, whose lateral acceleration there is tiny.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+G_MPS2 = 9.81  # [m/s^2] gravity
+DRY_ASPHALT_MU = 1.0  # [-] tyre-road friction coefficient, dry asphalt (textbook range 0.8-1.0)
+WET_ASPHALT_MU = 0.6  # [-] wet asphalt (textbook range 0.5-0.7)
+
+# BMW 320i, CommonRoad `parameters_vehicle2` (vehicle id 2); the tyre is its Pacejka set.
+BMW_320I = dict(
+    mass_kg=1093.2952334674046,
+    yaw_inertia_kgm2=1791.5995300122856,  # I_z
+    cog_to_front_m=1.1561957064,  # a
+    cog_to_rear_m=1.4227170936,  # b
+    cog_height_m=0.61373004,  # h_s, used for the longitudinal load transfer
+    brake_front_share=0.66,  # T_sb: share of the braking force on the front axle
+    wheel_inertia_kgm2=1.7,  # I_y_w, per axle (single track)
+    wheel_radius_m=0.344,  # R_w
+    drive_front_share=0.0,  # T_se: rear-wheel drive
+    tyre_c=1.3507,  # p_cy1, Pacejka shape factor C (lateral)
+    tyre_e=-0.0074722,  # p_ey1, Pacejka curvature factor E (lateral)
+    tyre_stiffness_per_load=21.92,  # |p_ky1| [1/rad]: cornering stiffness / vertical load
+    longitudinal_friction_ratio=1.1739 / 1.0489,  # p_dx1 / p_dy1: the tyre grips 12% more in braking
+)
+
+KINEMATIC_SPEED_MPS = 3.0  # [m/s] below this speed the kinematic single track is used
+SUBSTEPS = 3  # integration substeps per simulator step (explicit midpoint, 16.7 ms at 20 Hz)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Chassis, tyre and actuator parameters of one vehicle (immutable, shared by copies)."""
+
+    friction_coefficient: float  # [-] mu: peak tyre force / vertical load, every direction
+    max_steering_rad: float  # [rad] front-wheel angle limit
+    steering_rate_radps: float  # [rad/s] front-wheel angle rate limit
+    max_accel_mps2: float  # [m/s^2] drive limit (full throttle)
+    max_decel_mps2: float  # [m/s^2] brake limit (full pedal), before the tyres' limit
+    throttle_build_up_s: float  # [s] time from no drive to full drive (and back)
+    brake_build_up_s: float  # [s] time from the brake command to full braking force (and back)
+    mass_kg: float = BMW_320I["mass_kg"]
+    yaw_inertia_kgm2: float = BMW_320I["yaw_inertia_kgm2"]
+    cog_to_front_m: float = BMW_320I["cog_to_front_m"]
+    cog_to_rear_m: float = BMW_320I["cog_to_rear_m"]
+    cog_height_m: float = BMW_320I["cog_height_m"]
+    brake_front_share: float | None = None  # None: by axle load (ideal EBD); the BMW's fixed split is 0.66
+    drive_front_share: float = BMW_320I["drive_front_share"]
+    wheel_inertia_kgm2: float = BMW_320I["wheel_inertia_kgm2"]
+    wheel_radius_m: float = BMW_320I["wheel_radius_m"]
+    longitudinal_friction_ratio: float = 1.0  # mu_x / mu; 1 is a friction circle (|a| <= mu g)
+    tyre_c: float = BMW_320I["tyre_c"]
+    tyre_e: float = BMW_320I["tyre_e"]
+    tyre_stiffness_per_load: float = BMW_320I["tyre_stiffness_per_load"]
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.cog_to_front_m + self.cog_to_rear_m
+
+    @property
+    def translational_mass_share(self) -> float:
+        """m / (m + wheels' equivalent mass): the part of a wheel torque that moves the car
+        (the rest spins the two axles' wheels up or down)."""
+        return self.mass_kg / (self.mass_kg + 2 * self.wheel_inertia_kgm2 / self.wheel_radius_m**2)
+
+    def __deepcopy__(self, memo):  # immutable: env copies share it
+        return self
+
+
+def tyre_lateral_force_n(slip_rad: float, load_n: float, mu: float, c: float, e: float, k: float) -> float:
+    """Pacejka magic formula, pure lateral slip, no camber (CommonRoad's `formula_lateral`).
+
+    Peak |F| = mu * load (at ~0.15 rad slip on the BMW tyre), cornering stiffness k * load
+    [N/rad] whatever mu (a wet road lowers the peak, not the stiffness, as Pacejka's lambda_mu
+    scaling does). Sign convention: the force opposes the slip angle.
+    """
+    b = -k / (c * mu)
+    bs = b * slip_rad
+    return mu * load_n * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
+
+
+def _ramp(value: float, target: float, max_change: float) -> float:
+    """`value` moved towards `target` by at most `max_change`."""
+    if target > value + max_change:
+        return value + max_change
+    if target < value - max_change:
+        return value - max_change
+    return target
+
+
+class SingleTrack:
+    """One vehicle's dynamic state; `step` advances it by dt under commanded targets.
+
+    Scalar `math` on purpose: four vehicles at 20 Hz, where numpy's per-call overhead would
+    cost more than the arithmetic.
+    """
+
+    __slots__ = ("p", "x", "y", "psi", "v", "beta", "r", "delta", "drive", "brake")
+
+    def __init__(self, params: VehicleParams, x: float, y: float, psi: float, v: float) -> None:
+        self.p = params
+        self.x, self.y, self.psi, self.v = float(x), float(y), float(psi), float(v)
+        self.beta = self.r = self.delta = 0.0
+        self.drive = self.brake = 0.0  # [m/s^2] actuator outputs (drive >= 0, brake >= 0)
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """(vx, vy) [m/s] of the CoG, including the side slip."""
+        course = self.psi + self.beta
+        return (self.v * math.cos(course), self.v * math.sin(course))
+
+    def step(self, steering_target_rad: float, accel_target_mps2: float, dt: float) -> None:
+        """Advance by `dt` [s] towards a front-wheel angle and a longitudinal acceleration.
+
+        The actuators move towards their targets at their rate limits; the tyres then deliver
+        what friction allows of the resulting forces.
+        """
+        p = self.p
+        h = dt / SUBSTEPS
+        steering_target = min(max(steering_target_rad, -p.max_steering_rad), p.max_steering_rad)
+        drive_target = min(max(accel_target_mps2, 0.0), p.max_accel_mps2)
+        brake_target = min(max(-accel_target_mps2, 0.0), p.max_decel_mps2)
+        d_delta = p.steering_rate_radps * h
+        d_drive = p.max_accel_mps2 / p.throttle_build_up_s * h if p.throttle_build_up_s > 0 else math.inf
+        d_brake = p.max_decel_mps2 / p.brake_build_up_s * h if p.brake_build_up_s > 0 else math.inf
+        for _ in range(SUBSTEPS):
+            delta = _ramp(self.delta, steering_target, d_delta)
+            drive = _ramp(self.drive, drive_target, d_drive)
+            brake = _ramp(self.brake, brake_target, d_brake)
+            # the actuators ramp during the substep: integrate with their mean values
+            self._integrate(h, 0.5 * (self.delta + delta), 0.5 * (self.drive + drive - self.brake - brake))
+            self.delta, self.drive, self.brake = delta, drive, brake
+
+    def _integrate(self, h: float, delta: float, accel_cmd: float) -> None:
+        """One explicit-midpoint step of length h [s] with wheel angle and command held.
+
+        Axle loads, longitudinal forces and the lateral capacity they leave depend only on
+        the command, so they are computed once per substep; the two rate evaluations only
+        redo the slip angles and the tyre curves.
+        """
+        if self.v < KINEMATIC_SPEED_MPS:
+            self._integrate_kinematic(h, delta, accel_cmd)
+            return
+        fx_f, fx_r, peak_f, peak_r = self._axle_forces(accel_cmd)
+        sin_d, cos_d = math.sin(delta), math.cos(delta)
+        v0, beta0, r0 = self.v, self.beta, self.r
+        dv1, dbeta1, dr1 = self._body_rates(v0, beta0, r0, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r)
+        v_mid = v0 + 0.5 * h * dv1
+        beta_mid = beta0 + 0.5 * h * dbeta1
+        r_mid = r0 + 0.5 * h * dr1
+        psi_mid = self.psi + 0.5 * h * r0
+        dv, dbeta, dr = self._body_rates(v_mid, beta_mid, r_mid, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r)
+        course_mid = psi_mid + beta_mid
+        self.x += h * v_mid * math.cos(course_mid)
+        self.y += h * v_mid * math.sin(course_mid)
+        self.psi += h * r_mid
+        self.v = max(v0 + h * dv, 0.0)
+        self.beta = beta0 + h * dbeta
+        self.r = r0 + h * dr
+
+    def _axle_forces(self, accel_cmd: float) -> tuple[float, float, float, float]:
+        """(Fx front, Fx rear, lateral peak front, lateral peak rear) [N] under a command.
+
+        Loads include the longitudinal load transfer (from the command, as in CommonRoad
+        STD); each axle's longitudinal force is clipped to mu_x * load and leaves a lateral
+        peak of mu * load * sqrt(1 - (Fx / (mu_x * load))^2) (friction ellipse).
+        """
+        p = self.p
+        m, l = p.mass_kg, p.wheelbase_m
+        load_f = m * (G_MPS2 * p.cog_to_rear_m - accel_cmd * p.cog_height_m) / l
+        load_r = m * (G_MPS2 * p.cog_to_front_m + accel_cmd * p.cog_height_m) / l
+        load_f = load_f if load_f > 0.0 else 0.0
+        load_r = load_r if load_r > 0.0 else 0.0
+        force = m * accel_cmd * p.translational_mass_share
+        if accel_cmd > 0:
+            front_share = p.drive_front_share
+        elif p.brake_front_share is None:
+            front_share = load_f / (load_f + load_r)
+        else:
+            front_share = p.brake_front_share
+        mu = p.friction_coefficient
+        mu_x = mu * p.longitudinal_friction_ratio
+        cap_f, cap_r = mu_x * load_f, mu_x * load_r
+        fx_f = min(max(force * front_share, -cap_f), cap_f)
+        fx_r = min(max(force * (1.0 - front_share), -cap_r), cap_r)
+        used_f = fx_f / cap_f if cap_f > 0.0 else 1.0
+        used_r = fx_r / cap_r if cap_r > 0.0 else 1.0
+        peak_f = mu * load_f * math.sqrt(max(1.0 - used_f * used_f, 0.0))
+        peak_r = mu * load_r * math.sqrt(max(1.0 - used_r * used_r, 0.0))
+        return fx_f, fx_r, peak_f, peak_r
+
+    def _body_rates(self, v, beta, r, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r) -> tuple[float, float, float]:
+        """(dv/dt [m/s^2], dbeta/dt [rad/s], dr/dt [rad/s^2]): CommonRoad STD's body equations.
+
+        Lateral tyre forces are the Pacejka curve of each slip angle with its peak lowered to
+        what the axle's longitudinal force leaves (`tyre_lateral_force_n` shape, inlined here:
+        this runs 8 times per vehicle per simulator step).
+        """
+        p = self.p
+        lf, lr, m = p.cog_to_front_m, p.cog_to_rear_m, p.mass_kg
+        c, e, b = p.tyre_c, p.tyre_e, -p.tyre_stiffness_per_load / (p.tyre_c * p.friction_coefficient)
+        sin_b, cos_b = math.sin(beta), math.cos(beta)
+        vy, vx = v * sin_b, v * cos_b
+        bs = b * (math.atan((vy + lf * r) / vx) - delta)
+        fy_f = peak_f * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
+        bs = b * math.atan((vy - lr * r) / vx)
+        fy_r = peak_r * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
+        sin_db = sin_d * cos_b - cos_d * sin_b  # sin(delta - beta)
+        cos_db = cos_d * cos_b + sin_d * sin_b  # cos(delta - beta)
+        d_v = (-fy_f * sin_db + fy_r * sin_b + fx_r * cos_b + fx_f * cos_db) / m
+        d_r = (fy_f * cos_d * lf - fy_r * lr + fx_f * sin_d * lf) / p.yaw_inertia_kgm2
+        d_beta = -r + (fy_f * cos_db + fy_r * cos_b - fx_r * sin_b + fx_f * sin_db) / (m * v)
+        return d_v, d_beta, d_r
+
+    def _integrate_kinematic(self, h: float, delta: float, accel_cmd: float) -> None:
+        """Kinematic single track at the CoG (CommonRoad `ks_cog`): slip set by geometry.
+
+        The braking/drive command is still clipped to mu * g; the lateral acceleration at these
+        speeds is v^2 * tan(delta) / l < 1 m/s^2.
+        """
+        p = self.p
+        limit = p.friction_coefficient * p.longitudinal_friction_ratio * G_MPS2
+        a = min(max(accel_cmd * p.translational_mass_share, -limit), limit)
+        self.beta = math.atan(math.tan(delta) * p.cog_to_rear_m / p.wheelbase_m)
+        self.r = self.v * math.cos(self.beta) * math.tan(delta) / p.wheelbase_m
+        course = self.psi + self.beta
+        self.x += self.v * math.cos(course) * h
+        self.y += self.v * math.sin(course) * h
+        self.psi += self.r * h
+        self.v = max(self.v + a * h, 0.0)
