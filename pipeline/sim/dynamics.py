@@ -103,6 +103,11 @@ def tyre_lateral_force_n(slip_rad: float, load_n: float, mu: float, c: float, e:
     return mu * load_n * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
 
 
+def _wrap(angle_rad: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
 def _ramp(value: float, target: float, max_change: float) -> float:
     """`value` moved towards `target` by at most `max_change`."""
     if target > value + max_change:
@@ -166,6 +171,8 @@ class SingleTrack:
             self._integrate_kinematic(h, delta, accel_cmd)
             return
         fx_f, fx_r, peak_f, peak_r = self._axle_forces(accel_cmd)
+        if accel_cmd < 0.0 and math.cos(self.beta) < 0.0:  # sliding backwards: brakes still oppose the motion
+            fx_f, fx_r = -fx_f, -fx_r
         sin_d, cos_d = math.sin(delta), math.cos(delta)
         v0, beta0, r0 = self.v, self.beta, self.r
         dv1, dbeta1, dr1 = self._body_rates(v0, beta0, r0, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r)
@@ -225,9 +232,10 @@ class SingleTrack:
         c, e, b = p.tyre_c, p.tyre_e, -p.tyre_stiffness_per_load / (p.tyre_c * p.friction_coefficient)
         sin_b, cos_b = math.sin(beta), math.cos(beta)
         vy, vx = v * sin_b, v * cos_b
-        bs = b * (math.atan((vy + lf * r) / vx) - delta)
+        # slip angles by atan2, so that a spinning car (|beta| > 90 deg) keeps sensible forces
+        bs = b * _wrap(math.atan2(vy + lf * r, vx) - delta)
         fy_f = peak_f * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
-        bs = b * math.atan((vy - lr * r) / vx)
+        bs = b * math.atan2(vy - lr * r, vx)
         fy_r = peak_r * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
         sin_db = sin_d * cos_b - cos_d * sin_b  # sin(delta - beta)
         cos_db = cos_d * cos_b + sin_d * sin_b  # cos(delta - beta)
@@ -237,18 +245,28 @@ class SingleTrack:
         return d_v, d_beta, d_r
 
     def _integrate_kinematic(self, h: float, delta: float, accel_cmd: float) -> None:
-        """Kinematic single track at the CoG (CommonRoad `ks_cog`): slip set by geometry.
+        """Kinematic single track at the CoG (CommonRoad `ks_cog`) for low speeds, where the
+        tyre equations are too stiff for this step size.
 
-        The braking/drive command is still clipped to mu * g; the lateral acceleration at these
-        speeds is v^2 * tan(delta) / l < 1 m/s^2.
+        Its side slip is set by the steering geometry, which would turn the velocity vector
+        instantly on entering this regime; the velocity change per substep is therefore
+        clipped to mu * g * h like any other tyre force.
         """
         p = self.p
-        limit = p.friction_coefficient * p.longitudinal_friction_ratio * G_MPS2
-        a = min(max(accel_cmd * p.translational_mass_share, -limit), limit)
-        self.beta = math.atan(math.tan(delta) * p.cog_to_rear_m / p.wheelbase_m)
-        self.r = self.v * math.cos(self.beta) * math.tan(delta) / p.wheelbase_m
-        course = self.psi + self.beta
-        self.x += self.v * math.cos(course) * h
-        self.y += self.v * math.sin(course) * h
-        self.psi += self.r * h
-        self.v = max(self.v + a * h, 0.0)
+        limit = p.friction_coefficient * G_MPS2 * h  # [m/s] largest velocity change this substep
+        beta_kin = math.atan(math.tan(delta) * p.cog_to_rear_m / p.wheelbase_m)
+        speed = max(self.v + accel_cmd * p.translational_mass_share * h, 0.0)
+        self.r = speed * math.cos(beta_kin) * math.tan(delta) / p.wheelbase_m
+        psi = self.psi + self.r * h
+        vx0, vy0 = self.velocity
+        dvx = speed * math.cos(psi + beta_kin) - vx0
+        dvy = speed * math.sin(psi + beta_kin) - vy0
+        change = math.hypot(dvx, dvy)
+        if change > limit:
+            dvx, dvy = dvx * limit / change, dvy * limit / change
+        vx, vy = vx0 + dvx, vy0 + dvy
+        self.x += 0.5 * (vx0 + vx) * h
+        self.y += 0.5 * (vy0 + vy) * h
+        self.psi = psi
+        self.v = math.hypot(vx, vy)
+        self.beta = math.atan2(vy, vx) - psi if self.v > 0.0 else 0.0
