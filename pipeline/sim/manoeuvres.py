@@ -5,10 +5,8 @@ same inputs, so that `benchmarks/vehicle_dynamics.py` and the tests can compare 
 A manoeuvre is a list of per-step (front-wheel angle target [rad], acceleration target
 [m/s^2]) at the simulator's 20 Hz, produced with the paper's action logic (the wheel moves 0.1
 per left/right action; a brake action commands full braking). Both models see the same
-actuator limits: the steering angle follows its target at the steering rate limit and the
-brake/drive build up at the same rates (`actuator_outputs` computes these once, at the
-reference's 1 ms step, and both models are fed... no: our model applies its own actuators and
-the reference is fed the identical ramps computed by the same `_ramp` logic).
+actuator limits: our model ramps its own actuators; the reference is fed the identical ramps
+(same `_ramp` logic, at its 1 ms step) as steering velocity and acceleration inputs.
 
 `vehiclemodels` is a dev dependency (`pip install -e .[dev]`); it is imported only when the
 reference is run.
@@ -25,7 +23,7 @@ from pipeline.sim.dynamics import SingleTrack, VehicleParams, _ramp
 DT_S = 0.05  # [s] simulator step (20 Hz)
 REFERENCE_DT_S = 0.001  # [s] RK4 step for the reference (its wheel-spin states are stiff)
 MANOEUVRE_S = 2.0  # [s]
-MANOEUVRES = ("full_braking", "step_steer", "lane_change", "braking_in_turn")
+MANOEUVRES = ("full_braking", "step_steer", "lane_change", "braking_in_turn", "braking_in_turn_moderate")
 
 
 def _wheel_path(moves: list[tuple[int, int]], steps: int) -> list[float]:
@@ -51,6 +49,9 @@ def manoeuvre(name: str, max_steering_rad: float, max_decel_mps2: float) -> list
     elif name == "braking_in_turn":  # wheel to 0.3, then full braking from 0.5 s on
         wheel = _wheel_path([(k, 1) for k in range(3)], steps)
         accel = [0.0 if k < 10 else -max_decel_mps2 for k in range(steps)]
+    elif name == "braking_in_turn_moderate":  # wheel to 0.1, then half braking (brake_level 0.5) from 0.5 s on
+        wheel = _wheel_path([(0, 1)], steps)
+        accel = [0.0 if k < 10 else -0.5 * max_decel_mps2 for k in range(steps)]
     else:
         raise ValueError(f"unknown manoeuvre {name!r}; one of {MANOEUVRES}")
     return [(w * max_steering_rad, a) for w, a in zip(wheel, accel)]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.sim import ConfigError, CrashImminentEnv
-from pipeline.sim.dynamics import G_MPS2, SingleTrack, VehicleParams
+from pipeline.sim.dynamics import BMW_320I, G_MPS2, SingleTrack, VehicleParams
 from pipeline.sim.env import DT_S
 from pipeline.sim.manoeuvres import compare
 
@@ -158,8 +158,6 @@ def test_physics_keys_are_validated(key, value):
 def test_agrees_with_commonroad_single_track_drift_model_in_a_lane_change():
     """Same inputs through ours and `vehicle_dynamics_std` (BMW 320i, its own tyre: mu 1.05
     lateral, 1.17 longitudinal, fixed 66/34 brake split) at 20 m/s."""
-    from pipeline.sim.dynamics import BMW_320I
-
     params = _params(
         friction_coefficient=1.0489,
         longitudinal_friction_ratio=BMW_320I["longitudinal_friction_ratio"],

@@ -1,0 +1,73 @@
+"""Our single-track dynamics against CommonRoad's single-track drift model, same inputs.
+
+    python benchmarks/vehicle_dynamics.py [--out outputs/vehicle_dynamics.json]
+
+Manoeuvres (`pipeline/sim/manoeuvres.py`, built with the paper's action logic): full braking,
+step steer, a single lane change (sine-with-dwell-like), braking in a turn (full braking at
+wheel 0.3) and a moderate braking in a turn (half braking at wheel 0.1), at 15, 20 and 25 m/s.
+The reference is `vehiclemodels.vehicle_dynamics_std` with the BMW 320i (`parameters_vehicle2`),
+RK4 at 1 ms; ours runs at the simulator's 20 Hz with its 3 substeps, with the reference car's
+tyre (mu 1.0489 lateral, 1.1739 longitudinal) and fixed 66/34 brake split. Positions are the CoG;
+peak accelerations come from the recorded 20 Hz positions (second differences) of each model.
+Targets: position error <= 0.3 m after 2 s, peak combined acceleration within 5%.
+
+The scenario's vehicles differ from this set-up only in the friction model's constants: mu is
+`friction_coefficient` in every direction (a friction circle, so |a| <= mu g) and the brake
+force is split by axle load (ideal EBD); see `ScenarioConfig.vehicle_params`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from pipeline.sim.dynamics import BMW_320I, VehicleParams
+from pipeline.sim.manoeuvres import MANOEUVRES, compare
+
+SPEEDS_MPS = (15.0, 20.0, 25.0)
+TARGET_ERROR_M = 0.3
+TARGET_PEAK_REL = 0.05
+
+
+def reference_car() -> VehicleParams:
+    """Our model with the reference car's tyre and brake split, the scenario's actuators."""
+    return VehicleParams(
+        friction_coefficient=1.0489,  # p_dy1
+        longitudinal_friction_ratio=BMW_320I["longitudinal_friction_ratio"],
+        brake_front_share=BMW_320I["brake_front_share"],
+        max_steering_rad=0.25,
+        steering_rate_radps=0.4,
+        max_accel_mps2=5.0,
+        max_decel_mps2=8.0,
+        throttle_build_up_s=0.5,
+        brake_build_up_s=0.3,
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("outputs/vehicle_dynamics.json"))
+    args = parser.parse_args()
+
+    params = reference_car()
+    rows = [compare(params, name, speed) for name in MANOEUVRES for speed in SPEEDS_MPS]
+    print("| manoeuvre | speed (m/s) | position error 1 s (m) | 2 s (m) | peak accel ours (m/s^2) "
+          "| reference (m/s^2) | peak diff | targets |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        rel = r["peak_accel_ours_mps2"] / r["peak_accel_reference_mps2"] - 1
+        r["peak_rel_diff"] = rel
+        r["targets_met"] = bool(r["error_2s_m"] <= TARGET_ERROR_M and abs(rel) <= TARGET_PEAK_REL)
+        print(
+            f"| {r['manoeuvre']} | {r['speed_mps']:.0f} | {r['error_1s_m']:.3f} | {r['error_2s_m']:.3f} "
+            f"| {r['peak_accel_ours_mps2']:.2f} | {r['peak_accel_reference_mps2']:.2f} | {100 * rel:+.1f}% "
+            f"| {'met' if r['targets_met'] else 'MISSED'} |"
+        )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rows, indent=2))
+    print(f"written {args.out}")
+
+
+if __name__ == "__main__":
+    main()
