@@ -26,6 +26,7 @@ from pipeline.planning.agents import build_planner
 from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import load_pair
 from pipeline.predictors.source import models_folder
+from pipeline.sim.motion import cav_acceleration_metrics
 from pipeline.stage import stage_run
 
 COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
@@ -90,6 +91,7 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         "decision_ms_p99": float(np.percentile(decision_ms, 99)),
         "decisions": len(decision_ms),
     }
+    metrics.update(cav_acceleration_metrics(recorder.frame(), app.scenario.friction_coefficient))
     for family, group in table.groupby("family"):
         metrics[f"success_rate_{family}"] = float(group["success"].mean())
     return metrics, recorder.frame(), frames

@@ -21,6 +21,8 @@ EVAL_KEYS = {
     "min_ttc_s",
     "decision_ms_p50",
     "decision_ms_p99",
+    "cav_peak_accel_mps2",
+    "cav_accel_over_limit_steps",
 }
 CRASH_KEYS = ("crashes_at_fault", "crashes_lead", "crashes_follower", "crashes_road_edge")
 
