@@ -70,12 +70,15 @@ def main() -> None:
     table = {(r["planner"], r["speed"]): r for r in rows}
 
     print(f"success rate, family mixed, n=30, h=3, linreg ({models})")
-    print("| planner | episodes | " + " | ".join(f"{s} m/s" for s in SPEEDS) + " | decision p50 (ms) |")
-    print("|---|---|" + "---|" * len(SPEEDS) + "---|")
+    print("| planner | episodes | " + " | ".join(f"{s} m/s" for s in SPEEDS)
+          + " | decision p50 (ms) | CAV peak accel (m/s^2) | steps > mu g |")
+    print("|---|---|" + "---|" * len(SPEEDS) + "---|---|---|")
     for p, e in planners.items():
         cells = " | ".join(f"{100 * table[(p, s)]['success_rate']:.0f}%" for s in SPEEDS)
         p50 = max(table[(p, s)]["decision_ms_p50"] for s in SPEEDS)
-        print(f"| {p} | {e} | {cells} | {p50:.2f} |")
+        peak = max(table[(p, s)]["cav_peak_accel_mps2"] for s in SPEEDS)  # from recorded motion
+        over = sum(table[(p, s)]["cav_accel_over_limit_steps"] for s in SPEEDS)
+        print(f"| {p} | {e} | {cells} | {p50:.2f} | {peak:.2f} | {over} |")
     print()
     for s in SPEEDS:
         mpc, oracle = table[("mpc", s)]["success_rate"], table[("oracle", s)]["success_rate"]
