@@ -43,6 +43,11 @@ def write_json_atomic(path: Path, payload: dict) -> Path:
     return write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False))
 
 
+def is_timing(key: str) -> bool:
+    """Wall-clock measurements (decision_ms_p50, ...): real results, but not reproducible."""
+    return "_ms_" in key or key.endswith("_ms")
+
+
 def non_finite_metrics(metrics: dict) -> list[str]:
     return [k for k, v in metrics.items() if isinstance(v, float) and not math.isfinite(v)]
 
@@ -56,7 +61,9 @@ class StageRun:
 
     def finish(self, metrics: dict) -> dict:
         """Write the numbers to metrics.json (flat, finite, strict JSON: what DVC and MLflow read
-        as metrics) and the strings (paths, ids) to run_info.json; log both. Returns all."""
+        as metrics), wall-clock timings to timing.json (they differ run to run: kept out of the
+        file DVC hashes, so the same inputs give the same dvc.lock) and the strings (paths, ids)
+        to run_info.json; log all to MLflow. Returns all."""
         bad = [k for k, v in metrics.items() if isinstance(v, (dict, list))]
         if bad:
             raise TypeError(f"metrics must be flat, got nested values for {bad}")
@@ -64,11 +71,13 @@ class StageRun:
         if bad:
             raise NonFiniteError(f"{self.cfg.stage}: non-finite (NaN or inf) metrics {bad}; nothing was published as metrics.json")
         info = {k: v for k, v in metrics.items() if isinstance(v, str)}
-        numbers = {k: v for k, v in metrics.items() if k not in info}
+        timing = {k: v for k, v in metrics.items() if k not in info and is_timing(k)}
+        numbers = {k: v for k, v in metrics.items() if k not in info and k not in timing}
         paths = [write_json_atomic(self.run_dir / "run_info.json", info)]  # always: no stale one in a reused folder
+        paths.append(write_json_atomic(self.run_dir / "timing.json", timing))
         paths.append(write_json_atomic(self.run_dir / "metrics.json", numbers))
         log.info("%s: metrics -> %s", self.cfg.stage, paths[-1])
-        self.tracker.log_metrics(numbers)
+        self.tracker.log_metrics({**numbers, **timing})
         for path in paths:
             self.tracker.log_artifact(path)
         return metrics

@@ -13,9 +13,9 @@ DVC_DIR = REPO_ROOT / "outputs" / "dvc"
 
 
 def _load(stage: str) -> dict:
-    """A stage's numbers (metrics.json) and strings (run_info.json), merged."""
+    """A stage's numbers (metrics.json), timings (timing.json) and strings (run_info.json), merged."""
     out = {}
-    for name in ("metrics.json", "run_info.json"):
+    for name in ("metrics.json", "timing.json", "run_info.json"):
         path = DVC_DIR / stage / name
         if path.exists():
             out.update(json.loads(path.read_text()))

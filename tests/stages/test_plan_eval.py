@@ -49,6 +49,7 @@ def test_plan_eval_end_to_end(tiny, tmp_path):
     m = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", run="eval"))
 
     on_disk = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    on_disk |= json.loads((tmp_path / "eval" / "timing.json").read_text())  # decision times: not hashed by DVC
     assert EVAL_KEYS <= set(m) and EVAL_KEYS <= set(on_disk)
     assert on_disk["success_rate"] == m["success_rate"]
     assert m["episodes"] == 2
