@@ -22,27 +22,11 @@ import argparse
 import json
 from pathlib import Path
 
-from pipeline.sim.dynamics import BMW_320I, VehicleParams
-from pipeline.sim.manoeuvres import MANOEUVRES, compare
+from pipeline.sim.manoeuvres import MANOEUVRES, compare, reference_car
 
 SPEEDS_MPS = (15.0, 20.0, 25.0)
 TARGET_ERROR_M = 0.3
 TARGET_PEAK_REL = 0.05
-
-
-def reference_car() -> VehicleParams:
-    """Our model with the reference car's tyre and brake split, the scenario's actuators."""
-    return VehicleParams(
-        friction_coefficient=1.0489,  # p_dy1
-        longitudinal_friction_ratio=BMW_320I["longitudinal_friction_ratio"],
-        brake_front_share=BMW_320I["brake_front_share"],
-        max_steering_rad=0.25,
-        steering_rate_radps=0.4,
-        max_accel_mps2=5.0,
-        max_decel_mps2=8.0,
-        throttle_build_up_s=0.5,
-        brake_build_up_s=0.3,
-    )
 
 
 def main() -> None:

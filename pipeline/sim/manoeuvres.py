@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from pipeline.sim.dynamics import SingleTrack, VehicleParams, _ramp
+from pipeline.sim.dynamics import BMW_320I, SingleTrack, VehicleParams, _ramp
 
 DT_S = 0.05  # [s] simulator step (20 Hz)
 REFERENCE_DT_S = 0.001  # [s] RK4 step for the reference (its wheel-spin states are stiff)
@@ -127,3 +127,18 @@ def compare(params: VehicleParams, name: str, speed_mps: float) -> dict:
         "peak_accel_ours_mps2": peak_accel_mps2(ours),
         "peak_accel_reference_mps2": peak_accel_mps2(ref),
     }
+
+
+def reference_car() -> VehicleParams:
+    """Our model with the reference car's tyre and brake split, the scenario's actuators."""
+    return VehicleParams(
+        friction_coefficient=1.0489,  # p_dy1
+        longitudinal_friction_ratio=BMW_320I["longitudinal_friction_ratio"],
+        brake_front_share=BMW_320I["brake_front_share"],
+        max_steering_rad=0.25,
+        steering_rate_radps=0.4,
+        max_accel_mps2=5.0,
+        max_decel_mps2=8.0,
+        throttle_build_up_s=0.5,
+        brake_build_up_s=0.3,
+    )

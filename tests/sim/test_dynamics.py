@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from pipeline.sim import ConfigError, CrashImminentEnv
-from pipeline.sim.dynamics import BMW_320I, G_MPS2, SingleTrack, VehicleParams
+from pipeline.sim.dynamics import G_MPS2, SingleTrack, VehicleParams
 from pipeline.sim.env import DT_S
-from pipeline.sim.manoeuvres import compare
+from pipeline.sim.manoeuvres import compare, reference_car
 
 TOLERANCE = 0.01  # relative slack on mu * g * dt for the integration error of the finite differences
 
@@ -158,12 +158,7 @@ def test_physics_keys_are_validated(key, value):
 def test_agrees_with_commonroad_single_track_drift_model_in_a_lane_change():
     """Same inputs through ours and `vehicle_dynamics_std` (BMW 320i, its own tyre: mu 1.05
     lateral, 1.17 longitudinal, fixed 66/34 brake split) at 20 m/s."""
-    params = _params(
-        friction_coefficient=1.0489,
-        longitudinal_friction_ratio=BMW_320I["longitudinal_friction_ratio"],
-        brake_front_share=BMW_320I["brake_front_share"],
-    )
-    result = compare(params, "lane_change", 20.0)
+    result = compare(reference_car(), "lane_change", 20.0)
     assert result["error_2s_m"] < 0.3
     assert result["peak_accel_ours_mps2"] == pytest.approx(result["peak_accel_reference_mps2"], rel=0.05)
     assert result["peak_accel_reference_mps2"] > 8.0  # a manoeuvre near the tyres' limit, not a trivial one
