@@ -103,3 +103,21 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
 def test_planner_cost_rejects_unknown_keys(tiny):
     with pytest.raises(ConfigError, match="planner.cost"):
         validate(tiny("plan_eval", "+planner.cost.lamda=1"))
+
+
+@pytest.mark.parametrize("experiment", sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")))
+def test_every_experiment_composes_and_validates(tmp_path, experiment):
+    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper")  # tune_cost selects the optuna sweeper
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("plan_eval", [f"+experiment={experiment}", f"paths.run_dir={tmp_path}"])
+    validate(cfg)
+
+
+def test_long_horizon_sets_the_planner_it_documents(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        app = validate(compose("plan_eval", ["+experiment=long_horizon", f"paths.run_dir={tmp_path}"]))
+    assert (app.h, app.planner.h, app.planner.tail_steps, app.planner.constant_candidates) == (10, 10, 10, True)
