@@ -141,19 +141,19 @@ def stage_run(
     outputs: Callable[[AppConfig], Iterable[tuple[str, str | Path]]] | None = None,
     model: Callable[[AppConfig], dict] | None = None,
 ) -> Iterator[StageRun]:
-    """Validate `cfg`, check inputs (`inputs(app)` raises if one is unusable) and output
-    folders (`outputs(app)` lists (key, folder)), then open the tracked run of this stage.
-    `model(app)` describes the predictors the run uses ({"folder", "pair_id", "source"}):
-    logged as `model.*` params and named in the run name."""
+    """Validate `cfg`, check inputs (`inputs(app)` raises if one is unusable), the predictors
+    (`model(app)` checks and describes them: {"folder", "pair_id", "source"}, logged as
+    `model.*` params and named in the run name) and output folders (`outputs(app)` lists
+    (key, folder)), then open the tracked run of this stage."""
     app = validate(cfg)
     if inputs is not None:
         inputs(app)
+    used = model(app) if model else None  # the predictors: found, of this kind and window, before anything is made
     tracker = Tracker.from_config(app.tracking)
     if tracker.enabled:
         tracker.client()  # an unusable tracking store fails here, in seconds, before any folder is made
     run_dir = Path(app.paths.run_dir)
     check_outputs([("paths.run_dir", run_dir), *(outputs(app) if outputs else [])])
-    used = model(app) if model else None
     name = run_name(app, Path(used["folder"]).name if used and not used.get("source") else None)
     with tracker.run(name=name, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
         tracker.log_params(params_of(app, {**(extra_params or {}), **{f"model.{k}": v for k, v in (used or {}).items()}}))

@@ -19,16 +19,10 @@ from omegaconf import DictConfig
 from pipeline.config import AppConfig, recorded_config
 from pipeline.data.buffer import write_buffer
 from pipeline.evaluation import COLLISION_KINDS, MODEL_FREE, evaluate
-from pipeline.predictors.artifact import check_pair
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
 
 log = logging.getLogger(__name__)
-
-def _inputs(app: AppConfig) -> None:
-    if app.planner.kind not in MODEL_FREE and not app.predictor.source:
-        check_pair(app.predictor.artifact, kind=app.predictor.kind, window=app.window)
-
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
     folder = Path(app.paths.experience_file).parent
@@ -45,7 +39,7 @@ def run(cfg: DictConfig) -> dict:
     # offscreen SDL renders real frames without a display and without SDL's XDG_RUNTIME_DIR
     # complaint ("dummy" would give black frames)
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
-    with stage_run(cfg, extra_params={"planner": cfg.planner.name}, inputs=_inputs, outputs=_outputs, model=_model) as sr:
+    with stage_run(cfg, extra_params={"planner": cfg.planner.name}, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
         metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record)
         # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten

@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferError, check_buffer_file, read_buffers
-from pipeline.predictors.artifact import check_pair, load_pair, read_manifest
+from pipeline.predictors.artifact import load_pair, read_manifest
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
 from pipeline.evaluation import evaluate
@@ -40,8 +40,6 @@ def _inputs(app: AppConfig) -> None:
     check_buffer_file(app.paths.warmup_buffer, made_by="warmup_collect", min_episodes=2)
     for path in experience_files(app):
         check_buffer_file(path, made_by="plan_eval")
-    if not app.predictor.source:
-        check_pair(app.predictor.artifact, kind=app.predictor.kind, window=app.window)
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:

@@ -14,10 +14,12 @@ reference is run.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
+from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.dynamics import BMW_320I, SingleTrack, VehicleParams, _ramp
 
 DT_S = 0.05  # [s] simulator step (20 Hz)
@@ -131,14 +133,9 @@ def compare(params: VehicleParams, name: str, speed_mps: float) -> dict:
 
 def reference_car() -> VehicleParams:
     """Our model with the reference car's tyre and brake split, the scenario's actuators."""
-    return VehicleParams(
+    return dataclasses.replace(
+        ScenarioConfig().vehicle_params(),
         friction_coefficient=1.0489,  # p_dy1
         longitudinal_friction_ratio=BMW_320I["longitudinal_friction_ratio"],
         brake_front_share=BMW_320I["brake_front_share"],
-        max_steering_rad=0.25,
-        steering_rate_radps=0.4,
-        max_accel_mps2=5.0,
-        max_decel_mps2=8.0,
-        throttle_build_up_s=0.5,
-        brake_build_up_s=0.3,
     )

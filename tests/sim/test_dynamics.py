@@ -2,12 +2,13 @@
 the friction circle; actuators respect their limits; our single track agrees with CommonRoad's
 reference model."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from pipeline.sim import ConfigError, CrashImminentEnv
+from pipeline.sim import ConfigError, CrashImminentEnv, ScenarioConfig
 from pipeline.sim.dynamics import G_MPS2, SingleTrack, VehicleParams
 from pipeline.sim.env import DT_S
 from pipeline.sim.manoeuvres import compare, reference_car
@@ -85,16 +86,8 @@ def test_a_wet_road_lowers_the_limit():
 
 
 def _params(**overrides) -> VehicleParams:
-    values = dict(
-        friction_coefficient=1.0,
-        max_steering_rad=0.25,
-        steering_rate_radps=0.4,
-        max_accel_mps2=5.0,
-        max_decel_mps2=8.0,
-        throttle_build_up_s=0.5,
-        brake_build_up_s=0.3,
-    )
-    return VehicleParams(**{**values, **overrides})
+    """The scenario's default vehicle (dry road), with `overrides`."""
+    return dataclasses.replace(ScenarioConfig().vehicle_params(), **overrides)
 
 
 def test_steering_follows_its_target_at_the_rate_limit():
