@@ -22,7 +22,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from pipeline.sim.config import ConfigError, ScenarioConfig
+from pipeline.errors import ConfigError
+from pipeline.sim.config import ScenarioConfig
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,6 +4,10 @@ as one line. `Terminated` is what SIGTERM raises inside a stage (see `pipeline.s
 from __future__ import annotations
 
 
+class ConfigError(ValueError):
+    """A configuration key is unknown or its value is invalid; the message names the key."""
+
+
 class StageInputError(RuntimeError):
     """An input or output of a stage is missing, of the wrong type, empty or not writable."""
 

@@ -165,14 +165,14 @@ def stage_run(
 
 def user_errors() -> tuple[type[BaseException], ...]:
     """Errors that mean bad input, not a bug: reported as one line naming the key or file."""
-    from pipeline.data.buffer import BufferError
+    from pipeline.data.buffer import BufferFileError
     from pipeline.io import OutputError
     from pipeline.predictors.artifact import ArtifactError
     from pipeline.reporting.sweep_report import ReportError
-    from pipeline.sim.config import ConfigError
+    from pipeline.errors import ConfigError
     from pipeline.tracking import TrackingError
 
-    return (ConfigError, BufferError, ArtifactError, TrackingError, StageInputError, OutputError, ReportError, NonFiniteError)
+    return (ConfigError, BufferFileError, ArtifactError, TrackingError, StageInputError, OutputError, ReportError, NonFiniteError)
 
 
 def _raise_terminated(signum, frame) -> None:

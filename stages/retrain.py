@@ -19,7 +19,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, portable_path
-from pipeline.data.buffer import BufferError, check_buffer_file, read_buffers
+from pipeline.data.buffer import BufferFileError, check_buffer_file, read_buffers
 from pipeline.predictors.artifact import load_pair, read_manifest
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
@@ -32,7 +32,7 @@ log = logging.getLogger(__name__)
 def experience_files(app: AppConfig) -> list[Path]:
     files = sorted(Path(app.paths.experience_dir).glob("*.parquet"))
     if not files:
-        raise BufferError(f"{app.paths.experience_dir}: no experience buffers (they are written by the `plan_eval` stage)")
+        raise BufferFileError(f"{app.paths.experience_dir}: no experience buffers (they are written by the `plan_eval` stage)")
     return files
 
 

@@ -3,7 +3,7 @@
 import pytest
 
 from pipeline.config import validate
-from pipeline.sim.config import ConfigError
+from pipeline.errors import ConfigError
 from tests.conftest import CONF_DIR
 
 STAGE_CONFIGS = sorted(p.stem for p in CONF_DIR.glob("*.yaml") if p.stem != "config")

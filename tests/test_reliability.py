@@ -16,7 +16,7 @@ import pytest
 import torch
 
 import pipeline.io
-from pipeline.data.buffer import SCHEMA, SCHEMA_VERSION, BufferError, read_buffer, write_buffer
+from pipeline.data.buffer import SCHEMA, SCHEMA_VERSION, BufferFileError, read_buffer, write_buffer
 from pipeline.io import HOST, OutputError, clean_stale, publish
 from pipeline.predictors import ArtifactError, Predictor, load_pair, save_pair
 from pipeline.tracking import TrackingError
@@ -166,7 +166,7 @@ def test_non_finite_values_in_a_buffer_are_refused_naming_file_column_and_count(
     df = read_buffer(path)
     df.loc[df.index[:3], "vx"] = np.nan
     df.loc[df.index[5], "y"] = np.inf
-    with pytest.raises(BufferError, match=r"cannot write, non-finite.*y: 1 of .*vx: 3 of"):
+    with pytest.raises(BufferFileError, match=r"cannot write, non-finite.*y: 1 of .*vx: 3 of"):
         write_buffer(df, trained / "bad.parquet")
     assert not (trained / "bad.parquet").exists()
     import pyarrow as pa
@@ -174,21 +174,21 @@ def test_non_finite_values_in_a_buffer_are_refused_naming_file_column_and_count(
 
     table = pa.Table.from_pandas(df, schema=SCHEMA, preserve_index=False)
     pq.write_table(table.replace_schema_metadata({b"pipeline.schema_version": SCHEMA_VERSION.encode()}), trained / "bad.parquet")
-    with pytest.raises(BufferError, match=r"bad\.parquet: refused, non-finite.*y: 1 of .*vx: 3 of"):
+    with pytest.raises(BufferFileError, match=r"bad\.parquet: refused, non-finite.*y: 1 of .*vx: 3 of"):
         read_buffer(trained / "bad.parquet")
 
 
 def test_buffer_path_problems_are_named_before_any_work(tiny, tmp_path):
     (tmp_path / "data" / "warmup.parquet").mkdir(parents=True)
-    with pytest.raises(BufferError, match=r"warmup\.parquet: is a folder"):
+    with pytest.raises(BufferFileError, match=r"warmup\.parquet: is a folder"):
         train_predictors.run(tiny("train_predictors"))
     (tmp_path / "data" / "warmup.parquet").rmdir()
     (tmp_path / "data" / "warmup.parquet").write_bytes(b"")
-    with pytest.raises(BufferError, match=r"warmup\.parquet: is an empty \(0-byte\) file"):
+    with pytest.raises(BufferFileError, match=r"warmup\.parquet: is an empty \(0-byte\) file"):
         train_predictors.run(tiny("train_predictors"))
     empty = pd.DataFrame({f.name: pd.Series(dtype=f.type.to_pandas_dtype()) for f in SCHEMA})
     write_buffer(empty, tmp_path / "data" / "warmup.parquet")
-    with pytest.raises(BufferError, match=r"warmup\.parquet: holds no transitions"):
+    with pytest.raises(BufferFileError, match=r"warmup\.parquet: holds no transitions"):
         train_predictors.run(tiny("train_predictors"))
     assert not (tmp_path / "run").exists() and not (tmp_path / "outputs" / "models").exists()
 
@@ -372,7 +372,7 @@ def test_a_pair_of_another_kind_or_window_is_refused_before_the_run_opens(tiny, 
 
 def test_training_needs_two_episodes_and_says_so_before_work(tiny, tmp_path):
     warmup_collect.run(tiny("warmup_collect", "episodes=1", run="w"))
-    with pytest.raises(BufferError, match=r"warmup\.parquet: holds 1 episode\(s\); training needs at least 2"):
+    with pytest.raises(BufferFileError, match=r"warmup\.parquet: holds 1 episode\(s\); training needs at least 2"):
         train_predictors.run(tiny("train_predictors", run="t"))
     assert not (tmp_path / "t").exists()
 

@@ -1,5 +1,5 @@
 """Transition data: the parquet buffer schema and I/O, episode recording, training windows."""
 
-from pipeline.data.buffer import COLUMNS, SCHEMA, BufferError, read_buffer, read_buffers, write_buffer
+from pipeline.data.buffer import COLUMNS, SCHEMA, BufferFileError, read_buffer, read_buffers, write_buffer
 
-__all__ = ["COLUMNS", "SCHEMA", "BufferError", "read_buffer", "read_buffers", "write_buffer"]
+__all__ = ["COLUMNS", "SCHEMA", "BufferFileError", "read_buffer", "read_buffers", "write_buffer"]

@@ -24,7 +24,7 @@ config that made the file (`pipeline.config`, JSON) and the schema version.
 
 Writes are atomic (`pipeline.io.publish`: temporary file in the same folder, then one rename):
 an interrupted stage never leaves a partial buffer. Reading a missing, truncated, empty or
-wrong-schema file, or one with non-finite numbers, raises `BufferError` naming the file and
+wrong-schema file, or one with non-finite numbers, raises `BufferFileError` naming the file and
 the problem; writing non-finite numbers is refused the same way.
 """
 
@@ -69,7 +69,7 @@ COLUMNS = tuple(SCHEMA.names)
 FLOAT_COLUMNS = tuple(f.name for f in SCHEMA if pa.types.is_floating(f.type))
 
 
-class BufferError(RuntimeError):
+class BufferFileError(RuntimeError):
     """A buffer file is missing, unreadable or does not follow the schema; names the file."""
 
 
@@ -77,17 +77,17 @@ def _check_schema(schema: pa.Schema, path: Path) -> None:
     fields = {f.name: f.type for f in schema}
     missing = [name for name in COLUMNS if name not in fields]
     if missing:
-        raise BufferError(f"{path}: missing column(s) {missing} (expected the transition schema, {COLUMNS})")
+        raise BufferFileError(f"{path}: missing column(s) {missing} (expected the transition schema, {COLUMNS})")
     wrong = [
         f"{f.name} is {fields[f.name]}, expected {f.type}"
         for f in SCHEMA
         if not (fields[f.name] == f.type or (pa.types.is_string(f.type) and pa.types.is_large_string(fields[f.name])))
     ]
     if wrong:
-        raise BufferError(f"{path}: wrong column type(s): {'; '.join(wrong)}")
+        raise BufferFileError(f"{path}: wrong column type(s): {'; '.join(wrong)}")
     extra = sorted(set(fields) - set(COLUMNS))
     if extra:
-        raise BufferError(f"{path}: unexpected column(s) {extra}")
+        raise BufferFileError(f"{path}: unexpected column(s) {extra}")
 
 
 def _check_finite(table: pa.Table, path: Path, verb: str) -> None:
@@ -100,7 +100,7 @@ def _check_finite(table: pa.Table, path: Path, verb: str) -> None:
             bad[name] = count
     if bad:
         detail = ", ".join(f"{name}: {count} of {table.num_rows} rows" for name, count in bad.items())
-        raise BufferError(f"{path}: {verb}, non-finite values (NaN or inf) in {detail}")
+        raise BufferFileError(f"{path}: {verb}, non-finite values (NaN or inf) in {detail}")
 
 
 def to_table(df: pd.DataFrame, config: dict | None = None, *, path: Path | str = "<table>") -> pa.Table:
@@ -108,14 +108,14 @@ def to_table(df: pd.DataFrame, config: dict | None = None, *, path: Path | str =
     path = Path(path)
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
-        raise BufferError(f"{path}: cannot write, missing column(s) {missing}")
+        raise BufferFileError(f"{path}: cannot write, missing column(s) {missing}")
     extra = sorted(set(df.columns) - set(COLUMNS))
     if extra:
-        raise BufferError(f"{path}: cannot write, unexpected column(s) {extra}")
+        raise BufferFileError(f"{path}: cannot write, unexpected column(s) {extra}")
     try:
         table = pa.Table.from_pandas(df[list(COLUMNS)], schema=SCHEMA, preserve_index=False)
     except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError) as e:
-        raise BufferError(f"{path}: cannot write, a column does not fit the schema: {e}") from None
+        raise BufferFileError(f"{path}: cannot write, a column does not fit the schema: {e}") from None
     _check_finite(table, path, "cannot write")
     meta = {
         b"pipeline.schema_version": SCHEMA_VERSION.encode(),
@@ -142,11 +142,11 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
     try:
         table = pq.read_table(path)
     except (pa.ArrowException, OSError) as e:
-        raise BufferError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
+        raise BufferFileError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
     _check_schema(table.schema, path)
     version = (table.schema.metadata or {}).get(b"pipeline.schema_version", b"").decode()
     if version != SCHEMA_VERSION:
-        raise BufferError(f"{path}: schema version {version or 'absent'!r}, expected {SCHEMA_VERSION!r}")
+        raise BufferFileError(f"{path}: schema version {version or 'absent'!r}, expected {SCHEMA_VERSION!r}")
     _check_finite(table, path, "refused")
     return table.to_pandas()
 
@@ -156,21 +156,21 @@ def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect", min_
     at least `min_episodes` episodes: training splits by episode)."""
     path = Path(path)
     if path.is_dir():
-        raise BufferError(f"{path}: is a folder, expected a parquet buffer file (written by the `{made_by}` stage)")
+        raise BufferFileError(f"{path}: is a folder, expected a parquet buffer file (written by the `{made_by}` stage)")
     if not path.exists():
-        raise BufferError(f"{path}: no such buffer file (it is written by the `{made_by}` stage)")
+        raise BufferFileError(f"{path}: no such buffer file (it is written by the `{made_by}` stage)")
     if path.stat().st_size == 0:
-        raise BufferError(f"{path}: is an empty (0-byte) file, not a parquet buffer; rerun the `{made_by}` stage")
+        raise BufferFileError(f"{path}: is an empty (0-byte) file, not a parquet buffer; rerun the `{made_by}` stage")
     try:
         rows = pq.read_metadata(path).num_rows
     except (pa.ArrowException, OSError) as e:
-        raise BufferError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
+        raise BufferFileError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
     if rows == 0:
-        raise BufferError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
+        raise BufferFileError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
     if min_episodes > 1:
         episodes = len(pq.read_table(path, columns=["episode"])["episode"].unique())
         if episodes < min_episodes:
-            raise BufferError(
+            raise BufferFileError(
                 f"{path}: holds {episodes} episode(s); training needs at least {min_episodes} "
                 f"(a validation split by episode); rerun `{made_by}` with more episodes"
             )
@@ -194,5 +194,5 @@ def read_buffers(paths, *, made_by: str = "warmup_collect") -> pd.DataFrame:
             offset = int(df["episode"].max()) + 1
         frames.append(df)
     if not frames:
-        raise BufferError("no buffer files given")
+        raise BufferFileError("no buffer files given")
     return pd.concat(frames, ignore_index=True)

@@ -1,7 +1,8 @@
 """The simulator side: the crash-imminent scenario as a gymnasium environment."""
 
 from pipeline.sim.actions import KEEP, N_ACTIONS, ControlState, apply_action
-from pipeline.sim.config import FAMILIES, ConfigError, ScenarioConfig
+from pipeline.errors import ConfigError
+from pipeline.sim.config import FAMILIES, ScenarioConfig
 from pipeline.sim.env import CONTROL_FEATURES, DT_S, OBS_FEATURES, STATE_FEATURES, CrashImminentEnv
 from pipeline.sim.vehicles import ROLES
 

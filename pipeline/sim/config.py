@@ -11,16 +11,13 @@ import dataclasses
 import math
 from dataclasses import dataclass, fields
 
+from pipeline.errors import ConfigError
 from pipeline.sim.dynamics import DRY_ASPHALT_MU, VehicleParams
 
 FAMILIES = ("side_left", "side_right", "cut_in", "mixed")
 """Scenario families; `mixed` draws one of the other three per episode."""
 
 CONCRETE_FAMILIES = FAMILIES[:-1]
-
-
-class ConfigError(ValueError):
-    """A configuration key is unknown or its value is invalid; the message names the key."""
 
 
 def _positive(name: str, value: float) -> None:

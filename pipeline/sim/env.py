@@ -21,7 +21,8 @@ from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
 from pipeline.sim.actions import ControlState, N_ACTIONS, apply_action
-from pipeline.sim.config import CONCRETE_FAMILIES, ConfigError, ScenarioConfig
+from pipeline.errors import ConfigError
+from pipeline.sim.config import CONCRETE_FAMILIES, ScenarioConfig
 from pipeline.sim.vehicles import (
     CAV,
     ROAD_EDGE,

@@ -5,7 +5,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline.collect import RandomPolicy, run_episodes
-from pipeline.data.buffer import COLUMNS, BufferError, buffer_config, read_buffer, read_buffers, write_buffer
+from pipeline.data.buffer import COLUMNS, BufferFileError, buffer_config, read_buffer, read_buffers, write_buffer
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.sim.config import ScenarioConfig
 
@@ -38,7 +38,7 @@ def test_round_trip_keeps_values_and_records_config(tmp_path, frame):
 
 
 def test_missing_file_names_it_and_the_stage(tmp_path):
-    with pytest.raises(BufferError, match=r"nothere\.parquet.*warmup_collect"):
+    with pytest.raises(BufferFileError, match=r"nothere\.parquet.*warmup_collect"):
         read_buffer(tmp_path / "nothere.parquet")
 
 
@@ -46,26 +46,26 @@ def test_truncated_file_is_rejected_with_its_name(tmp_path, frame):
     path = write_buffer(frame, tmp_path / "b.parquet")
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 2])
-    with pytest.raises(BufferError, match=r"b\.parquet.*corrupt"):
+    with pytest.raises(BufferFileError, match=r"b\.parquet.*corrupt"):
         read_buffer(path)
 
 
 def test_wrong_schema_is_rejected_naming_file_and_column(tmp_path, frame):
     path = tmp_path / "other.parquet"
     pq.write_table(pa.Table.from_pandas(frame.drop(columns=["vx"])), path)
-    with pytest.raises(BufferError, match=r"other\.parquet.*vx"):
+    with pytest.raises(BufferFileError, match=r"other\.parquet.*vx"):
         read_buffer(path)
     bad_type = frame.assign(step=frame["step"].astype("float64"))
     pq.write_table(pa.Table.from_pandas(bad_type), path)
-    with pytest.raises(BufferError, match=r"other\.parquet.*step"):
+    with pytest.raises(BufferFileError, match=r"other\.parquet.*step"):
         read_buffer(path)
 
 
 def test_write_refuses_bad_frames_and_leaves_nothing(tmp_path, frame):
     target = tmp_path / "x.parquet"
-    with pytest.raises(BufferError, match="missing column"):
+    with pytest.raises(BufferFileError, match="missing column"):
         write_buffer(frame.drop(columns=["role"]), target)
-    with pytest.raises(BufferError, match="schema"):
+    with pytest.raises(BufferFileError, match="schema"):
         write_buffer(frame.assign(x="not a number"), target)
     assert list(tmp_path.iterdir()) == []
 

@@ -55,7 +55,7 @@ def test_artifact_from_another_window_is_refused(tiny, tmp_path):
 
 
 def test_bad_config_fails_before_any_work(tiny, tmp_path):
-    from pipeline.sim.config import ConfigError
+    from pipeline.errors import ConfigError
 
     with pytest.raises(ConfigError, match="episodes"):
         warmup_collect.run(tiny("warmup_collect", "episodes=-2"))
