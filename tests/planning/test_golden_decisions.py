@@ -1,0 +1,105 @@
+"""Same seeds, same decisions: every planner's actions on a few seeded episodes, as digests
+recorded before the planning refactor of issue 11 (components from `_target_` configs,
+rollouts with a particle axis, the agent scoring and discounting once).
+
+The predictors are a hand-made, physically plausible linear pair (no training, so nothing
+depends on torch's training numerics): positions advance by the velocities, the CAV's
+velocity follows its pedal and wheel commands, HDVs keep their velocity. A digest changes
+only if a planner chooses a different action somewhere, or the scenario changes. When a
+change is *meant* to alter behaviour (new physics, a new scenario geometry), re-record the
+digests with `python -m tests.planning.test_golden_decisions` and say so in the commit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from pipeline.config import validate
+from pipeline.evaluation import evaluate
+from pipeline.predictors.artifact import save_pair
+from pipeline.predictors.predictor import Predictor
+from pipeline.sim.env import DT_S
+
+WINDOW = 5
+CASES = {  # name -> overrides of plan_eval (2 episodes each, speed 20, mixed, seed 0)
+    "mpc": ["planner=mpc"],
+    "mpc_paper": ["planner=mpc_paper"],
+    "cem": ["planner=cem"],
+    "long_horizon": ["+experiment=long_horizon"],
+    "oracle": ["planner=oracle", "n=5", "h=2", "episodes=1"],
+    "oracle_cem": ["planner=oracle_cem", "n=4", "h=2", "episodes=1"],
+    "noop": ["planner=noop"],
+    "brake": ["planner=brake"],
+    "idm": ["planner=idm"],
+}
+GOLDEN = {
+    "brake": "1/2 c3da4603ee4789b7",
+    "cem": "1/2 5ee30018f66913ef",
+    "idm": "1/2 7a853e1a5cbe148a",
+    "long_horizon": "2/2 ef889fdea1b027c3",
+    "mpc": "0/2 c815921155c6e2c8",
+    "mpc_paper": "0/2 70302efa7738aba0",
+    "noop": "0/2 6be6bb942584df59",
+    "oracle": "1/1 9f895a8c6f1ce38b",
+    "oracle_cem": "0/1 2acaf0afce2f43d3",
+}
+
+
+def handmade_pair(window: int = WINDOW) -> dict[str, Predictor]:
+    """linreg predictors with fixed weights (identity normalisation): x += dt vx, y += dt vy;
+    the CAV's vx += dt (3 throttle - 8 brake), vy += dt 20 wheel; HDVs at constant velocity."""
+    preds = {}
+    for agent in ("cav", "hdv"):
+        p = Predictor("linreg", agent, window)
+        f = p.in_features
+        w = torch.zeros(6, window * f, dtype=torch.float32)
+        last = (window - 1) * f
+        w[0, last + 2] = DT_S  # dx from vx
+        w[1, last + 3] = DT_S  # dy from vy
+        if agent == "cav":
+            w[2, last + 6] = 3.0 * DT_S  # dvx from throttle
+            w[2, last + 8] = -8.0 * DT_S  # dvx from brake
+            w[3, last + 7] = 20.0 * DT_S  # dvy from the wheel
+        with torch.no_grad():
+            p.net.linear.weight.copy_(w)
+            p.net.linear.bias.zero_()
+        preds[agent] = p
+    return preds
+
+
+def decisions_digest(app, models_dir) -> str:
+    metrics, frame, _ = evaluate(app, models_dir=models_dir, progress=False)
+    cav = frame[frame["vehicle_id"] == 0].sort_values(["episode", "step"])
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(cav["action"].to_numpy(dtype=np.int64)).tobytes())
+    h.update(",".join(cav.groupby("episode")["collision"].last()).encode())
+    return f"{metrics['successes']}/{metrics['episodes']} {h.hexdigest()[:16]}"
+
+
+def _app(tiny, overrides):
+    return validate(tiny("plan_eval", "speed=20", "scenario=mixed", "episodes=2", "seed=0", *overrides))
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_same_seeds_give_the_same_decisions(tiny, tmp_path, name):
+    folder = save_pair(handmade_pair(), tmp_path / "pair")
+    assert decisions_digest(_app(tiny, CASES[name]), folder) == GOLDEN[name]
+
+
+if __name__ == "__main__":  # re-record: python -m tests.planning.test_golden_decisions
+    import tempfile
+    from pathlib import Path
+
+    from tests.conftest import compose
+
+    with tempfile.TemporaryDirectory() as d:
+        folder = save_pair(handmade_pair(), Path(d) / "pair")
+        base = [f"paths.data_dir={d}/data", f"paths.output_dir={d}/outputs", f"paths.run_dir={d}/run", "tracking.enabled=false"]
+        for name in sorted(CASES):
+            app = validate(compose("plan_eval", base + ["speed=20", "scenario=mixed", "episodes=2", "seed=0", *CASES[name]]))
+            print(f'    "{name}": "{decisions_digest(app, folder)}",', file=sys.stdout, flush=True)
