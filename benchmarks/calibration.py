@@ -21,7 +21,7 @@ from joblib import Parallel, delayed
 
 from pipeline.sim import KEEP
 from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.search import escape_rate
+from pipeline.planning.search import escape_rate
 
 FAMILIES = ("side_left", "side_right", "cut_in")
 SPEEDS = (15, 20, 25)

@@ -16,7 +16,8 @@ import os
 import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+import re
+from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
@@ -26,6 +27,7 @@ from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
 
 def _hydra_output_dir() -> str:
@@ -82,8 +84,8 @@ class PathsConfig:
 class PredictorConfig:
     """A state predictor and how it is trained (the same for f_CAV and f_HDV)."""
 
-    kind: str = "linreg"  # linreg | fcn | lstm (pipeline.predictors.models.MODELS)
-    hidden: int = 64  # hidden units of fcn / lstm
+    kind: str = "linreg"  # the pair's name: its folder and registered model (conf/predictor/<kind>.yaml)
+    net: Any = None  # the network, a `_target_` node (pipeline.predictors.models); required
     epochs: int = 30
     batch_size: int = 256
     lr: float = 3e-3
@@ -93,62 +95,12 @@ class PredictorConfig:
     source: Optional[str] = None  # load from tracking instead: a run id, runs:/<id>/model, models:/<name>/<version> or @<alias>
 
     def __post_init__(self) -> None:
-        from pipeline.predictors.models import MODELS
-
-        _check(self.kind in MODELS, "predictor.kind", f"must be one of {sorted(MODELS)}, got {self.kind!r}")
-        _check(self.hidden > 0, "predictor.hidden", f"must be positive, got {self.hidden}")
+        _check(bool(_NAME.fullmatch(self.kind)), "predictor.kind", f"must be a plain name ([A-Za-z0-9_.-]), got {self.kind!r}")
         _check(self.epochs > 0, "predictor.epochs", f"must be positive, got {self.epochs}")
         _check(self.batch_size > 0, "predictor.batch_size", f"must be positive, got {self.batch_size}")
         _check(self.lr > 0 and math.isfinite(self.lr), "predictor.lr", f"must be positive, got {self.lr}")
         _check(self.weight_decay >= 0, "predictor.weight_decay", f"must be >= 0, got {self.weight_decay}")
         _check(0 < self.val_fraction < 1, "predictor.val_fraction", f"must lie in (0, 1), got {self.val_fraction}")
-
-
-COST_DEFAULTS = {"T_safe": 5.0, "d_s": 0.5, "lambda": 1.0, "discount": 0.99, "edge_margin_m": 1.5, "circles": 3}
-"""The TTC cost's keys (planner.cost.*): T_safe [s], d_s [m], lambda, discount, edge_margin_m
-[m], circles (per vehicle footprint). See pipeline.planning.cost. Our defaults cover each car
-with 3 circles; the authors' single-circle values (d_s 2 m, lambda 0.3, circles 1) are in
-conf/planner/mpc_paper.yaml."""
-
-
-@dataclass
-class PlannerConfig:
-    """How the CAV is driven; `kind` picks the builder in pipeline.planning.agents.PLANNERS."""
-
-    name: str = "mpc"  # the config option's name, for tracking (mpc, cem, oracle, noop, brake, idm)
-    kind: str = "mpc"  # mpc | oracle | noop | brake | idm
-    optimizer: str = "random_shooting"  # random_shooting | cem (pipeline.planning.optimizers)
-    n: int = II("n")  # sampled action sequences per decision (per CEM iteration)
-    h: int = II("h")  # planning horizon [steps]
-    constant_candidates: bool = False  # also score the 9 hold-one-action sequences
-    tail_steps: int = 0  # [steps] keep/keep rollout after the plan, scored too (0: the paper)
-    cem_iterations: int = 3
-    cem_alpha: float = 0.1  # weight kept on the previous distribution when CEM refits
-    brake_ttc_s: float = 1.5  # [s] brake baseline: full brake below this TTC to a vehicle ahead
-    idm_accel_deadband_mps2: float = 0.5  # [m/s^2] idm baseline: no pedal within +-this
-    cost: dict = field(default_factory=lambda: dict(COST_DEFAULTS))
-
-    def __post_init__(self) -> None:
-        from pipeline.planning.agents import PLANNERS
-        from pipeline.planning.optimizers import OPTIMIZERS
-
-        _check(self.kind in PLANNERS, "planner.kind", f"must be one of {sorted(PLANNERS)}, got {self.kind!r}")
-        _check(self.optimizer in OPTIMIZERS, "planner.optimizer", f"must be one of {sorted(OPTIMIZERS)}, got {self.optimizer!r}")
-        if not isinstance(self.n, str):  # a str is the schema's unresolved ${n} / ${h}
-            _check(self.n > 0, "planner.n", f"must be positive, got {self.n}")
-            _check(self.h > 0, "planner.h", f"must be positive, got {self.h}")
-        _check(self.tail_steps >= 0, "planner.tail_steps", f"must be >= 0, got {self.tail_steps}")
-        _check(self.cem_iterations > 0, "planner.cem_iterations", f"must be positive, got {self.cem_iterations}")
-        _check(0 <= self.cem_alpha < 1, "planner.cem_alpha", f"must lie in [0, 1), got {self.cem_alpha}")
-        _check(self.brake_ttc_s > 0, "planner.brake_ttc_s", f"must be positive, got {self.brake_ttc_s}")
-        unknown = sorted(set(self.cost) - set(COST_DEFAULTS))
-        _check(not unknown, "planner.cost", f"unknown key(s) {unknown}; valid: {sorted(COST_DEFAULTS)}")
-        self.cost = {**COST_DEFAULTS, **{k: float(v) for k, v in self.cost.items()}}
-        for key in ("T_safe", "d_s", "edge_margin_m"):
-            _check(self.cost[key] > 0, f"planner.cost.{key}", f"must be positive, got {self.cost[key]}")
-        _check(self.cost["lambda"] >= 0, "planner.cost.lambda", f"must be >= 0, got {self.cost['lambda']}")
-        _check(float(self.cost["circles"]).is_integer() and self.cost["circles"] >= 1, "planner.cost.circles", f"must be an integer >= 1, got {self.cost['circles']}")
-        _check(0 < self.cost["discount"] <= 1, "planner.cost.discount", f"must lie in (0, 1], got {self.cost['discount']}")
 
 
 @dataclass
@@ -217,7 +169,7 @@ class AppConfig:
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    planner: Any = None  # a `_target_` node (conf/planner/<name>.yaml) plus its `name`; required
     record: bool = False  # plan_eval: save an animated GIF of the first episode
     report: ReportConfig = field(default_factory=ReportConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
@@ -292,7 +244,49 @@ def validate(cfg: DictConfig) -> AppConfig:
     if not isinstance(obj, AppConfig):
         raise ConfigError("the config root is not an AppConfig (missing `app_schema` in defaults?)")
     _non_finite(obj, "")
+    _check_components(obj)
     return obj
+
+
+MOVED = {
+    "planner.kind": "the planner's `_target_` (pick one with `planner=<name>`)",
+    "planner.n": "`n` (top level) or `planner.optimizer.n`",
+    "planner.h": "`h` (top level) or `planner.optimizer.horizon`",
+    "planner.cem_iterations": "`planner.optimizer.iterations` (with `planner/optimizer=cem`)",
+    "planner.cem_alpha": "`planner.optimizer.alpha` (with `planner/optimizer=cem`)",
+    "planner.constant_candidates": "`planner.optimizer.constant_candidates`",
+    "planner.brake_ttc_s": "`planner.ttc_threshold_s` (with `planner=brake`)",
+    "planner.idm_accel_deadband_mps2": "`planner.accel_deadband_mps2` (with `planner=idm`)",
+    "planner.cost.T_safe": "`planner.cost.t_safe_s`",
+    "planner.cost.d_s": "`planner.cost.d_s_m`",
+    "planner.cost.lambda": "`planner.cost.lam`",
+    "planner.cost.discount": "`planner.discount`",
+}
+"""Keys of the flat planner schema before components (issue 11) -> their spelling now."""
+
+
+def _check_components(app: AppConfig) -> None:
+    """The planner and the predictor's network are `_target_` nodes: each is checked against
+    its target's signature (keys, required arguments, types, ranges), naming the dotted key."""
+    from pipeline import components
+
+    planner = app.planner
+    if not isinstance(planner, dict):
+        raise ConfigError(f"planner: must be a planner node (conf/planner/<name>.yaml), got {planner!r}")
+    name = planner.get("name")
+    _check(isinstance(name, str) and bool(_NAME.fullmatch(name)), "planner.name", f"must be a plain name ([A-Za-z0-9_.-]), got {name!r}")
+    if isinstance(planner.get("optimizer"), str):
+        raise ConfigError(f"planner.optimizer: is a component now; pick it with `planner/optimizer={planner['optimizer']}`")
+    for old, new in MOVED.items():
+        node, *path = old.split(".")[1:]
+        here = planner.get(node) if path else planner
+        leaf = path[0] if path else node
+        if isinstance(here, dict) and leaf in here:
+            raise ConfigError(f"{old}: renamed, it is {new} now (README, Extending)")
+    components.check({k: v for k, v in planner.items() if k != "name"}, "planner")
+    if app.predictor.net is None:
+        raise ConfigError("predictor.net: missing (the network's `_target_` node, see conf/predictor/)")
+    components.check(app.predictor.net, "predictor.net")
 
 
 def portable_path(path: str | Path) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 from pipeline.collect import episode_seeds, results_frame, run_episodes
 from pipeline.config import AppConfig
 from pipeline.data.recorder import EpisodeRecorder
-from pipeline.planning.agents import build_planner
+from pipeline.planning.agents import build_planner, needs_models
 from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import load_pair
 from pipeline.predictors.source import models_folder
@@ -23,7 +23,7 @@ class MinTTC:
     until the 3-circle footprints touch (the same measure whatever the planner's cost)."""
 
     def __init__(self):
-        self.ttc = TTCCost(t_safe_s=np.inf, d_s_m=0.0, circles=3)
+        self.ttc = TTCCost(t_safe_s=np.inf, d_s_m=0.0, lam=0.0, edge_margin_m=1.0, circles=3)
         self.per_episode: list[float] = []
         self._current = np.inf
 
@@ -42,7 +42,7 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
         return load_pair(folder, window=app.window, kind=app.predictor.kind)
 
-    policy = build_planner(app, rng, load_models)
+    policy = build_planner(app.planner, rng=rng, window=app.window, scenario=app.scenario, load_models=load_models)
     recorder = EpisodeRecorder()
     min_ttc = MinTTC()
     frames: list[np.ndarray] = []
@@ -61,7 +61,7 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         recorder=recorder,
         on_step=on_step,
         progress=progress,
-        desc=f"{app.planner.name} v={app.speed} n={app.n} h={app.h}",
+        desc=f"{app.planner['name']} v={app.speed} n={app.n} h={app.h}",
         render_mode=render_mode,
     )
     table = results_frame(results)
@@ -83,4 +83,6 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
     return metrics, recorder.frame(), frames
 
 
-MODEL_FREE = ("noop", "brake", "idm", "oracle")  # planner kinds that load no predictors
+def uses_models(app: AppConfig) -> bool:
+    """Whether evaluating this planner loads the predictor pair."""
+    return needs_models(app.planner)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline.components import flatten
 from pipeline.config import REPO_ROOT, AppConfig, validate
 from pipeline.errors import NonFiniteError, StageInputError, Terminated
 from pipeline.io import check_writable_dir, write_text_atomic
@@ -87,8 +88,8 @@ def params_of(cfg: AppConfig, extra: dict | None = None) -> dict:
     params = {k: getattr(cfg, k) for k in LOGGED_PARAMS}
     params["family"] = cfg.scenario.family
     params["predictor"] = cfg.predictor.kind
-    params.update({f"predictor.{k}": v for k, v in vars(cfg.predictor).items() if k != "artifact"})
-    params.update({f"planner.cost.{k}": v for k, v in cfg.planner.cost.items()})
+    params.update(flatten({k: v for k, v in vars(cfg.predictor).items() if k != "artifact"}, "predictor"))
+    params.update(flatten(cfg.planner, "planner"))
     params.update(extra or {})
     return params
 
@@ -99,7 +100,7 @@ def run_name(app: AppConfig, model: str | None = None) -> str:
     predictor folder's name when it is not the kind's default (`linreg-retrained`)."""
     parts = [app.stage]
     if app.stage == "plan_eval":
-        parts += [f"speed={app.speed:g}", f"n={app.n}", f"h={app.h}", f"{app.planner.name}/{model or app.predictor.kind}"]
+        parts += [f"speed={app.speed:g}", f"n={app.n}", f"h={app.h}", f"{app.planner['name']}/{model or app.predictor.kind}"]
     elif app.stage in ("train_predictors", "retrain"):
         parts.append(model or app.predictor.kind)
     elif app.stage == "warmup_collect":

@@ -52,7 +52,7 @@ def fit_agents(
     for agent in AGENTS:
         w = samples[agent]
         train, val = w.subset(np.isin(w.episode, train_eps)), w.subset(np.isin(w.episode, val_eps))
-        pred = init[agent] if init else Predictor(p.kind, agent, app.window, p.hidden)
+        pred = init[agent] if init else Predictor(p.kind, agent, app.window, p.net)
 
         def log_epoch(epoch, tr, va, agent=agent):
             sr.tracker.log_metrics({f"{metric_prefix}{agent}_train_loss": tr, f"{metric_prefix}{agent}_val_loss": va}, step=epoch)

@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, recorded_config
 from pipeline.data.buffer import write_buffer
-from pipeline.evaluation import COLLISION_KINDS, MODEL_FREE, evaluate
+from pipeline.evaluation import COLLISION_KINDS, evaluate, uses_models
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
 
@@ -30,7 +30,7 @@ def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
 
 
 def _model(app: AppConfig) -> dict | None:
-    if app.planner.kind in MODEL_FREE:
+    if not uses_models(app):
         return None
     return describe_models(app.predictor, app.paths, app.tracking, app.window)
 
@@ -39,7 +39,7 @@ def run(cfg: DictConfig) -> dict:
     # offscreen SDL renders real frames without a display and without SDL's XDG_RUNTIME_DIR
     # complaint ("dummy" would give black frames)
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
-    with stage_run(cfg, extra_params={"planner": cfg.planner.name}, outputs=_outputs, model=_model) as sr:
+    with stage_run(cfg, extra_params={"planner": cfg.planner["name"]}, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
         metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record)
         # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten

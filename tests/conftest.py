@@ -99,3 +99,15 @@ def mlflow_server_at(folder: Path):
         yield url, stop
     finally:
         stop()
+
+
+def make_predictor(kind: str, agent: str, window: int, **net):
+    """A fresh `Predictor` with the network of conf/predictor/<kind>.yaml; `net` overrides
+    the network's own keys (`hidden=8`), ignored for a network without them (linreg)."""
+    from omegaconf import OmegaConf
+
+    from pipeline.predictors.predictor import Predictor
+
+    node = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "predictor" / f"{kind}.yaml"))["net"]
+    node.update({k: v for k, v in net.items() if k in node})
+    return Predictor(kind, agent, window, node)

@@ -18,10 +18,10 @@ import torch
 import pipeline.io
 from pipeline.data.buffer import SCHEMA, SCHEMA_VERSION, BufferFileError, read_buffer, write_buffer
 from pipeline.io import HOST, OutputError, clean_stale, publish
-from pipeline.predictors import ArtifactError, Predictor, load_pair, save_pair
+from pipeline.predictors import ArtifactError, load_pair, save_pair
 from pipeline.tracking import TrackingError
 from stages import plan_eval, retrain, train_predictors, warmup_collect
-from tests.conftest import free_port, mlflow_server_at
+from tests.conftest import free_port, make_predictor, mlflow_server_at
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -124,10 +124,10 @@ def test_a_killed_writer_leaves_no_visible_placeholder_and_its_temporaries_are_c
 
 def test_a_model_folder_is_swapped_whole(tmp_path):
     torch.manual_seed(0)
-    old = {agent: Predictor("linreg", agent, 5) for agent in ("cav", "hdv")}
+    old = {agent: make_predictor("linreg", agent, 5) for agent in ("cav", "hdv")}
     folder = save_pair(old, tmp_path / "linreg")
     old_bytes = visible_files(folder)
-    new = {agent: Predictor("linreg", agent, 5) for agent in ("cav", "hdv")}
+    new = {agent: make_predictor("linreg", agent, 5) for agent in ("cav", "hdv")}
     for pred in new.values():
         torch.nn.init.constant_(next(pred.parameters()), 0.5)
     with pytest.MonkeyPatch.context() as mp:
@@ -142,8 +142,8 @@ def test_a_model_folder_is_swapped_whole(tmp_path):
 
 
 def test_a_mixed_pair_is_refused_naming_both_files(tmp_path):
-    one = save_pair({a: Predictor("linreg", a, 5) for a in ("cav", "hdv")}, tmp_path / "one")
-    two = save_pair({a: Predictor("linreg", a, 5) for a in ("cav", "hdv")}, tmp_path / "two")
+    one = save_pair({a: make_predictor("linreg", a, 5) for a in ("cav", "hdv")}, tmp_path / "one")
+    two = save_pair({a: make_predictor("linreg", a, 5) for a in ("cav", "hdv")}, tmp_path / "two")
     (one / "hdv.pt").write_bytes((two / "hdv.pt").read_bytes())
     with pytest.raises(ArtifactError, match=r"cav\.pt and .*hdv\.pt are not one published pair"):
         load_pair(one, window=5)
@@ -153,7 +153,7 @@ def test_a_mixed_pair_is_refused_naming_both_files(tmp_path):
 
 
 def test_non_finite_weights_are_never_published(tmp_path):
-    preds = {a: Predictor("linreg", a, 5) for a in ("cav", "hdv")}
+    preds = {a: make_predictor("linreg", a, 5) for a in ("cav", "hdv")}
     with torch.no_grad():
         next(preds["hdv"].parameters())[0] = float("nan")
     with pytest.raises(ArtifactError, match="hdv predictor: non-finite"):

@@ -6,5 +6,6 @@
 #   python -m stages.plan_eval +experiment=long_horizon [speed=25]
 h: 10
 planner:
-  constant_candidates: true
   tail_steps: 10
+  optimizer:
+    constant_candidates: true

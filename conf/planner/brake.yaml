@@ -1,4 +1,8 @@
 # Baseline: automatic emergency braking below a TTC threshold to a vehicle ahead.
+defaults:
+  - cost: ttc
+  - _self_
+
 name: brake
-kind: brake
-brake_ttc_s: 1.5
+_target_: pipeline.planning.agents.BrakeAgent
+ttc_threshold_s: 1.5   # [s] full brake below this TTC to a vehicle ahead

@@ -1,4 +1,8 @@
 # Random shooting on copies of the true simulator: the ceiling at this n, h.
+defaults:
+  - mpc
+  - _self_
+
 name: oracle
-kind: oracle
-optimizer: random_shooting
+dynamics:
+  _target_: pipeline.planning.dynamics.TrueDynamics

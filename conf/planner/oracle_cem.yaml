@@ -1,5 +1,7 @@
 # CEM on copies of the true simulator.
+defaults:
+  - oracle
+  - override optimizer: cem
+  - _self_
+
 name: oracle_cem
-kind: oracle
-optimizer: cem
-cem_iterations: 3

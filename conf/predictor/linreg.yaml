@@ -1,5 +1,7 @@
 # One linear layer over the flattened, normalised history window.
-kind: linreg
+kind: linreg      # the name of the pair: its folder, its registered MLflow model
+net:
+  _target_: pipeline.predictors.models.LinReg
 epochs: 100
 batch_size: 64
 lr: 1.0e-2

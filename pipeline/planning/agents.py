@@ -1,10 +1,12 @@
 """Policies that drive the CAV: the MPC agent and the baselines. One interface:
 `reset(env, obs)` at the start of an episode, `act(env, obs) -> action` every step.
 
-Agents are built by name from the `planner` config through `PLANNERS` (a registry, so
-swapping a planner is a config change): `mpc` (random shooting on the learned models, the
-paper's), `cem`, `oracle` (random shooting or CEM on copies of the true simulator), and the
-baselines `noop`, `brake`, `idm`.
+Every policy is built from the `planner` config node by `pipeline.components.build`: the node's
+`_target_` is one of the classes below, its keys are the class's own arguments, and its
+nested nodes (`optimizer`, `cost`, `dynamics`) are components too (`conf/planner/`). So
+swapping a planner, an optimizer or a cost is a config change, and a new one is a class plus
+a YAML file. `mpc` is random shooting on the learned models (the paper's), `cem` the same
+with CEM, `oracle` either on copies of the true simulator; `noop`, `brake`, `idm` are baselines.
 """
 
 from __future__ import annotations
@@ -15,10 +17,13 @@ from collections.abc import Callable
 import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
+from pipeline import components
 from pipeline.planning.cost import TTCCost
-from pipeline.planning.dynamics import History, LearnedDynamics, TrueDynamics
-from pipeline.planning.optimizers import OPTIMIZERS
+from pipeline.planning.dynamics import ObservationWindow, Scene, with_tail
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
+from pipeline.sim.features import OBS_FEATURES, span
+
+POSITION, VELOCITY = span(OBS_FEATURES, "x", "y"), span(OBS_FEATURES, "vx", "vy")
 
 
 class TimedPolicy:
@@ -39,23 +44,74 @@ class TimedPolicy:
 
 class MPCAgent(TimedPolicy):
     """Model predictive control: each step, optimise an H-step action sequence through the
-    dynamics backend and execute its first action (then replan)."""
+    dynamics backend and execute its first action (then replan).
 
-    def __init__(self, dynamics, optimizer, window: int):
+    The objective of a batch of sequences (B, H): append `tail_steps` of keep/keep (the
+    consequences of where the plan leaves the CAV), roll out (P, B, H', V, 6), per-step costs
+    from `cost.of_states` (zero where a state does not count), discounted by `discount`**k and
+    summed, `crash_cost` per step at and after a collision (undiscounted), then the mean over
+    particles. `warm_start`: pass the previous plan shifted by one step (keep/keep appended)
+    to the optimizer as `x0`; the optimizer is `reset()` and the plan dropped per episode.
+    """
+
+    def __init__(
+        self,
+        dynamics,
+        optimizer,
+        cost: TTCCost,
+        discount: float,
+        tail_steps: int,
+        crash_cost: float,
+        warm_start: bool,
+        window: int,
+    ):
         super().__init__()
-        self.dynamics, self.optimizer = dynamics, optimizer
-        self.history = History(window)
+        self.check_params({"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost})
+        self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
+        self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
+        self.history = ObservationWindow(window)
+
+    @staticmethod
+    def check_params(params: dict) -> None:
+        if "discount" in params and not 0 < params["discount"] <= 1:
+            raise ValueError(f"discount: must lie in (0, 1], got {params['discount']}")
+        if "tail_steps" in params and not params["tail_steps"] >= 0:
+            raise ValueError(f"tail_steps: must be >= 0, got {params['tail_steps']}")
+        if "crash_cost" in params and not params["crash_cost"] > 0:
+            raise ValueError(f"crash_cost: must be positive, got {params['crash_cost']}")
 
     def reset(self, env, obs) -> None:
         self.history.reset(obs)
         self._first = True
+        self._plan = None
+        self.optimizer.reset()
+
+    def objective(self, scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
+        """(B, H) action sequences -> (B,) costs, from `scene`."""
+
+        def cost_of(actions: np.ndarray) -> np.ndarray:
+            actions = with_tail(actions, self.tail_steps)
+            out = self.dynamics.rollout(actions)  # states (P, B, H', V, 6)
+            step_costs = np.where(out.valid, self.cost.of_states(out.states, scene.edges_y), 0.0)  # (P, B, H')
+            total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
+            if out.crashed.any():
+                total = total + self.crash_cost * out.crashed.sum(axis=-1)
+            return total.mean(axis=0)
+
+        return cost_of
 
     def _act(self, env, obs) -> int:
         if not self._first:
             self.history.push(obs)
         self._first = False
-        self.dynamics.prepare(env, self.history.array())
-        return int(self.optimizer.optimize(self.dynamics.cost_of)[0])
+        scene = Scene.observe(env, self.history.array())
+        self.dynamics.prepare(scene)
+        x0 = None
+        if self.warm_start and self._plan is not None:
+            x0 = np.concatenate([self._plan[1:], [KEEP]])
+        plan = np.asarray(self.optimizer.optimize(self.objective(scene), x0))
+        self._plan = plan
+        return int(plan[0])
 
 
 class NoopAgent(TimedPolicy):
@@ -71,11 +127,17 @@ class BrakeAgent(TimedPolicy):
 
     def __init__(self, cost: TTCCost, ttc_threshold_s: float):
         super().__init__()
+        self.check_params({"ttc_threshold_s": ttc_threshold_s})
         self.cost, self.threshold = cost, ttc_threshold_s
 
+    @staticmethod
+    def check_params(params: dict) -> None:
+        if "ttc_threshold_s" in params and not params["ttc_threshold_s"] > 0:
+            raise ValueError(f"ttc_threshold_s: must be positive, got {params['ttc_threshold_s']}")
+
     def _act(self, env, obs) -> int:
-        ttc = self.cost.vehicle_ttc(obs[0, 0:2], obs[0, 2:4], obs[1:, 0:2], obs[1:, 2:4])
-        ahead = obs[1:, 0] > obs[0, 0]
+        ttc = self.cost.vehicle_ttc(obs[0, POSITION], obs[0, VELOCITY], obs[1:, POSITION], obs[1:, VELOCITY])
+        ahead = obs[1:, POSITION.start] > obs[0, POSITION.start]
         danger = bool(np.any(ttc[ahead] < self.threshold))
         return 3 * (BRAKE if danger else HOLD) + STRAIGHT
 
@@ -85,8 +147,10 @@ class IDMAgent(TimedPolicy):
     changes), through the same discrete actions: gas/brake when IDM asks for more than
     `accel_deadband_mps2` either way, and the wheel moved towards IDM's steering angle."""
 
-    def __init__(self, accel_deadband_mps2: float = 0.5):
+    def __init__(self, accel_deadband_mps2: float):
         super().__init__()
+        if not accel_deadband_mps2 >= 0:
+            raise ValueError(f"accel_deadband_mps2: must be >= 0, got {accel_deadband_mps2}")
         self.deadband = accel_deadband_mps2
 
     def reset(self, env, obs) -> None:
@@ -114,39 +178,24 @@ class IDMAgent(TimedPolicy):
         return 3 * longitudinal + lateral
 
 
-def _cost(pc) -> TTCCost:
-    c = pc.cost
-    return TTCCost(
-        t_safe_s=c["T_safe"], d_s_m=c["d_s"], lam=c["lambda"], edge_margin_m=c["edge_margin_m"], circles=int(c["circles"])
-    )
+def build_planner(planner: dict, *, rng: np.random.Generator, window: int, scenario, load_models: Callable):
+    """The policy of a validated `planner` node (its `name` is for tracking only). The
+    predictors are loaded, by `load_models() -> (f_cav, f_hdv)`, only if a component asks."""
+    pair: list = []
+
+    def model(i: int):
+        if not pair:
+            pair.extend(load_models())
+        return pair[i]
+
+    provide = {"rng": lambda: rng, "window": lambda: window, "scenario": lambda: scenario, "f_cav": lambda: model(0), "f_hdv": lambda: model(1)}
+    return components.build(without_name(planner), "planner", provide)
 
 
-def _optimizer(pc, rng):
-    cls = OPTIMIZERS[pc.optimizer]
-    kwargs = {"iterations": pc.cem_iterations, "alpha": pc.cem_alpha} if pc.optimizer == "cem" else {}
-    return cls(pc.n, pc.h, rng, constant_candidates=pc.constant_candidates, **kwargs)
+def without_name(planner: dict) -> dict:
+    return {k: v for k, v in planner.items() if k != "name"}
 
 
-def build_mpc(pc, app, rng, load_models: Callable):
-    f_cav, f_hdv = load_models()
-    dyn = LearnedDynamics(f_cav, f_hdv, _cost(pc), pc.cost["discount"], app.scenario, pc.tail_steps)
-    return MPCAgent(dyn, _optimizer(pc, rng), app.window)
-
-
-def build_oracle(pc, app, rng, load_models: Callable):
-    return MPCAgent(TrueDynamics(_cost(pc), pc.cost["discount"], tail_steps=pc.tail_steps), _optimizer(pc, rng), app.window)
-
-
-PLANNERS: dict[str, Callable] = {
-    "mpc": build_mpc,
-    "oracle": build_oracle,
-    "noop": lambda pc, app, rng, load_models: NoopAgent(),
-    "brake": lambda pc, app, rng, load_models: BrakeAgent(_cost(pc), pc.brake_ttc_s),
-    "idm": lambda pc, app, rng, load_models: IDMAgent(pc.idm_accel_deadband_mps2),
-}
-"""name -> builder(planner_cfg, app_cfg, rng, load_models) -> policy. `cem` is `mpc` with
-`optimizer: cem` (conf/planner/cem.yaml)."""
-
-
-def build_planner(app, rng: np.random.Generator, load_models: Callable):
-    return PLANNERS[app.planner.kind](app.planner, app, rng, load_models)
+def needs_models(planner: dict) -> bool:
+    """Whether this planner drives with the learned predictors (else none are loaded)."""
+    return components.wants(without_name(planner), "f_cav")

@@ -21,21 +21,47 @@ safety distance 2 r + d_s (r the covering radius) and TTC_ij the minimum over pa
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.sim.features import POSITION, VELOCITY
+
 
 @dataclass(frozen=True)
 class TTCCost:
-    t_safe_s: float = 5.0  # [s] TTCs at or above this are ignored (the authors: 5 s)
-    d_s_m: float = 2.0  # [m] safety distance between vehicle centres (the authors: 2 m)
-    lam: float = 0.3  # weight of the static (road edge) terms (the authors: 0.3)
-    edge_margin_m: float = 1.0  # [m] CAV half width, subtracted from the distance to an edge
+    """The cost's parameters come from `conf/planner/cost/*.yaml` (ours: `ttc.yaml`; the
+    authors' single circle: `paper.yaml`); the last three are geometry constants."""
+
+    t_safe_s: float  # [s] TTCs at or above this are ignored (the authors: 5 s)
+    d_s_m: float  # [m] safety distance between circle centres, beyond their radii (the authors: 2 m, one circle)
+    lam: float  # weight of the static (road edge) terms (the authors: 0.3)
+    edge_margin_m: float  # [m] subtracted from the CAV's distance to an edge (its half width: 1 m)
+    circles: int  # circles per vehicle footprint (1: the paper's single circle)
     ttc_floor_s: float = 1e-3  # [s] TTC used once inside the safety distance
-    circles: int = 1  # circles per vehicle footprint (1: the paper's single circle)
     length_m: float = 5.0  # [m] vehicle footprint (highway-env's Vehicle.LENGTH)
     width_m: float = 2.0  # [m] (Vehicle.WIDTH)
+
+    def __post_init__(self) -> None:
+        self.check_params(dataclasses.asdict(self))
+
+    @staticmethod
+    def check_params(params: dict) -> None:
+        for name in ("t_safe_s", "edge_margin_m"):
+            if name in params and not params[name] > 0:
+                raise ValueError(f"{name}: must be positive, got {params[name]}")
+        for name in ("d_s_m", "lam"):
+            if name in params and not params[name] >= 0:
+                raise ValueError(f"{name}: must be >= 0, got {params[name]}")
+        if "circles" in params and not (int(params["circles"]) == params["circles"] and params["circles"] >= 1):
+            raise ValueError(f"circles: must be an integer >= 1, got {params['circles']}")
+
+    def of_states(self, states: np.ndarray, edges_y: tuple[float, float]) -> np.ndarray:
+        """Per-step costs of predicted scenes: states (..., V, 6) in STATE_FEATURES order, the
+        CAV in vehicle row 0, V - 1 HDVs (any number) -> (...)."""
+        cav, hdv = states[..., 0, :], states[..., 1:, :]
+        return self(cav[..., POSITION], cav[..., VELOCITY], hdv[..., POSITION], hdv[..., VELOCITY], edges_y)
 
     def _circle_geometry(self) -> tuple[np.ndarray, float]:
         """Offsets [m] of the circle centres along the heading, and the pair safety distance."""

@@ -1,30 +1,37 @@
-"""What an MPC planner rolls its candidate action sequences through.
+"""What an MPC planner rolls its candidate action sequences through: dynamics backends with
+one contract (mbrl-lib's `ModelEnv.evaluate_action_sequences`, split in two):
 
-Both backends implement `prepare(env, history)` once per decision and `cost(actions)`:
-(B, H) action sequences -> (B,) discounted TTC costs, summed over the horizon.
+    prepare(scene)                      once per decision
+    rollout(actions (B, H)) -> Rollout  predicted states (P, B, H, V, 6)
+
+P is the particle axis (1 for deterministic models and the true simulator), V the vehicles of
+the scene (the CAV first, then any number of HDVs), the last axis `STATE_FEATURES`. Scoring is
+not the backend's business: the agent turns states plus the road geometry into per-step costs
+(`TTCCost.of_states`), aggregates particles and discounts once (`pipeline.planning.agents`).
 
 - `LearnedDynamics`: the paper's f_CAV / f_HDV predictors. The HDV futures do not depend on
   the CAV's actions, so they are predicted once per decision; all B CAV rollouts run as one batch.
-- `TrueDynamics`: copies of the true simulator (`copy.deepcopy` of the env), the oracle ceiling;
-  a rollout that crashes costs `crash_cost` from that step on.
+- `TrueDynamics`: copies of the true simulator (`copy.deepcopy` of the env), the oracle
+  ceiling; `Rollout.crashed` marks the steps from a collision on.
+
+Both are built from the planner's `dynamics` node (`conf/planner/*.yaml`).
 """
 
 from __future__ import annotations
 
 import copy
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.planning.cost import TTCCost
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim.actions import KEEP, action_controls
-from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.search import state_cost
+from pipeline.sim.features import CONTROLS, STATE, STEERING
 
 
-class History:
-    """The last `window` observations (4, 9), padded at the start like the training windows:
+class ObservationWindow:
+    """The last `window` observations (V, 9), padded at the start like the training windows:
     the first state repeated with zero commands."""
 
     def __init__(self, window: int):
@@ -34,7 +41,7 @@ class History:
     def reset(self, obs: np.ndarray) -> None:
         first = np.asarray(obs, dtype=np.float64).copy()
         padded = first.copy()
-        padded[:, 6:9] = 0.0
+        padded[:, CONTROLS] = 0.0
         self._obs.clear()
         self._obs.extend([padded] * (self.window - 1) + [first])
 
@@ -42,8 +49,39 @@ class History:
         self._obs.append(np.asarray(obs, dtype=np.float64).copy())
 
     def array(self) -> np.ndarray:
-        """(w, 4, 9), oldest first."""
+        """(w, V, 9), oldest first."""
         return np.stack(self._obs)
+
+
+@dataclass
+class Scene:
+    """What a planner knows at a decision, as data: the observation window (w, V, 9) in
+    `OBS_FEATURES` order with the CAV in row 0, the y [m] of the low-y and high-y road edges,
+    and the true environment (used only by `TrueDynamics`)."""
+
+    history: np.ndarray
+    edges_y: tuple[float, float]
+    env: object = None
+
+    @classmethod
+    def observe(cls, env, history: np.ndarray) -> "Scene":
+        return cls(history=history, edges_y=env.road_edges_y, env=env)
+
+
+@dataclass
+class Rollout:
+    """Predicted states (P, B, H, V, 6); `crashed` (P, B, H) marks the steps at and after a
+    collision (never for a learned model) and `valid` (P, B, H) the steps whose states count
+    (False after a collision or the end of the episode)."""
+
+    states: np.ndarray
+    crashed: np.ndarray
+    valid: np.ndarray
+
+    @classmethod
+    def of(cls, states: np.ndarray) -> "Rollout":
+        mask = np.zeros(states.shape[:3], dtype=bool)
+        return cls(states, crashed=mask, valid=~mask)
 
 
 def with_tail(actions: np.ndarray, tail_steps: int) -> np.ndarray:
@@ -54,22 +92,19 @@ def with_tail(actions: np.ndarray, tail_steps: int) -> np.ndarray:
 
 
 class LearnedDynamics:
-    """`tail_steps` > 0 scores each plan over H + tail steps, the tail being keep/keep: the
-    consequences of where the plan leaves the CAV, without more sampled actions."""
+    """Rollouts through the learned predictors."""
 
-    def __init__(self, f_cav: Predictor, f_hdv: Predictor, cost: TTCCost, discount: float, scenario, tail_steps: int = 0):
-        self.f_cav, self.f_hdv, self.cost, self.discount, self.scenario = f_cav, f_hdv, cost, discount, scenario
-        self.tail_steps = tail_steps
+    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario):
+        self.f_cav, self.f_hdv, self.scenario = f_cav, f_hdv, scenario
         self.cav_step, self.hdv_step = f_cav.stepper(), f_hdv.stepper()
 
-    def prepare(self, env: CrashImminentEnv, history: np.ndarray) -> None:
-        """history: (w, 4, 9) observations, oldest first."""
-        self.cav_states = history[:, 0, :6]  # (w, 6)
+    def prepare(self, scene: Scene) -> None:
+        history = scene.history
+        self.cav_states = history[:, 0, STATE]  # (w, 6)
         # commands applied after each history step but the last: obs[k+1]'s control columns
-        self.past_controls = history[1:, 0, 6:9]  # (w-1, 3)
-        self.wheel = history[-1, 0, 7]
-        self.hdv_states = np.transpose(history[:, 1:, :6], (1, 0, 2))  # (M, w, 6)
-        self.edges_y = env.road_edges_y
+        self.past_controls = history[1:, 0, CONTROLS]  # (w-1, 3)
+        self.wheel = history[-1, 0, STEERING]
+        self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
         self._hdv_future = {}
 
     def hdv_future(self, horizon: int) -> np.ndarray:
@@ -78,8 +113,7 @@ class LearnedDynamics:
             self._hdv_future[horizon] = self.f_hdv.rollout(self.hdv_states, horizon=horizon, step=self.hdv_step)
         return self._hdv_future[horizon]
 
-    def cost_of(self, actions: np.ndarray) -> np.ndarray:
-        actions = with_tail(actions, self.tail_steps)
+    def rollout(self, actions: np.ndarray) -> Rollout:
         b, h = actions.shape
         controls = action_controls(actions, self.wheel, self.scenario)  # (B, H, 3)
         cav = self.f_cav.rollout(
@@ -88,31 +122,36 @@ class LearnedDynamics:
             controls,
             step=self.cav_step,
         )  # (B, H, 6)
-        hdv = self.hdv_future(h)  # (M, H, 6)
-        step_costs = self.cost(
-            cav[..., 0:2], cav[..., 2:4], np.swapaxes(hdv[..., 0:2], 0, 1)[None], np.swapaxes(hdv[..., 2:4], 0, 1)[None], self.edges_y
-        )  # (B, H)
-        return step_costs @ (self.discount ** np.arange(h))
+        hdv = np.swapaxes(self.hdv_future(h), 0, 1)  # (H, M, 6)
+        states = np.empty((1, b, h, 1 + hdv.shape[1], cav.shape[-1]))
+        states[0, :, :, 0] = cav
+        states[0, :, :, 1:] = hdv[None]
+        return Rollout.of(states)
 
 
 class TrueDynamics:
-    def __init__(self, cost: TTCCost, discount: float, crash_cost: float = 1e6, tail_steps: int = 0):
-        self.cost, self.discount, self.crash_cost, self.tail_steps = cost, discount, crash_cost, tail_steps
+    """Rollouts on copies of the true simulator: exactly what the episode would do."""
 
-    def prepare(self, env: CrashImminentEnv, history: np.ndarray) -> None:
-        self.env = env
+    def prepare(self, scene: Scene) -> None:
+        self.env = scene.env
 
-    def cost_of(self, actions: np.ndarray) -> np.ndarray:
-        actions = with_tail(actions, self.tail_steps)
-        costs = np.zeros(len(actions))
+    def rollout(self, actions: np.ndarray) -> Rollout:
+        b, h = actions.shape
+        first = self.env.state_matrix()[:, STATE]
+        states = np.empty((1, b, h, *first.shape))
+        crashed = np.zeros((1, b, h), dtype=bool)
+        valid = np.zeros((1, b, h), dtype=bool)
         for i, seq in enumerate(actions):
             sim = copy.deepcopy(self.env)
+            last = first
             for k, action in enumerate(seq):
                 _, _, terminated, truncated, _ = sim.step(int(action))
                 if terminated:
-                    costs[i] += self.crash_cost * (len(seq) - k)
+                    crashed[0, i, k:] = True
                     break
-                costs[i] += self.discount**k * state_cost(sim, self.cost)
+                last = sim.state_matrix()[:, STATE]
+                states[0, i, k], valid[0, i, k] = last, True
                 if truncated:
                     break
-        return costs
+            states[0, i, ~valid[0, i]] = last  # defined values where nothing counts
+        return Rollout(states, crashed=crashed, valid=valid)

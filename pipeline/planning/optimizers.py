@@ -1,7 +1,14 @@
-"""Trajectory optimizers over discrete action sequences. One contract: `optimize(obj_fun)`.
+"""Trajectory optimizers over discrete action sequences. One contract (mbrl-lib's
+`TrajectoryOptimizer`): `optimize(obj_fun, x0=None) -> plan` and `reset()` per episode.
 
 `obj_fun` maps a batch of action sequences (B, H) ints in [0, 9) to costs (B,); the
-optimizer returns the best sequence found (H,). It knows nothing about vehicles.
+optimizer returns the best sequence found (H,). `x0` (H,), when given, is a warm start: the
+previous decision's plan shifted by one step (see `MPCAgent`); both optimizers here score it
+beside their samples, so the result is never worse, under the model, than carrying on with
+the previous plan. They know nothing about vehicles.
+
+Each is built from `conf/planner/optimizer/<name>.yaml` (`pipeline.components`); a new one is
+a class with this contract plus one YAML file.
 """
 
 from __future__ import annotations
@@ -20,19 +27,42 @@ def constant_sequences(horizon: int) -> np.ndarray:
     return np.repeat(np.arange(N_ACTIONS)[:, None], horizon, axis=1)
 
 
+def _with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarray | None) -> np.ndarray:
+    """Samples (B, H), then the 9 hold-one-action sequences, then the warm start."""
+    parts = [actions]
+    if constant:
+        parts.append(constant_sequences(horizon))
+    if x0 is not None:
+        parts.append(np.asarray(x0, dtype=actions.dtype).reshape(1, horizon))
+    return np.concatenate(parts) if len(parts) > 1 else actions
+
+
+def _positive(params: dict, *names: str) -> None:
+    for name in names:
+        if name in params and not params[name] > 0:
+            raise ValueError(f"{name}: must be positive, got {params[name]}")
+
+
 class RandomShooting:
     """The paper's planner: sample `n` uniformly random sequences, keep the cheapest.
 
     `constant_candidates=True` also evaluates the 9 sequences that hold one action for the
     whole horizon (uniform sampling almost never proposes a sustained swerve)."""
 
-    def __init__(self, n: int, horizon: int, rng: np.random.Generator, constant_candidates: bool = False):
+    def __init__(self, n: int, horizon: int, constant_candidates: bool, rng: np.random.Generator):
+        self.check_params({"n": n, "horizon": horizon})
         self.n, self.horizon, self.rng, self.constant_candidates = n, horizon, rng, constant_candidates
 
-    def optimize(self, obj_fun: ObjFun) -> np.ndarray:
+    @staticmethod
+    def check_params(params: dict) -> None:
+        _positive(params, "n", "horizon")
+
+    def reset(self) -> None:
+        """Nothing carries over between episodes."""
+
+    def optimize(self, obj_fun: ObjFun, x0: np.ndarray | None = None) -> np.ndarray:
         actions = self.rng.integers(N_ACTIONS, size=(self.n, self.horizon))
-        if self.constant_candidates:
-            actions = np.concatenate([actions, constant_sequences(self.horizon)])
+        actions = _with_extras(actions, self.horizon, self.constant_candidates, x0)
         return actions[int(np.argmin(obj_fun(actions)))]
 
 
@@ -40,34 +70,37 @@ class CEM:
     """Cross-entropy method on per-step categorical distributions over the 9 actions.
 
     Each iteration samples `n` sequences, refits the distributions to the `n // 3` cheapest
-    (smoothed with weight `alpha` on the old ones) and keeps the best sequence seen.
+    (smoothed with weight `alpha` on the old ones) and keeps the best sequence seen. The
+    constant candidates and the warm start are scored in the first iteration.
     """
 
-    def __init__(
-        self,
-        n: int,
-        horizon: int,
-        rng: np.random.Generator,
-        iterations: int = 3,
-        alpha: float = 0.1,
-        constant_candidates: bool = False,
-    ):
+    def __init__(self, n: int, horizon: int, iterations: int, alpha: float, constant_candidates: bool, rng: np.random.Generator):
+        self.check_params({"n": n, "horizon": horizon, "iterations": iterations, "alpha": alpha})
         self.n, self.horizon, self.rng, self.iterations, self.alpha = n, horizon, rng, iterations, alpha
         self.n_elite = max(1, n // 3)
         self.constant_candidates = constant_candidates
+
+    @staticmethod
+    def check_params(params: dict) -> None:
+        _positive(params, "n", "horizon", "iterations")
+        if "alpha" in params and not 0 <= params["alpha"] < 1:
+            raise ValueError(f"alpha: must lie in [0, 1), got {params['alpha']}")
+
+    def reset(self) -> None:
+        """Each decision starts from uniform distributions: nothing carries over."""
 
     def _sample(self, probs: np.ndarray) -> np.ndarray:
         cdf = probs.cumsum(axis=1)  # (H, 9)
         u = self.rng.random((self.n, self.horizon, 1))
         return np.minimum((u > cdf[None]).sum(axis=2), N_ACTIONS - 1)
 
-    def optimize(self, obj_fun: ObjFun) -> np.ndarray:
+    def optimize(self, obj_fun: ObjFun, x0: np.ndarray | None = None) -> np.ndarray:
         probs = np.full((self.horizon, N_ACTIONS), 1.0 / N_ACTIONS)
         best, best_cost = None, np.inf
         for it in range(self.iterations):
             actions = self._sample(probs)
-            if self.constant_candidates and it == 0:
-                actions = np.concatenate([actions, constant_sequences(self.horizon)])
+            if it == 0:
+                actions = _with_extras(actions, self.horizon, self.constant_candidates, x0)
             costs = obj_fun(actions)
             order = np.argsort(costs, kind="stable")
             if costs[order[0]] < best_cost:
@@ -76,6 +109,3 @@ class CEM:
             freq = np.stack([np.bincount(elite[:, t], minlength=N_ACTIONS) for t in range(self.horizon)]) / len(elite)
             probs = self.alpha * probs + (1 - self.alpha) * freq
         return best
-
-
-OPTIMIZERS = {"random_shooting": RandomShooting, "cem": CEM}

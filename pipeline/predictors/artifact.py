@@ -20,11 +20,12 @@ from pathlib import Path
 
 import torch
 
+from pipeline.errors import ConfigError
 from pipeline.io import publish
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim import CONTROL_FEATURES, STATE_FEATURES
 
-FORMAT = "crash-avoidance-predictor/1"
+FORMAT = "crash-avoidance-predictor/2"  # /2: the network as a `_target_` node (`net`)
 PAIR_FORMAT = "crash-avoidance-predictor-pair/1"
 AGENTS = ("cav", "hdv")
 MANIFEST = "manifest.json"
@@ -51,7 +52,7 @@ def _payload(pred: Predictor, meta: dict | None) -> dict:
         "kind": pred.kind,
         "agent": pred.agent,
         "window": pred.window,
-        "hidden": pred.hidden,
+        "net": pred.net_config,
         "features": _features(pred.agent),
         "target": list(STATE_FEATURES),
         "state_dict": {k: v.detach().clone() for k, v in pred.state_dict().items()},
@@ -114,7 +115,7 @@ def load_predictor(
     except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
         raise ArtifactError(f"{path}: not a readable model artifact (truncated or corrupt?): {e}") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise ArtifactError(f"{path}: not a {FORMAT} artifact")
+        raise ArtifactError(f"{path}: not a {FORMAT} artifact (an older format? retrain with `{made_by}`)")
     expected = {"agent": agent, "features": _features(agent), "target": list(STATE_FEATURES)}
     if window is not None:
         expected["window"] = window
@@ -129,7 +130,10 @@ def load_predictor(
     bad = _non_finite(payload.get("state_dict", {}))
     if bad:
         raise ArtifactError(f"{path}: non-finite (NaN or inf) values in {bad}; retrain (stage `{made_by}`)")
-    pred = Predictor(payload["kind"], payload["agent"], payload["window"], payload["hidden"])
+    try:
+        pred = Predictor(payload["kind"], payload["agent"], payload["window"], payload["net"])
+    except (KeyError, ValueError, ConfigError) as e:
+        raise ArtifactError(f"{path}: the recorded network cannot be rebuilt ({e}); retrain (stage `{made_by}`)") from None
     try:
         pred.load_state_dict(payload["state_dict"])
     except RuntimeError as e:

@@ -1,7 +1,11 @@
-"""The three state-prediction networks of the paper, behind one registry.
+"""The three state-prediction networks of the paper.
 
 Each maps a normalised window (B, w, F) to a normalised next-state delta (B, 6). They never
-see raw units: `pipeline.predictors.predictor.Predictor` owns the normalisation.
+see raw units: `pipeline.predictors.predictor.Predictor` owns the normalisation. Each is built
+from the `predictor.net` node (`conf/predictor/<kind>.yaml`, `_target_` + its own arguments;
+`window` and `in_features` are given at run time). A new network is a module with an
+`nn.Module` of this shape plus one YAML file; `LINEAR_CHAIN = True` (flatten, then Linear and
+ReLU layers only) lets the planner run it as plain numpy matrix products.
 """
 
 from __future__ import annotations
@@ -15,7 +19,9 @@ N_OUT = 6
 class LinReg(nn.Module):
     """Linear regression: one linear layer over the flattened window."""
 
-    def __init__(self, window: int, in_features: int, hidden: int = 0):
+    LINEAR_CHAIN = True
+
+    def __init__(self, window: int, in_features: int):
         super().__init__()
         self.linear = nn.Linear(window * in_features, N_OUT)
 
@@ -26,8 +32,11 @@ class LinReg(nn.Module):
 class FCN(nn.Module):
     """Three fully connected layers with ReLU over the flattened window."""
 
-    def __init__(self, window: int, in_features: int, hidden: int = 64):
+    LINEAR_CHAIN = True
+
+    def __init__(self, window: int, in_features: int, hidden: int):
         super().__init__()
+        _check_hidden(hidden)
         self.net = nn.Sequential(
             nn.Linear(window * in_features, hidden),
             nn.ReLU(),
@@ -36,6 +45,10 @@ class FCN(nn.Module):
             nn.Linear(hidden, N_OUT),
         )
 
+    @staticmethod
+    def check_params(params: dict) -> None:
+        _check_hidden(params.get("hidden", 1))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x.flatten(1))
 
@@ -43,22 +56,22 @@ class FCN(nn.Module):
 class LSTM(nn.Module):
     """One LSTM layer over the window; a linear head on its last output."""
 
-    def __init__(self, window: int, in_features: int, hidden: int = 64):
+    def __init__(self, window: int, in_features: int, hidden: int):
         super().__init__()
+        _check_hidden(hidden)
         self.lstm = nn.LSTM(in_features, hidden, num_layers=1, batch_first=True)
         self.head = nn.Linear(hidden, N_OUT)
+
+    @staticmethod
+    def check_params(params: dict) -> None:
+        _check_hidden(params.get("hidden", 1))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         out, _ = self.lstm(x)
         return self.head(out[:, -1])
 
 
-MODELS: dict[str, type[nn.Module]] = {"linreg": LinReg, "fcn": FCN, "lstm": LSTM}
+def _check_hidden(hidden: int) -> None:
+    if not hidden > 0:
+        raise ValueError(f"hidden: must be positive, got {hidden}")
 
-
-def build_model(kind: str, window: int, in_features: int, hidden: int) -> nn.Module:
-    try:
-        cls = MODELS[kind]
-    except KeyError:
-        raise ValueError(f"unknown predictor kind {kind!r}; known: {sorted(MODELS)}") from None
-    return cls(window, in_features, hidden)

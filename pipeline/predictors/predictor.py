@@ -16,20 +16,25 @@ import numpy as np
 import torch
 from torch import nn
 
-from pipeline.predictors.models import build_model
+from pipeline import components
 
 N_STATE = 6
 N_CONTROL = 3
 
 
 class Predictor(nn.Module):
-    def __init__(self, kind: str, agent: str, window: int, hidden: int = 64):
+    """`kind` names the pair (its folder, its registered model); `net` is the network's
+    `_target_` node (`predictor.net`, e.g. `{"_target_": "pipeline.predictors.models.FCN",
+    "hidden": 64}`), stored in the artifact so that loading rebuilds the same network."""
+
+    def __init__(self, kind: str, agent: str, window: int, net: dict):
         super().__init__()
         if agent not in ("cav", "hdv"):
             raise ValueError(f"agent must be 'cav' or 'hdv', got {agent!r}")
-        self.kind, self.agent, self.window, self.hidden = kind, agent, window, hidden
+        self.kind, self.agent, self.window, self.net_config = kind, agent, window, dict(net)
         self.in_features = N_STATE + (N_CONTROL if agent == "cav" else 0)
-        self.net = build_model(kind, window, self.in_features, hidden)
+        provide = {"window": lambda: window, "in_features": lambda: self.in_features}
+        self.net = components.build(self.net_config, "predictor.net", provide)
         self.register_buffer("in_mean", torch.zeros(self.in_features, dtype=torch.float64))
         self.register_buffer("in_std", torch.ones(self.in_features, dtype=torch.float64))
         self.register_buffer("out_mean", torch.zeros(N_STATE, dtype=torch.float64))
@@ -80,11 +85,11 @@ class Predictor(nn.Module):
     def stepper(self):
         """A one-step function for the planner's hot loop, equal to `predict` without checks:
         (B, w, 6) states [, (B, w, 3) commands] -> (B, 6) numpy. linreg and fcn run as plain
-        numpy matrix products (float64); lstm goes through torch."""
+        numpy matrix products (float64); other networks go through torch."""
         in_mean, in_std = self.in_mean.numpy().copy(), self.in_std.numpy().copy()
         out_mean, out_std = self.out_mean.numpy().copy(), self.out_std.numpy().copy()
         linears = [m for m in self.net.modules() if isinstance(m, nn.Linear)]
-        if self.kind not in ("linreg", "fcn"):
+        if not getattr(self.net, "LINEAR_CHAIN", False):
             return lambda states, controls=None: self.predict(states, controls)
         layers = [(m.weight.double().numpy().T.copy(), m.bias.double().numpy().copy()) for m in linears]
 

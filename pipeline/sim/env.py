@@ -23,6 +23,7 @@ from highway_env.road.road import Road, RoadNetwork
 from pipeline.sim.actions import ControlState, N_ACTIONS, apply_action
 from pipeline.errors import ConfigError
 from pipeline.sim.config import CONCRETE_FAMILIES, ScenarioConfig
+from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
 from pipeline.sim.vehicles import (
     CAV,
     ROAD_EDGE,
@@ -33,11 +34,6 @@ from pipeline.sim.vehicles import (
     RoadEdge,
 )
 
-STATE_FEATURES = ("x", "y", "vx", "vy", "ax", "ay")
-"""Physical state of one vehicle: position [m], velocity [m/s], acceleration [m/s^2]."""
-CONTROL_FEATURES = ("throttle", "steering", "brake")
-"""The CAV's control commands: pedals in [0, 1], steering wheel in [-1, 1]."""
-OBS_FEATURES = STATE_FEATURES + CONTROL_FEATURES
 
 SIMULATION_HZ = 20  # the paper's 0.05 s step, for both simulation and policy
 DT_S = 1.0 / SIMULATION_HZ

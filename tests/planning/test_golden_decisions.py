@@ -23,6 +23,7 @@ from pipeline.config import validate
 from pipeline.evaluation import evaluate
 from pipeline.predictors.artifact import save_pair
 from pipeline.predictors.predictor import Predictor
+from tests.conftest import make_predictor
 from pipeline.sim.env import DT_S
 
 WINDOW = 5
@@ -55,7 +56,7 @@ def handmade_pair(window: int = WINDOW) -> dict[str, Predictor]:
     the CAV's vx += dt (3 throttle - 8 brake), vy += dt 20 wheel; HDVs at constant velocity."""
     preds = {}
     for agent in ("cav", "hdv"):
-        p = Predictor("linreg", agent, window)
+        p = make_predictor("linreg", agent, window)
         f = p.in_features
         w = torch.zeros(6, window * f, dtype=torch.float32)
         last = (window - 1) * f

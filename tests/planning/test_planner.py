@@ -11,7 +11,7 @@ from pipeline.planning.agents import MPCAgent
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import History, LearnedDynamics, TrueDynamics
 from pipeline.planning.optimizers import CEM, RandomShooting, constant_sequences
-from pipeline.predictors.predictor import Predictor
+from tests.conftest import make_predictor
 from pipeline.sim.actions import KEEP, LEFT, RIGHT, action_controls, decompose
 from pipeline.sim.env import CrashImminentEnv
 
@@ -169,7 +169,7 @@ def test_history_pads_with_the_first_state_and_zero_commands():
 
 def fresh_pair(window=5):
     torch.manual_seed(0)
-    return Predictor("linreg", "cav", window), Predictor("linreg", "hdv", window)
+    return make_predictor("linreg", "cav", window), make_predictor("linreg", "hdv", window)
 
 
 def learned(env, tail_steps=0, window=5):

@@ -3,9 +3,12 @@ import pytest
 import torch
 
 from pipeline.data.windows import Windows
-from pipeline.predictors import MODELS, ArtifactError, Predictor, load_predictor, save_predictor
+from pipeline.predictors import ArtifactError, load_predictor, save_predictor
+from tests.conftest import make_predictor
 from pipeline.predictors.evaluate import position_rmse_1step_m
 from pipeline.predictors.trainer import train_predictor
+
+MODELS = ("linreg", "fcn", "lstm")
 
 W = 5
 
@@ -31,7 +34,7 @@ def linear_system(n: int, rng: np.random.Generator, agent: str) -> Windows:
 def test_linreg_recovers_a_known_linear_system(agent):
     rng = np.random.default_rng(0)
     train, val = linear_system(2000, rng, agent), linear_system(300, rng, agent)
-    pred = Predictor("linreg", agent, W)
+    pred = make_predictor("linreg", agent, W)
     hist = train_predictor(pred, train, val, epochs=60, batch_size=64, lr=1e-2, generator=torch.Generator().manual_seed(0), progress=False)
     assert hist.val_loss[-1] < 1e-3
     assert position_rmse_1step_m(pred, val) < 1e-3  # [m]
@@ -40,7 +43,7 @@ def test_linreg_recovers_a_known_linear_system(agent):
 @pytest.mark.parametrize("kind", sorted(MODELS))
 @pytest.mark.parametrize("agent", ["cav", "hdv"])
 def test_shapes_of_predict_and_rollout(kind, agent):
-    pred = Predictor(kind, agent, W, hidden=16)
+    pred = make_predictor(kind, agent, W, hidden=16)
     states = np.random.default_rng(0).normal(size=(7, W, 6))
     controls = np.zeros((7, W, 3)) if agent == "cav" else None
     assert pred.predict(states, controls).shape == (7, 6)
@@ -54,7 +57,7 @@ def test_shapes_of_predict_and_rollout(kind, agent):
 
 
 def test_rollout_step_one_equals_predict():
-    pred = Predictor("fcn", "cav", W, hidden=16)
+    pred = make_predictor("fcn", "cav", W, hidden=16)
     rng = np.random.default_rng(1)
     states, controls = rng.normal(size=(3, W, 6)), rng.uniform(size=(3, W, 3))
     traj = pred.rollout(states, controls[:, :-1], controls[:, -1:])
@@ -63,7 +66,7 @@ def test_rollout_step_one_equals_predict():
 
 
 def test_prediction_is_translation_invariant():
-    pred = Predictor("linreg", "hdv", W)
+    pred = make_predictor("linreg", "hdv", W)
     torch.nn.init.normal_(pred.net.linear.weight)
     states = np.random.default_rng(2).normal(size=(4, W, 6))
     shifted = states.copy()
@@ -72,7 +75,7 @@ def test_prediction_is_translation_invariant():
 
 
 def test_artifact_round_trip_and_mismatches_refused(tmp_path):
-    pred = Predictor("lstm", "cav", W, hidden=8)
+    pred = make_predictor("lstm", "cav", W, hidden=8)
     path = save_predictor(pred, tmp_path / "cav.pt", meta={"seed": 1})
     back = load_predictor(path, agent="cav", window=W, kind="lstm")
     states, controls = np.ones((2, W, 6)), np.ones((2, W, 3))
@@ -96,7 +99,7 @@ def test_missing_and_corrupt_artifacts_are_named(tmp_path):
 
 @pytest.mark.parametrize("kind", sorted(MODELS))
 def test_fast_stepper_equals_torch_forward(kind):
-    pred = Predictor(kind, "cav", W, hidden=16)
+    pred = make_predictor(kind, "cav", W, hidden=16)
     rng = np.random.default_rng(3)
     pred.fit_normaliser(rng.normal(size=(50, W, 6)) * 5, rng.uniform(size=(50, W, 3)), rng.normal(size=(50, 6)))
     states, controls = rng.normal(size=(9, W, 6)) * 5, rng.uniform(size=(9, W, 3))

@@ -1,14 +1,11 @@
-"""Search for an escape on copies of the true simulator (no learned model).
+"""Search for an escape on copies of the true simulator (no learned model): the calibration
+of the scenarios.
 
 `copy.deepcopy` of the environment is cheap (~0.3 ms) and carries the RNG, so a rollout on
-a copy is exactly what the real episode would do with the same actions. This gives:
-
-- `rollout_true`: cost and crash flags of a batch of action sequences from the current
-  state, the dynamics used by the oracle planner;
-- `find_escape`: a beam search over piecewise-constant action sequences that proves a
-  seed solvable (the calibration of the scenarios).
-
-The oracle planner (`pipeline.planning`) reuses `state_cost` and rolls copies the same way.
+a copy is exactly what the real episode would do with the same actions. `find_escape` runs a
+beam search over piecewise-constant action sequences that proves a seed solvable; the oracle
+planner (`pipeline.planning.dynamics.TrueDynamics`) rolls copies the same way. It lives in
+`planning` (not `sim`) because it ranks by the TTC cost: the simulator knows no planner.
 """
 
 from __future__ import annotations
@@ -16,16 +13,20 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
-
 from pipeline.planning.cost import TTCCost
 from pipeline.sim.actions import KEEP, N_ACTIONS
 from pipeline.sim.env import CrashImminentEnv
+from pipeline.sim.features import STATE
+
+
+SEARCH_COST = TTCCost(t_safe_s=5.0, d_s_m=2.0, lam=0.3, edge_margin_m=1.0, circles=1)
+"""How the beam search ranks its children: the authors' single-circle TTC cost (the calibration
+tables were measured with it)."""
 
 
 def state_cost(env: CrashImminentEnv, cost: TTCCost) -> float:
     """TTC cost of the environment's current state."""
-    s = env.state_matrix()
-    return float(cost(s[0, 0:2], s[0, 2:4], s[1:, 0:2], s[1:, 2:4], env.road_edges_y))
+    return float(cost.of_states(env.state_matrix()[:, STATE], env.road_edges_y))
 
 
 @dataclass
@@ -64,7 +65,7 @@ def beam_search(
     wheel centred, keep/keep to the end is tried on a copy (a cheap way to stop early once
     the danger has passed). The env itself is not modified.
     """
-    cost = cost or TTCCost()
+    cost = cost or SEARCH_COST
     beams: list[tuple[CrashImminentEnv, list[int]]] = [(copy.deepcopy(env), [])]
     sim_steps = 0
     while beams:

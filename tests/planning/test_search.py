@@ -2,7 +2,7 @@ import pytest
 
 from pipeline.sim import KEEP
 from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.search import escape_rate, find_escape, replay
+from pipeline.planning.search import escape_rate, find_escape, replay
 
 
 @pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
