@@ -13,6 +13,7 @@ stages:
       - pipeline/collect.py
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/components.py
       - pipeline/errors.py
       - pipeline/io.py
       - pipeline/stage.py
@@ -41,6 +42,7 @@ stages:
       - pipeline/sim
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/components.py
       - pipeline/errors.py
       - pipeline/io.py
       - pipeline/stage.py
@@ -76,6 +78,7 @@ stages:
       - pipeline/collect.py
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/components.py
       - pipeline/errors.py
       - pipeline/io.py
       - pipeline/stage.py
@@ -91,6 +94,8 @@ stages:
       - conf/plan_eval.yaml:
           - episodes
       - conf/planner/mpc.yaml:
+      - conf/planner/optimizer/random_shooting.yaml:
+      - conf/planner/cost/ttc.yaml:
       - conf/scenario/mixed.yaml:
     outs:
       - data/dvc-experience/plan_eval.parquet
@@ -112,6 +117,7 @@ stages:
       - pipeline/collect.py
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/components.py
       - pipeline/errors.py
       - pipeline/io.py
       - pipeline/stage.py
@@ -131,6 +137,8 @@ stages:
           - retrain
       - conf/predictor/linreg.yaml:
       - conf/planner/mpc.yaml:
+      - conf/planner/optimizer/random_shooting.yaml:
+      - conf/planner/cost/ttc.yaml:
       - conf/scenario/mixed.yaml:
     outs:
       - outputs/models/linreg-retrained
@@ -156,6 +164,7 @@ stages:
       - pipeline/collect.py
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/components.py
       - pipeline/errors.py
       - pipeline/io.py
       - pipeline/stage.py
@@ -171,6 +180,8 @@ stages:
       - conf/plan_eval.yaml:
           - episodes
       - conf/planner/mpc.yaml:
+      - conf/planner/optimizer/random_shooting.yaml:
+      - conf/planner/cost/ttc.yaml:
       - conf/scenario/mixed.yaml:
     outs:
       - data/dvc-experience-retrained/plan_eval.parquet

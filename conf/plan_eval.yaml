@@ -19,7 +19,8 @@ hydra:
         predictor=linreg|fcn|lstm   (predictor.source=<run id> to load from a tracking run)
         speed=20 n=30 h=3 episodes=20 seed=0
         scenario=mixed|side_left|side_right|cut_in
-        planner.cost.T_safe=5 planner.cost.d_s=0.5 planner.cost.lambda=1 planner.cost.circles=3
+        planner/optimizer=random_shooting|cem   planner/cost=ttc|paper
+        planner.cost.t_safe_s=5 planner.cost.d_s_m=0.5 planner.cost.lam=1 planner.cost.circles=3
         record=true                 an animated GIF of the first episode
         -m speed=15,20,25 n=5,10,20,30 h=1,3,5,7,10   the paper's grid as a sweep
 

@@ -14,7 +14,7 @@ hydra:
       and writes the training curves (Figure 3) and prediction examples (Figure 4).
 
       Main keys:
-        predictor=linreg|fcn|lstm   the network (group; predictor.epochs, predictor.lr, predictor.hidden...)
+        predictor=linreg|fcn|lstm   the network (group; predictor.epochs, predictor.lr, predictor.net.hidden...)
         window=5                    history window [steps]
         seed=0
         paths.warmup_buffer=...     the buffer to read (written by warmup_collect)

@@ -6,13 +6,20 @@ import pytest
 
 from pipeline.planning.cost import TTCCost
 
+PAPER = dict(t_safe_s=5.0, d_s_m=2.0, lam=0.3, edge_margin_m=1.0, circles=1)  # the authors' values
+
+
+def paper_cost(**overrides) -> TTCCost:
+    """The authors' single-circle cost (conf/planner/cost/paper.yaml), with `overrides`."""
+    return TTCCost(**{**PAPER, **overrides})
+
 EDGES = (-2.0, 10.0)  # the road edge lines of the 3 x 4 m lanes (lane centres y = 0, 4, 8)
 FAR_EDGES = (-1e4, 1e4)  # edges so far away they never matter
 
 
 def ttc1(dx, dv, **kw):
     """Single-circle TTC of HDV j relative to the CAV i (dx = x_j - x_i, dv = v_j - v_i)."""
-    c = TTCCost(**kw)
+    c = paper_cost(**kw)
     return float(c.pair_ttc(np.asarray(dx, float), np.asarray(dv, float), c.d_s_m))
 
 
@@ -23,7 +30,7 @@ def test_head_on_closing_matches_the_closed_form():
     # CAV at the origin at 20 m/s, HDV 30 m ahead at -10 m/s: dx = (30, 0), dv = (-30, 0),
     # proj(dv, dx) = -30, so TTC = -(30 - 2) / -30 = 28 / 30 s.
     assert ttc1([30.0, 0.0], [-30.0, 0.0]) == pytest.approx(28.0 / 30.0)
-    c = TTCCost()
+    c = paper_cost()
     ttc = c.vehicle_ttc(np.array([0.0, 0.0]), np.array([20.0, 0.0]), np.array([30.0, 0.0]), np.array([-10.0, 0.0]))
     assert float(ttc) == pytest.approx(28.0 / 30.0)
     # the cost is 1 / TTC; the CAV has no lateral speed so the edges add nothing
@@ -41,7 +48,7 @@ def test_oblique_closing_uses_the_projection_on_the_line_of_centres():
 
 
 def test_receding_pair_is_infinite_and_costs_nothing():
-    c = TTCCost()
+    c = paper_cost()
     assert ttc1([30.0, 0.0], [10.0, 0.0]) == np.inf  # the one ahead is faster
     assert ttc1([-30.0, 0.0], [-10.0, 0.0]) == np.inf  # the one behind is slower
     cost = c(np.array([0.0, 4.0]), np.array([20.0, 0.0]), np.array([[30.0, 4.0]]), np.array([[30.0, 0.0]]), EDGES)
@@ -55,7 +62,7 @@ def test_parallel_motion_is_infinite():
 
 
 def test_inside_the_safety_distance_is_clamped_to_the_floor():
-    c = TTCCost()
+    c = paper_cost()
     for dv in ([-5.0, 0.0], [0.0, 0.0], [5.0, 0.0]):  # closing, still or receding: all inside d_s
         assert ttc1([1.5, 0.0], dv) == pytest.approx(c.ttc_floor_s)
     assert ttc1([2.0, 0.0], [1.0, 0.0]) == pytest.approx(c.ttc_floor_s)  # exactly at d_s
@@ -77,7 +84,7 @@ def test_at_or_beyond_t_safe_is_infinite():
 
 
 def test_vehicle_terms_add_up_over_hdvs():
-    c = TTCCost()
+    c = paper_cost()
     hdv_pos = np.array([[30.0, 4.0], [51.0, 4.0], [-20.0, 4.0]])
     hdv_vel = np.array([[-10.0, 0.0], [10.0, 0.0], [30.0, 0.0]])
     # TTCs 28/30 s, (51-2)/10 = 4.9 s, and the one behind closing at 10 m/s: (20-2)/10 = 1.8 s
@@ -89,7 +96,7 @@ def test_vehicle_terms_add_up_over_hdvs():
 
 
 def edge_cost(y, vy, lam=0.3, edges=EDGES, hdv_vel=(20.0, 0.0), **kw):
-    c = TTCCost(lam=lam, **kw)
+    c = paper_cost(lam=lam, **kw)
     hdv = np.array([[1000.0, 4.0]])  # far ahead, never a vehicle term
     return float(c(np.array([0.0, y]), np.array([20.0, vy]), hdv, np.array([hdv_vel]), edges))
 
@@ -123,7 +130,7 @@ def test_lambda_weights_the_static_terms_only():
     assert edge_cost(6.0, 2.0, lam=0.25) == pytest.approx(0.25 * base)
     # a vehicle term is not scaled by lambda
     for lam in (0.0, 1.0, 3.0):
-        c = TTCCost(lam=lam)
+        c = paper_cost(lam=lam)
         cost = c(np.array([0.0, 4.0]), np.array([20.0, 0.0]), np.array([[30.0, 4.0]]), np.array([[-10.0, 0.0]]), EDGES)
         assert float(cost) == pytest.approx(30.0 / 28.0)
 
@@ -139,7 +146,7 @@ def test_batch_of_shape_b_h_gives_b_h_costs_equal_to_one_at_a_time():
     hdv_pos = np.stack([rng.uniform(-15, 15, (h, m)), rng.uniform(0, 8, (h, m))], axis=-1)[None]  # (1, H, M, 2)
     hdv_vel = np.stack([rng.uniform(10, 30, (h, m)), rng.uniform(-3, 3, (h, m))], axis=-1)[None]
     for circles in (1, 3):
-        c = TTCCost(circles=circles, d_s_m=0.5 if circles == 3 else 2.0)
+        c = paper_cost(circles=circles, d_s_m=0.5 if circles == 3 else 2.0)
         out = c(cav_pos, cav_vel, hdv_pos, hdv_vel, EDGES)
         assert out.shape == (b, h)
         assert np.all(np.isfinite(out)) and np.all(out >= 0)
@@ -176,7 +183,7 @@ def three_circle_reference(pos_i, vel_i, pos_j, vel_j, d_s, t_safe=5.0, floor=1e
 
 
 def test_three_circle_head_on_is_front_to_front():
-    c = TTCCost(circles=3, d_s_m=0.5)
+    c = paper_cost(circles=3, d_s_m=0.5)
     ttc = c.vehicle_ttc(np.array([0.0, 0.0]), np.array([20.0, 0.0]), np.array([30.0, 0.0]), np.array([-10.0, 0.0]))
     # front circles 5/3 m ahead of each centre; pair safety distance 2 hypot(5/6, 1) + 0.5
     expect = (30.0 - 2 * 5.0 / 3.0 - (2 * np.hypot(5.0 / 6.0, 1.0) + 0.5)) / 30.0
@@ -188,23 +195,23 @@ def test_three_circles_see_a_side_swipe_the_single_circle_misses():
     # at 1 m/s laterally and 5 m/s faster: centre to centre the pair recedes (dv.dx = 5 - 4 > 0)
     cav_p, cav_v = np.array([0.0, 4.0]), np.array([20.0, 0.0])
     hdv_p, hdv_v = np.array([1.0, 0.0]), np.array([25.0, 1.0])
-    assert float(TTCCost().vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v)) == np.inf  # the paper's model
-    assert float(TTCCost(d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v)) == np.inf
-    three = float(TTCCost(circles=3, d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v))
+    assert float(paper_cost().vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v)) == np.inf  # the paper's model
+    assert float(paper_cost(d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v)) == np.inf
+    three = float(paper_cost(circles=3, d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v))
     assert np.isfinite(three) and three < 1.0
     assert three == pytest.approx(three_circle_reference(cav_p, cav_v, hdv_p, hdv_v, d_s=0.5))
-    cost = TTCCost(circles=3, d_s_m=0.5)(cav_p, cav_v, hdv_p[None], hdv_v[None], EDGES)
+    cost = paper_cost(circles=3, d_s_m=0.5)(cav_p, cav_v, hdv_p[None], hdv_v[None], EDGES)
     assert float(cost) == pytest.approx(1.0 / three)
     # at equal longitudinal speed both models see it, the footprint one sooner
     hdv_v = np.array([20.0, 1.0])
-    one = float(TTCCost(d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v))
-    three = float(TTCCost(circles=3, d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v))
+    one = float(paper_cost(d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v))
+    three = float(paper_cost(circles=3, d_s_m=0.5).vehicle_ttc(cav_p, cav_v, hdv_p, hdv_v))
     assert three == pytest.approx(three_circle_reference(cav_p, cav_v, hdv_p, hdv_v, d_s=0.5))
     assert np.isfinite(one) and three < one
 
 
 def test_three_circles_far_ahead_same_lane_equal_speed_costs_nothing():
-    c = TTCCost(circles=3, d_s_m=0.5)
+    c = paper_cost(circles=3, d_s_m=0.5)
     cost = c(np.array([0.0, 4.0]), np.array([20.0, 0.0]), np.array([[40.0, 4.0]]), np.array([[20.0, 0.0]]), EDGES)
     assert float(cost) == 0.0
     # the same car alongside in the next lane at equal speed: no closing, no cost either
@@ -223,7 +230,7 @@ def test_three_circles_match_the_brute_force_reference_in_any_direction():
     vel_i = np.stack([rng.uniform(5, 25, n), rng.uniform(-4, 4, n)], axis=-1)
     pos_j = pos_i + rng.uniform(-12, 12, (n, 2))
     vel_j = np.stack([rng.uniform(-25, 25, n), rng.uniform(-6, 6, n)], axis=-1)
-    c = TTCCost(circles=3, d_s_m=0.5)
+    c = paper_cost(circles=3, d_s_m=0.5)
     got = c.vehicle_ttc(pos_i, vel_i, pos_j, vel_j)
     assert got.shape == (n,)
     expect = np.array([three_circle_reference(pos_i[k], vel_i[k], pos_j[k], vel_j[k], d_s=0.5) for k in range(n)])
@@ -233,7 +240,7 @@ def test_three_circles_match_the_brute_force_reference_in_any_direction():
 
 
 def test_three_circles_at_rest_use_the_x_heading():
-    c = TTCCost(circles=3, d_s_m=0.5)
+    c = paper_cost(circles=3, d_s_m=0.5)
     # two stopped cars 6 m apart along x overlap (front circle at 1.67 m, rear at 6 - 1.67 m)
     ttc = c.vehicle_ttc(np.zeros(2), np.zeros(2), np.array([6.0, 0.0]), np.zeros(2))
     assert float(ttc) == pytest.approx(c.ttc_floor_s)

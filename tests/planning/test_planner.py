@@ -4,25 +4,40 @@ import numpy as np
 import pytest
 import torch
 
-from pipeline.config import COST_DEFAULTS
+from omegaconf import OmegaConf
+
+from pipeline import components
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
 from pipeline.planning.agents import MPCAgent
-from pipeline.planning.cost import TTCCost
-from pipeline.planning.dynamics import History, LearnedDynamics, TrueDynamics
+from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene, TrueDynamics
 from pipeline.planning.optimizers import CEM, RandomShooting, constant_sequences
-from tests.conftest import make_predictor
 from pipeline.sim.actions import KEEP, LEFT, RIGHT, action_controls, decompose
 from pipeline.sim.env import CrashImminentEnv
+from tests.conftest import CONF_DIR, make_predictor
 
 H = 4
-COST = TTCCost(
-    t_safe_s=COST_DEFAULTS["T_safe"],
-    d_s_m=COST_DEFAULTS["d_s"],
-    lam=COST_DEFAULTS["lambda"],
-    edge_margin_m=COST_DEFAULTS["edge_margin_m"],
-    circles=int(COST_DEFAULTS["circles"]),
-)
+COST = components.build(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "planner/cost/ttc.yaml")), "planner.cost")
+OPTIMIZERS = sorted(p.stem for p in (CONF_DIR / "planner/optimizer").glob("*.yaml"))
+
+
+def rs(n, horizon, rng, constant_candidates=False):
+    return RandomShooting(n, horizon, constant_candidates, rng)
+
+
+def cem(n, horizon, rng, iterations=3, alpha=0.1, constant_candidates=False):
+    return CEM(n, horizon, iterations, alpha, constant_candidates, rng)
+
+
+def registered(name, n, horizon, rng, **overrides):
+    """The optimizer of conf/planner/optimizer/<name>.yaml with n and horizon set."""
+    node = OmegaConf.to_container(OmegaConf.load(CONF_DIR / f"planner/optimizer/{name}.yaml"))
+    node.update(n=n, horizon=horizon, **overrides)
+    return components.build(node, "planner.optimizer", {"rng": lambda: rng})
+
+
+def mpc(dynamics, optimizer, tail_steps=0, warm_start=False, window=5):
+    return MPCAgent(dynamics, optimizer, COST, 0.99, tail_steps, 1e6, warm_start, window)
 
 
 class Recorder:
@@ -46,8 +61,8 @@ def non_keep_count(actions):
 @pytest.mark.parametrize(
     "make",
     [
-        lambda rng, cc: RandomShooting(7, H, rng, constant_candidates=cc),
-        lambda rng, cc: CEM(7, H, rng, iterations=3, constant_candidates=cc),
+        lambda rng, cc: rs(7, H, rng, constant_candidates=cc),
+        lambda rng, cc: cem(7, H, rng, iterations=3, constant_candidates=cc),
     ],
     ids=["random_shooting", "cem"],
 )
@@ -78,7 +93,7 @@ def test_constant_sequences():
 
 def test_random_shooting_returns_the_argmin_of_the_scored_batch():
     obj = Recorder(lambda a: np.random.default_rng(5).permutation(len(a)).astype(float))
-    best = RandomShooting(20, H, np.random.default_rng(0)).optimize(obj)
+    best = rs(20, H, np.random.default_rng(0)).optimize(obj)
     (batch,) = obj.batches
     np.testing.assert_array_equal(best, batch[int(np.argmin(obj.fn(batch)))])
 
@@ -87,16 +102,16 @@ def test_random_shooting_finds_keep_keep_among_the_constant_candidates():
     # cost = number of non-keep actions: 0 only for keep/keep held the whole horizon, which
     # the constant candidates contain; uniform sampling would need (1/9)^8 luck
     for seed in range(3):
-        best = RandomShooting(10, 8, np.random.default_rng(seed), constant_candidates=True).optimize(non_keep_count)
+        best = rs(10, 8, np.random.default_rng(seed), constant_candidates=True).optimize(non_keep_count)
         np.testing.assert_array_equal(best, np.full(8, KEEP))
-    best = RandomShooting(10, 8, np.random.default_rng(0)).optimize(non_keep_count)
+    best = rs(10, 8, np.random.default_rng(0)).optimize(non_keep_count)
     assert non_keep_count(best[None])[0] > 0  # without them it is not found
 
 
 def test_random_shooting_is_reproducible_from_its_rng():
     obj = lambda a: (a * np.arange(1, H + 1)).sum(axis=1).astype(float)  # noqa: E731
-    a = RandomShooting(15, H, np.random.default_rng(42)).optimize(obj)
-    b = RandomShooting(15, H, np.random.default_rng(42)).optimize(obj)
+    a = rs(15, H, np.random.default_rng(42)).optimize(obj)
+    b = rs(15, H, np.random.default_rng(42)).optimize(obj)
     np.testing.assert_array_equal(a, b)
 
 
@@ -104,7 +119,7 @@ def test_random_shooting_is_reproducible_from_its_rng():
 def test_cem_converges_to_the_best_sequence_of_a_separable_objective(seed):
     target = np.array([2, 7, 0, 5, 8, 3])
     obj = Recorder(lambda a: (np.asarray(a) != target).sum(axis=1).astype(float))
-    best = CEM(90, len(target), np.random.default_rng(seed), iterations=6).optimize(obj)
+    best = cem(90, len(target), np.random.default_rng(seed), iterations=6).optimize(obj)
     np.testing.assert_array_equal(best, target)
     # the first (uniform) batch does not contain it (9^6 sequences): CEM's refits found it
     first_batch_best = obj.fn(obj.batches[0]).min()
@@ -120,7 +135,7 @@ def test_cem_keeps_the_best_sequence_seen_across_iterations():
         return non_keep_count(a) + 100.0 * len(calls)
 
     rec = Recorder(obj)
-    best = CEM(20, H, np.random.default_rng(0), iterations=4).optimize(rec)
+    best = cem(20, H, np.random.default_rng(0), iterations=4).optimize(rec)
     first = rec.batches[0]
     np.testing.assert_array_equal(best, first[int(np.argmin(non_keep_count(first)))])
 
@@ -128,17 +143,17 @@ def test_cem_keeps_the_best_sequence_seen_across_iterations():
 def test_cem_refits_towards_the_elite():
     # objective that prefers action 6 everywhere: later batches sample it much more often
     obj = Recorder(lambda a: (np.asarray(a) != 6).sum(axis=1).astype(float))
-    CEM(90, 5, np.random.default_rng(0), iterations=3, alpha=0.1).optimize(obj)
+    cem(90, 5, np.random.default_rng(0), iterations=3, alpha=0.1).optimize(obj)
     share = [float((b == 6).mean()) for b in obj.batches]
     assert share[0] < 0.2 and share[0] < share[1] < share[2] and share[2] > 0.4
 
 
-# --- History ----------------------------------------------------------------------------------
+# --- ObservationWindow ----------------------------------------------------------------------------------
 
 
-def test_history_pads_with_the_first_state_and_zero_commands():
+def test_observation_window_pads_with_the_first_state_and_zero_commands():
     obs0 = np.arange(36, dtype=float).reshape(4, 9) + 1.0  # nonzero everywhere, controls too
-    hist = History(5)
+    hist = ObservationWindow(5)
     hist.reset(obs0)
     arr = hist.array()
     assert arr.shape == (5, 4, 9)
@@ -164,6 +179,64 @@ def test_history_pads_with_the_first_state_and_zero_commands():
     np.testing.assert_array_equal(hist.array()[0, :, 6:9], 0.0)
 
 
+# --- optimizer contract, every registered optimizer ---------------------------------------------
+
+
+@pytest.mark.parametrize("name", OPTIMIZERS)
+def test_every_registered_optimizer_keeps_its_best_and_is_reproducible(name):
+    obj = Recorder(non_keep_count)
+    best = registered(name, 12, H, np.random.default_rng(3)).optimize(obj)
+    scored = np.concatenate(obj.batches)
+    assert non_keep_count(best[None])[0] == non_keep_count(scored).min()  # the best it scored
+    again = registered(name, 12, H, np.random.default_rng(3)).optimize(non_keep_count)
+    np.testing.assert_array_equal(best, again)  # same seed, same plan
+
+
+@pytest.mark.parametrize("name", OPTIMIZERS)
+def test_every_registered_optimizer_uses_its_warm_start(name):
+    # the unique optimum is a sequence uniform sampling essentially never proposes (9^-8):
+    # given as x0 it is scored and returned; without it, not found
+    target = np.array([0, 8, 0, 8, 0, 8, 0, 8])
+    obj = lambda a: (np.asarray(a) != target).sum(axis=1).astype(float)  # noqa: E731
+    opt = registered(name, 10, len(target), np.random.default_rng(0))
+    np.testing.assert_array_equal(opt.optimize(obj, x0=target), target)
+    opt.reset()
+    assert obj(opt.optimize(obj)[None])[0] > 0
+
+
+def test_agent_warm_starts_from_its_shifted_plan_and_forgets_it_per_episode():
+    env, _ = env_after(0)
+    obs = env.state_matrix()
+
+    class Spy:
+        def __init__(self):
+            self.x0s, self.resets = [], 0
+
+        def reset(self):
+            self.resets += 1
+
+        def optimize(self, obj_fun, x0=None):
+            self.x0s.append(None if x0 is None else np.asarray(x0).copy())
+            return np.array([1, 2, 3, 5])
+
+    spy = Spy()
+    agent = mpc(learned(env), spy, warm_start=True)
+    agent.reset(env, obs)
+    agent.act(env, obs)
+    agent.act(env, obs)
+    assert spy.x0s[0] is None
+    np.testing.assert_array_equal(spy.x0s[1], [2, 3, 5, KEEP])  # shifted one step, keep/keep appended
+    agent.reset(env, obs)
+    agent.act(env, obs)
+    assert spy.resets == 2 and spy.x0s[2] is None
+    off = Spy()
+    agent = mpc(learned(env), off)  # warm_start false: the paper's planner, x0 never given
+    agent.reset(env, obs)
+    agent.act(env, obs)
+    agent.act(env, obs)
+    assert off.x0s == [None, None]
+
+
 # --- LearnedDynamics ---------------------------------------------------------------------------
 
 
@@ -172,15 +245,15 @@ def fresh_pair(window=5):
     return make_predictor("linreg", "cav", window), make_predictor("linreg", "hdv", window)
 
 
-def learned(env, tail_steps=0, window=5):
+def learned(env, window=5):
     f_cav, f_hdv = fresh_pair(window)
-    return LearnedDynamics(f_cav, f_hdv, COST, 0.99, env.scenario, tail_steps=tail_steps)
+    return LearnedDynamics(f_cav, f_hdv, env.scenario)
 
 
 def env_after(steps, family="side_left", seed=0, actions=None):
     env = CrashImminentEnv(config={"family": family})
     obs, _ = env.reset(seed=seed)
-    hist = History(5)
+    hist = ObservationWindow(5)
     hist.reset(obs)
     for k in range(steps):
         obs, *_ = env.step(int(actions[k]) if actions is not None else KEEP)
@@ -188,24 +261,41 @@ def env_after(steps, family="side_left", seed=0, actions=None):
     return env, hist
 
 
-def test_learned_cost_of_maps_b_h_to_b():
+def objective(env, hist, dyn, tail_steps=0):
+    """The MPC agent's objective at the current state: (B, H) -> (B,)."""
+    scene = Scene.observe(env, hist.array() if hist is not None else None)
+    dyn.prepare(scene)
+    return mpc(dyn, None, tail_steps=tail_steps).objective(scene)
+
+
+def test_learned_rollout_has_a_particle_axis_and_every_vehicle():
     env, hist = env_after(3)
     dyn = learned(env)
-    dyn.prepare(env, hist.array())
+    dyn.prepare(Scene.observe(env, hist.array()))
+    out = dyn.rollout(np.random.default_rng(0).integers(9, size=(11, H)))
+    assert out.states.shape == (1, 11, H, 4, 6)  # (P, B, H, V, features)
+    assert not out.crashed.any() and out.valid.all()
+    # the HDV rows are the same for every candidate: they do not depend on the CAV's actions
+    np.testing.assert_array_equal(out.states[0, 0, :, 1:], out.states[0, 5, :, 1:])
+
+
+def test_learned_objective_maps_b_h_to_b():
+    env, hist = env_after(3)
+    cost_of = objective(env, hist, learned(env))
     actions = np.random.default_rng(0).integers(9, size=(11, H))
-    costs = dyn.cost_of(actions)
+    costs = cost_of(actions)
     assert costs.shape == (11,)
     assert np.all(np.isfinite(costs)) and np.all(costs >= 0)
     # batching changes nothing: each row alone costs the same
-    one_by_one = np.array([dyn.cost_of(actions[i : i + 1])[0] for i in range(len(actions))])
+    one_by_one = np.array([cost_of(actions[i : i + 1])[0] for i in range(len(actions))])
     np.testing.assert_allclose(costs, one_by_one, rtol=1e-12)
-    assert dyn.cost_of(constant_sequences(1)).shape == (9,)
+    assert cost_of(constant_sequences(1)).shape == (9,)
 
 
-def test_learned_cost_is_the_discounted_sum_of_step_costs():
+def test_learned_objective_is_the_discounted_sum_of_step_costs():
     env, hist = env_after(2)
     dyn = learned(env)
-    dyn.prepare(env, hist.array())
+    cost_of = objective(env, hist, dyn)
     captured = {}
     rollout = dyn.f_cav.rollout
 
@@ -215,7 +305,7 @@ def test_learned_cost_is_the_discounted_sum_of_step_costs():
 
     dyn.f_cav.rollout = spy
     actions = np.random.default_rng(3).integers(9, size=(5, H))
-    costs = dyn.cost_of(actions)
+    costs = cost_of(actions)
     cav, hdv = captured["cav"], dyn.hdv_future(H)
     assert cav.shape == (5, H, 6) and hdv.shape == (3, H, 6)
     for i in range(5):
@@ -237,22 +327,22 @@ def test_hdv_future_is_predicted_once_per_prepare(monkeypatch):
         return rollout(states, *args, **kwargs)
 
     monkeypatch.setattr(dyn.f_hdv, "rollout", counting)
-    dyn.prepare(env, hist.array())
+    cost_of = objective(env, hist, dyn)
     actions = np.random.default_rng(0).integers(9, size=(8, H))
-    first = dyn.cost_of(actions)
-    dyn.cost_of(actions[:3])
-    dyn.cost_of(np.random.default_rng(1).integers(9, size=(20, H)))
+    first = cost_of(actions)
+    cost_of(actions[:3])
+    cost_of(np.random.default_rng(1).integers(9, size=(20, H)))
     assert calls == [((3, 5, 6), H)]  # all HDVs, one batch, not per candidate
     # a new decision predicts again (and the result depends on the new history)
-    dyn.prepare(env, hist.array())
-    np.testing.assert_allclose(dyn.cost_of(actions), first)
+    cost_of = objective(env, hist, dyn)
+    np.testing.assert_allclose(cost_of(actions), first)
     assert len(calls) == 2
 
 
 def test_tail_steps_extend_the_scored_horizon_with_keep():
     env, hist = env_after(3)
-    dyn = learned(env, tail_steps=2)
-    dyn.prepare(env, hist.array())
+    dyn = learned(env)
+    cost_of = objective(env, hist, dyn, tail_steps=2)
     seen = []
     rollout = dyn.f_cav.rollout
 
@@ -261,7 +351,7 @@ def test_tail_steps_extend_the_scored_horizon_with_keep():
         return rollout(states, past, future, **kwargs)
 
     dyn.f_cav.rollout = spy
-    dyn.cost_of(np.full((2, H), 8))  # gas/right held: the wheel moves right every step
+    cost_of(np.full((2, H), 8))  # gas/right held: the wheel moves right every step
     (future,) = seen
     assert future.shape == (2, H + 2, 3)
     assert dyn.hdv_future(H + 2).shape == (3, H + 2, 6)
@@ -269,6 +359,19 @@ def test_tail_steps_extend_the_scored_horizon_with_keep():
     np.testing.assert_allclose(future[:, H:, 1], future[:, H - 1 : H, 1].repeat(2, axis=1))
     np.testing.assert_array_equal(future[:, H:, 0], 0.0)
     np.testing.assert_array_equal(future[:, H:, 2], 0.0)
+
+
+def test_the_cost_sees_any_number_of_hdvs():
+    """States with 3 and with 11 HDVs score through the same function: the planner is not tied
+    to the scenario's four vehicles."""
+    rng = np.random.default_rng(0)
+    for hdvs in (3, 11):
+        states = rng.normal(size=(1, 4, H, 1 + hdvs, 6)) * [5.0, 2.0, 3.0, 1.0, 1.0, 1.0]
+        assert COST.of_states(states, (-2.0, 10.0)).shape == (1, 4, H)
+    # adding a far, receding HDV changes nothing
+    base = rng.normal(size=(1, 2, H, 4, 6))
+    far = np.concatenate([base, np.broadcast_to([500.0, 4.0, 60.0, 0.0, 0.0, 0.0], (1, 2, H, 1, 6))], axis=3)
+    np.testing.assert_allclose(COST.of_states(far, (-2.0, 10.0)), COST.of_states(base, (-2.0, 10.0)))
 
 
 def test_planner_inputs_equal_the_training_windows():
@@ -281,19 +384,22 @@ def test_planner_inputs_equal_the_training_windows():
     prepared = []
     prepare = dyn.prepare
 
-    def capture(env_, history):
-        prepare(env_, history)
+    def capture(scene):
+        prepare(scene)
         prepared.append((dyn.cav_states.copy(), dyn.past_controls.copy(), float(dyn.wheel), dyn.hdv_states.copy()))
 
     dyn.prepare = capture
     script = iter(actions)
 
     class Scripted:  # the agent plans, but executes the scripted action
-        def optimize(self, obj_fun):
+        def reset(self):
+            pass
+
+        def optimize(self, obj_fun, x0=None):
             obj_fun(np.zeros((1, H), dtype=int))
             return np.full(H, next(script))
 
-    agent = MPCAgent(dyn, Scripted(), window=5)
+    agent = mpc(dyn, Scripted())
     agent.reset(env, obs)
     rec = EpisodeRecorder()
     rec.start(obs, seed=4, family=info["family"], speed=20.0)
@@ -324,7 +430,10 @@ class Fixed:
     def __init__(self, plan):
         self.plan, self.calls = np.asarray(plan), 0
 
-    def optimize(self, obj_fun):
+    def reset(self):
+        pass
+
+    def optimize(self, obj_fun, x0=None):
         self.calls += 1
         assert obj_fun(self.plan[None]).shape == (1,)
         return self.plan
@@ -334,7 +443,7 @@ def test_agent_executes_the_first_action_of_the_plan_and_replans_every_step():
     env, _ = env_after(0)
     obs = env.state_matrix()
     opt = Fixed([2, 7, 0, 5])
-    agent = MPCAgent(learned(env), opt, window=5)
+    agent = mpc(learned(env), opt)
     agent.reset(env, obs)
     for k in range(3):
         assert agent.act(env, obs) == 2
@@ -350,7 +459,7 @@ def test_agent_reset_does_not_count_the_first_observation_twice():
     obs = env.state_matrix()
     assert obs[0, 7] != 0 and obs[0, 8] != 0
     dyn = learned(env)
-    agent = MPCAgent(dyn, Fixed([4, 4]), window=5)
+    agent = mpc(dyn, Fixed([4, 4]))
     agent.reset(env, obs)
     agent.act(env, obs)
     np.testing.assert_array_equal(dyn.past_controls[:-1], 0.0)
@@ -368,13 +477,13 @@ def test_agent_reset_does_not_count_the_first_observation_twice():
 def test_agent_decisions_are_timed():
     env, hist = env_after(0)
     obs = env.state_matrix()
-    agent = MPCAgent(learned(env), RandomShooting(5, H, np.random.default_rng(0)), window=5)
+    agent = mpc(learned(env), rs(5, H, np.random.default_rng(0)))
     agent.reset(env, obs)
     for _ in range(3):
         a = agent.act(env, obs)
         assert 0 <= a < 9 and isinstance(a, int)
         obs, *_ = env.step(a)
-    assert len(agent.decision_ms) == 3 and all(ms > 0 for ms in agent.decision_ms)
+    assert len(agent.decision_ms) == 3 and all(0 < ms < 10_000 for ms in agent.decision_ms)
 
 
 # --- TrueDynamics and the MPC agent on it ----------------------------------------------------
@@ -383,15 +492,20 @@ def test_agent_decisions_are_timed():
 def test_true_dynamics_does_not_touch_the_env_and_charges_crashes():
     env, _ = env_after(12, seed=3)
     before = env.state_matrix().copy()
-    dyn = TrueDynamics(COST, 0.99, crash_cost=1e6)
-    dyn.prepare(env, None)
-    costs = dyn.cost_of(constant_sequences(10))
+    dyn = TrueDynamics()
+    costs = objective(env, None, dyn)(constant_sequences(10))
     np.testing.assert_array_equal(env.state_matrix(), before)
     assert env.steps == 12
     assert costs.shape == (9,)
     left, straight, right = [costs[[3 * lon + lat for lon in range(3)]] for lat in range(3)]
     assert np.all(left >= 1e6) and straight[1] >= 1e6  # steering left or keep/keep crash within 10 steps
     assert np.all(right < 1e6)  # every swerve right survives them
+    out = dyn.rollout(constant_sequences(10))
+    assert out.states.shape == (1, 9, 10, 4, 6)
+    # a crashed rollout is flagged from its collision step on, and its later states do not count
+    assert out.crashed[0, KEEP].any() and (out.crashed[0, KEEP] == ~out.valid[0, KEEP]).all()
+    k = int(np.argmax(out.crashed[0, KEEP]))
+    assert out.crashed[0, KEEP, k:].all() and not out.crashed[0, KEEP, :k].any()
 
 
 @pytest.mark.parametrize("seed", [0, 3])
@@ -403,22 +517,24 @@ def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed):
     obs = env.state_matrix()
     assert obs[1, 1] < obs[0, 1]  # at-fault on the CAV's left, closing laterally
     assert obs[1, 3] > 0
-    probe = TrueDynamics(COST, 0.99)
-    probe.prepare(env, None)
-    const = probe.cost_of(constant_sequences(10))
+    const = objective(env, None, TrueDynamics())(constant_sequences(10))
     assert const[KEEP] >= 1e6 and all(const[3 * lon + LEFT] >= 1e6 for lon in range(3))
 
-    dyn = TrueDynamics(COST, 0.99)
     scored = []
-    cost_of = dyn.cost_of
+    agent = mpc(TrueDynamics(), rs(10, 10, np.random.default_rng(0), constant_candidates=True))
+    objective_of = agent.objective
 
-    def spy(actions):
-        costs = cost_of(actions)
-        scored.append((actions, costs))
-        return costs
+    def spy(scene):
+        cost_of = objective_of(scene)
 
-    dyn.cost_of = spy
-    agent = MPCAgent(dyn, RandomShooting(10, 10, np.random.default_rng(0), constant_candidates=True), window=5)
+        def recorded(actions):
+            costs = cost_of(actions)
+            scored.append((actions, costs))
+            return costs
+
+        return recorded
+
+    agent.objective = spy
     agent.reset(env, obs)
     action = agent.act(env, obs)
     lon, lat = decompose(action)
