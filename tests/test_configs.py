@@ -38,7 +38,7 @@ def test_scenario_speed_follows_the_top_level_key(tiny):
         ("h=0", "h"),
         ("episodes=0", "episodes"),
         ("predictor.lr=-1", "predictor.lr"),
-        ("predictor.kind=transformer", "predictor.kind"),
+        ("predictor.kind=trans/former", "predictor.kind"),
         ("scenario.family=head_on", "family"),
         ("scenario.duration=0", "duration"),
         ("warmup.families=[u_turn]", "warmup.families"),
@@ -66,7 +66,11 @@ def test_wrong_type_names_the_key(tiny):
     [
         ("+spead=20", r"^spead: unknown key .*did you mean `speed`"),
         ("+scenario.bogus=1", r"^scenario\.bogus: unknown key \(not in the ScenarioConfig schema\)"),
-        ("+predictor.hiden=3", r"^predictor\.hiden: unknown key .*did you mean `predictor\.hidden`"),
+        ("+predictor.epoch=3", r"^predictor\.epoch: unknown key .*did you mean `predictor\.epochs`"),
+        ("+predictor.net.hiden=3", r"^predictor\.net\.hiden: unknown key \(not an argument of pipeline\.predictors\.models\.LinReg\)"),
+        ("+planner.optimizer.iteration=3", r"^planner\.optimizer\.iteration: unknown key .*RandomShooting"),
+        ("+planner.cost.lamda=1", r"^planner\.cost\.lamda: unknown key .*did you mean `planner\.cost\.lam`"),
+        ("+planner.rng=1", r"^planner\.rng: unknown key \(supplied at run time"),
     ],
 )
 def test_keys_added_with_plus_are_refused_too(tiny, override, message):
@@ -77,10 +81,10 @@ def test_keys_added_with_plus_are_refused_too(tiny, override, message):
 @pytest.mark.parametrize(
     "override, key",
     [
-        ("planner.cost.lambda=inf", r"planner\.cost\.lambda"),
+        ("planner.cost.lam=inf", r"planner\.cost\.lam"),
         ("warmup.speeds=[15,inf]", r"warmup\.speeds\[1\]"),
         ("predictor.weight_decay=nan", r"predictor\.weight_decay"),
-        ("planner.cem_alpha=nan", r"planner\.cem_alpha"),
+        ("planner.discount=nan", r"planner\.discount"),
     ],
 )
 def test_every_number_must_be_finite(tiny, override, key):
@@ -100,9 +104,46 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
 
 
-def test_planner_cost_rejects_unknown_keys(tiny):
-    with pytest.raises(ConfigError, match="planner.cost"):
-        validate(tiny("plan_eval", "+planner.cost.lamda=1"))
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["planner.cost.circles=0"], r"^planner\.cost\.circles: must be an integer >= 1"),
+        (["planner.cost.t_safe_s=-1"], r"^planner\.cost\.t_safe_s: must be positive"),
+        (["planner.discount=1.5"], r"^planner\.discount: must lie in \(0, 1\]"),
+        (["planner.tail_steps=-2"], r"^planner\.tail_steps: must be >= 0"),
+        (["planner=cem", "planner.optimizer.iterations=0"], r"^planner\.optimizer\.iterations: must be positive"),
+        (["planner.optimizer.n=ten"], r"^planner\.optimizer\.n: must be a int"),
+        (["planner=brake", "planner.ttc_threshold_s=0"], r"^planner\.ttc_threshold_s: must be positive"),
+        (["predictor=fcn", "predictor.net.hidden=0"], r"^predictor\.net\.hidden: must be positive"),
+        (["~planner.cost"], r"^planner\.cost: missing \(a required argument of pipeline\.planning\.agents\.MPCAgent\)"),
+        (["planner.optimizer._target_=pipeline.planning.nothing.Here"], r"^planner\.optimizer\._target_: cannot import"),
+    ],
+)
+def test_component_values_are_checked_against_their_targets(tiny, overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        validate(tiny("plan_eval", *overrides))
+
+
+@pytest.mark.parametrize(
+    "override, new",
+    [
+        ("+planner.cem_iterations=3", "planner.optimizer.iterations"),
+        ("+planner.constant_candidates=true", "planner.optimizer.constant_candidates"),
+        ("+planner.cost.T_safe=4", "planner.cost.t_safe_s"),
+        ("+planner.cost.lambda=1", "planner.cost.lam"),
+        ("+planner.cost.discount=0.9", "planner.discount"),
+        ("+planner.kind=mpc", r"the planner.s `_target_` \(pick one with `planner=<name>`"),
+    ],
+)
+def test_old_planner_spellings_are_refused_with_their_new_name(tiny, override, new):
+    with pytest.raises(ConfigError, match=rf"renamed, it is `?{new}"):
+        validate(tiny("plan_eval", override))
+
+
+@pytest.mark.parametrize("group", ["planner/optimizer", "planner/cost"])
+def test_every_planner_component_option_validates(tiny, group):
+    for option in sorted((CONF_DIR / group).glob("*.yaml")):
+        validate(tiny("plan_eval", f"{group}={option.stem}"))
 
 
 @pytest.mark.parametrize("experiment", sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")))
@@ -120,4 +161,5 @@ def test_long_horizon_sets_the_planner_it_documents(tmp_path):
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         app = validate(compose("plan_eval", ["+experiment=long_horizon", f"paths.run_dir={tmp_path}"]))
-    assert (app.h, app.planner.h, app.planner.tail_steps, app.planner.constant_candidates) == (10, 10, 10, True)
+    planner = app.planner
+    assert (app.h, planner["optimizer"]["horizon"], planner["tail_steps"], planner["optimizer"]["constant_candidates"]) == (10, 10, 10, True)

@@ -134,3 +134,40 @@ def test_a_fresh_clone_reproduces_the_committed_dvc_lock(tmp_path):
     values = [v for run in metrics.values() for f in run["data"].values() for v in f["data"].values()]
     assert values and all(v is None or isinstance(v, (int, float)) for v in values)
     shutil.rmtree(clone, ignore_errors=True)
+
+
+def _dvc_status(clone: Path) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}
+    proc = subprocess.run(["dvc", "status", "--json"], cwd=clone, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout or "{}")
+
+
+def _changed_deps(status: dict, stage: str) -> dict:
+    return next((entry["changed deps"] for entry in status.get(stage, []) if "changed deps" in entry), {})
+
+
+def test_dvc_sees_a_cost_parameter_and_keeps_upstream_stages_cached_for_planner_code(tmp_path):
+    """Item 5 of issue 11: a cost parameter in conf/ makes `dvc status` report plan_eval (and the
+    stages after it) changed; a change in a planner-only file leaves warmup_collect and
+    train_predictors as they were. (Needs the committed dvc.lock to be current.)"""
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
+    before = _dvc_status(clone)
+
+    cost = clone / "conf/planner/cost/ttc.yaml"
+    cost.write_text(cost.read_text().replace("t_safe_s: 5.0", "t_safe_s: 6.0", 1))
+    after = _dvc_status(clone)
+    for stage in ("plan_eval", "retrain", "plan_eval_retrained"):
+        assert _changed_deps(after, stage).get("conf/planner/cost/ttc.yaml") == {"t_safe_s": "modified"}, stage
+    for stage in ("warmup_collect", "train_predictors"):
+        assert after.get(stage) == before.get(stage), stage
+    subprocess.run(["git", "checkout", "-q", "--", "conf"], cwd=clone, check=True)
+
+    optimizers = clone / "pipeline/planning/optimizers.py"
+    optimizers.write_text(optimizers.read_text() + "\n# a planner-only change\n")
+    after = _dvc_status(clone)
+    assert _changed_deps(after, "plan_eval").get("pipeline/planning") == "modified"
+    for stage in ("warmup_collect", "train_predictors"):
+        assert after.get(stage) == before.get(stage), stage
+    shutil.rmtree(clone, ignore_errors=True)

@@ -1,0 +1,69 @@
+"""README "Extending": a new optimizer and a new predictor network are one class plus one YAML
+file each, with no edit to any existing module. The classes below stand in for the new module,
+and the YAML files are written to an extra config folder on Hydra's search path (as a user's
+own `conf/planner/optimizer/<name>.yaml` or `conf/predictor/<name>.yaml` would be found)."""
+
+import numpy as np
+from torch import nn
+
+from pipeline.config import validate
+from pipeline.evaluation import evaluate
+from pipeline.predictors.artifact import load_pair
+from pipeline.sim.actions import KEEP
+
+
+class HoldKeep:
+    """A (deliberately simple) new optimizer: always keep/keep, after scoring one batch."""
+
+    def __init__(self, horizon: int, rng: np.random.Generator):
+        self.horizon, self.rng, self.resets = horizon, rng, 0
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def optimize(self, obj_fun, x0=None):
+        plan = np.full(self.horizon, KEEP)
+        assert obj_fun(plan[None]).shape == (1,)
+        return plan
+
+
+class TinyGRU(nn.Module):
+    """A new predictor network: one GRU layer and a linear head."""
+
+    def __init__(self, window: int, in_features: int, hidden: int):
+        super().__init__()
+        self.gru = nn.GRU(in_features, hidden, batch_first=True)
+        self.head = nn.Linear(hidden, 6)
+
+    def forward(self, x):
+        out, _ = self.gru(x)
+        return self.head(out[:, -1])
+
+
+def extra_configs(tmp_path, files: dict[str, str]) -> str:
+    for name, text in files.items():
+        path = tmp_path / "extra_conf" / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return f"hydra.searchpath=[file://{tmp_path / 'extra_conf'}]"
+
+
+def test_a_new_optimizer_is_a_class_and_a_yaml_file(tiny, trained, tmp_path):
+    search = extra_configs(tmp_path, {"planner/optimizer/hold.yaml": "_target_: tests.test_extending.HoldKeep\nhorizon: ${h}\n"})
+    app = validate(tiny("plan_eval", search, "planner/optimizer=hold", "episodes=2"))
+    metrics, frame, _ = evaluate(app, progress=False)
+    cav = frame[(frame["vehicle_id"] == 0) & (frame["action"] >= 0)]
+    assert set(cav["action"]) == {KEEP} and metrics["episodes"] == 2
+
+
+def test_a_new_network_is_a_class_and_a_yaml_file(tiny, trained, tmp_path):
+    from stages import train_predictors
+
+    gru = "kind: gru\nnet:\n  _target_: tests.test_extending.TinyGRU\n  hidden: 8\nepochs: 1\n"
+    search = extra_configs(tmp_path, {"predictor/gru.yaml": gru})
+    metrics = train_predictors.run(tiny("train_predictors", search, "predictor=gru", run="gru"))
+    assert np.isfinite(metrics["cav_val_mse"])
+    f_cav, f_hdv = load_pair(trained / "outputs/models/gru", window=5, kind="gru")
+    assert type(f_cav.net).__name__ == "TinyGRU" and f_cav.net.gru.hidden_size == 8  # rebuilt from the artifact
+    app = validate(tiny("plan_eval", search, "predictor=gru", "episodes=1", "n=5"))
+    assert evaluate(app, progress=False)[0]["episodes"] == 1
