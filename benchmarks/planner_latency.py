@@ -8,7 +8,7 @@ A decision is the wall time of `MPCAgent.act`: history update, `prepare` and `op
 (measured on real states, driving `mixed` episodes at 20 m/s; a new seed when one ends).
 
 Two implementations of the same decision, measured in the same run:
-- vectorised: `pipeline.planning.dynamics.LearnedDynamics` (all n rollouts as one batch,
+- vectorised: `pipeline.planning.dynamics.LearnedDynamics` under `MPCAgent.objective` (all n rollouts as one batch,
   HDV futures once per decision, the TTC cost on whole arrays);
 - loop: `LoopDynamics` below, written straightforwardly: for each sequence and each step,
   the transfer logic (`apply_action`), `f_cav.predict` on one window, `f_hdv.predict` for
@@ -33,16 +33,17 @@ import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from pipeline.config import COST_DEFAULTS  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from pipeline import components  # noqa: E402
 from pipeline.planning.agents import MPCAgent  # noqa: E402
 from pipeline.planning.cost import TTCCost  # noqa: E402
-from pipeline.planning.dynamics import History, LearnedDynamics  # noqa: E402
+from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene  # noqa: E402
 from pipeline.planning.optimizers import RandomShooting  # noqa: E402
 from pipeline.predictors import Predictor, load_pair  # noqa: E402
 from pipeline.sim import N_ACTIONS, ControlState, CrashImminentEnv, apply_action  # noqa: E402
@@ -59,15 +60,15 @@ ENV_CONFIG = {"family": "mixed", "speed": 20}
 
 
 class LoopDynamics:
-    """The decision of `LearnedDynamics` (same `prepare` / `cost_of` contract), one sequence,
-    one step and one vehicle at a time."""
+    """The MPC objective of `LearnedDynamics` + `MPCAgent.objective` (`prepare(scene)`, then
+    `cost_of(actions)`), one sequence, one step and one vehicle at a time."""
 
     def __init__(self, f_cav: Predictor, f_hdv: Predictor, cost: TTCCost, discount: float, scenario):
         self.f_cav, self.f_hdv, self.cost, self.discount, self.scenario = f_cav, f_hdv, cost, discount, scenario
 
-    def prepare(self, env: CrashImminentEnv, history: np.ndarray) -> None:
-        self.history = history  # (w, 4, 9), oldest first
-        self.edges_y = env.road_edges_y
+    def prepare(self, scene: Scene) -> None:
+        self.history = scene.history  # (w, 4, 9), oldest first
+        self.edges_y = scene.edges_y
 
     def cost_of(self, actions: np.ndarray) -> np.ndarray:
         return np.array([self.sequence_cost(seq) for seq in actions])
@@ -110,14 +111,17 @@ class LoopDynamics:
         return c.lam * total
 
 
-def default_cost() -> TTCCost:
-    return TTCCost(
-        t_safe_s=COST_DEFAULTS["T_safe"],
-        d_s_m=COST_DEFAULTS["d_s"],
-        lam=COST_DEFAULTS["lambda"],
-        edge_margin_m=COST_DEFAULTS["edge_margin_m"],
-        circles=int(COST_DEFAULTS["circles"]),
-    )
+class LoopAgent(MPCAgent):
+    """`MPCAgent` whose objective is the loop's own cost_of."""
+
+    def objective(self, scene: Scene):
+        return self.dynamics.cost_of
+
+
+def default_cost() -> tuple[TTCCost, float]:
+    """The project's default cost and discount, from conf/planner/cost/ttc.yaml and mpc.yaml."""
+    cost = components.build(OmegaConf.to_container(OmegaConf.load(REPO / "conf/planner/cost/ttc.yaml")), "planner.cost")
+    return cost, float(OmegaConf.load(REPO / "conf/planner/mpc.yaml").discount)
 
 
 def train_models(workdir: Path) -> Path:
@@ -129,20 +133,17 @@ def train_models(workdir: Path) -> Path:
     return workdir / "outputs" / "models" / "linreg"
 
 
-DynamicsFactory = Callable[[CrashImminentEnv], object]
-
-
-def make_dynamics(kind: str, f_cav: Predictor, f_hdv: Predictor) -> DynamicsFactory:
-    cost, discount = default_cost(), COST_DEFAULTS["discount"]
+def make_agent(kind: str, f_cav: Predictor, f_hdv: Predictor, env: CrashImminentEnv, optimizer) -> MPCAgent:
+    cost, discount = default_cost()
     if kind == "vectorised":
-        return lambda env: LearnedDynamics(f_cav, f_hdv, cost, discount, env.scenario)
-    return lambda env: LoopDynamics(f_cav, f_hdv, cost, discount, env.scenario)
+        return MPCAgent(LearnedDynamics(f_cav, f_hdv, env.scenario), optimizer, cost, discount, 0, 1e6, False, WINDOW)
+    return LoopAgent(LoopDynamics(f_cav, f_hdv, cost, discount, env.scenario), optimizer, cost, discount, 0, 1e6, False, WINDOW)
 
 
-def decision_times(factory: DynamicsFactory, n: int, h: int, decisions: int, seed: int) -> np.ndarray:
+def decision_times(kind: str, f_cav: Predictor, f_hdv: Predictor, n: int, h: int, decisions: int, seed: int) -> np.ndarray:
     """decision_ms of `decisions` MPC decisions on real episodes (after WARMUP_DECISIONS)."""
     env = CrashImminentEnv(config=ENV_CONFIG)
-    agent = MPCAgent(factory(env), RandomShooting(n, h, np.random.default_rng(seed)), WINDOW)
+    agent = make_agent(kind, f_cav, f_hdv, env, RandomShooting(n, h, False, np.random.default_rng(seed)))
     episode = 0
     obs, _ = env.reset(seed=seed + episode)
     agent.reset(env, obs)
@@ -166,7 +167,7 @@ def check_equal(
     env = CrashImminentEnv(config=ENV_CONFIG)
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
-    history = History(WINDOW)
+    history = ObservationWindow(WINDOW)
     history.reset(obs)
     for _ in range(steps):
         obs, *_ = env.step(int(rng.integers(N_ACTIONS)))
@@ -174,9 +175,10 @@ def check_equal(
     actions = rng.integers(N_ACTIONS, size=(n, h))
     costs = []
     for kind in ("vectorised", "loop"):
-        dyn = make_dynamics(kind, f_cav, f_hdv)(env)
-        dyn.prepare(env, history.array())
-        costs.append(dyn.cost_of(actions))
+        agent = make_agent(kind, f_cav, f_hdv, env, None)
+        scene = Scene.observe(env, history.array())
+        agent.dynamics.prepare(scene)
+        costs.append(agent.objective(scene)(actions))
     env.close()
     vec, loop = costs
     rel = np.abs(vec - loop) / np.maximum(np.maximum(np.abs(vec), np.abs(loop)), 1e-12)
@@ -207,15 +209,13 @@ def main() -> None:
         f"-> {'yes' if rel <= 1e-6 and same else 'NO'} (<= 1e-6)"
     )
 
-    vec = make_dynamics("vectorised", f_cav, f_hdv)
-    loop = make_dynamics("loop", f_cav, f_hdv)
     print(f"\n{args.decisions} vectorised / {args.loop_decisions} loop decisions per cell; times in ms")
     print(f"{'n':>3}{'h':>4}{'vec p50':>10}{'vec p99':>10}{'loop p50':>10}{'speed-up':>10}")
     results = {}
     for n in NS:
         for h in HS:
-            v = decision_times(vec, n, h, args.decisions, args.seed)
-            lo = decision_times(loop, n, h, args.loop_decisions, args.seed)
+            v = decision_times("vectorised", f_cav, f_hdv, n, h, args.decisions, args.seed)
+            lo = decision_times("loop", f_cav, f_hdv, n, h, args.loop_decisions, args.seed)
             v50, v99, l50 = np.percentile(v, 50), np.percentile(v, 99), np.percentile(lo, 50)
             results[(n, h)] = (v50, l50 / v50)
             print(f"{n:>3}{h:>4}{v50:>10.3f}{v99:>10.3f}{l50:>10.2f}{l50 / v50:>9.1f}x", flush=True)
