@@ -92,11 +92,29 @@ def with_tail(actions: np.ndarray, tail_steps: int) -> np.ndarray:
 
 
 class LearnedDynamics:
-    """Rollouts through the learned predictors."""
+    """Rollouts through the learned predictors. `particles` futures per candidate, propagated
+    as `propagation` says (`expectation`, `ts1`, `tsinf`: PETS' trajectory sampling) by
+    predictors that are stochastic (ensembles); a deterministic predictor gives one future
+    (P = 1), whatever is asked. The HDVs' particles are sampled too, and paired with the CAV's
+    particle by particle."""
 
-    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario):
+    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, particles: int = 1, propagation: str = "expectation", rng=None):
+        self.check_params({"particles": particles, "propagation": propagation})
         self.f_cav, self.f_hdv, self.scenario = f_cav, f_hdv, scenario
+        self.particles, self.propagation, self.rng = particles, propagation, rng
         self.cav_step, self.hdv_step = f_cav.stepper(), f_hdv.stepper()
+
+    PROPAGATIONS = ("expectation", "ts1", "tsinf")
+
+    @classmethod
+    def check_params(cls, params: dict) -> None:
+        if "particles" in params and not params["particles"] >= 1:
+            raise ValueError(f"particles: must be >= 1, got {params['particles']}")
+        if "propagation" in params and params["propagation"] not in cls.PROPAGATIONS:
+            raise ValueError(f"propagation: must be one of {cls.PROPAGATIONS}, got {params['propagation']!r}")
+
+    def _sampling(self) -> dict:
+        return {"particles": self.particles, "propagation": self.propagation, "rng": self.rng}
 
     def prepare(self, scene: Scene) -> None:
         history = scene.history
@@ -108,24 +126,28 @@ class LearnedDynamics:
         self._hdv_future = {}
 
     def hdv_future(self, horizon: int) -> np.ndarray:
-        """(M, H, 6) predicted HDV states, computed once per decision and horizon."""
+        """(P', M, H, 6) predicted HDV states, computed once per decision and horizon."""
         if horizon not in self._hdv_future:
-            self._hdv_future[horizon] = self.f_hdv.rollout(self.hdv_states, horizon=horizon, step=self.hdv_step)
+            self._hdv_future[horizon] = self.f_hdv.rollout_particles(
+                self.hdv_states, horizon=horizon, step=self.hdv_step, **self._sampling()
+            )
         return self._hdv_future[horizon]
 
     def rollout(self, actions: np.ndarray) -> Rollout:
         b, h = actions.shape
         controls = action_controls(actions, self.wheel, self.scenario)  # (B, H, 3)
-        cav = self.f_cav.rollout(
+        cav = self.f_cav.rollout_particles(
             np.broadcast_to(self.cav_states, (b, *self.cav_states.shape)),
             np.broadcast_to(self.past_controls, (b, *self.past_controls.shape)),
             controls,
             step=self.cav_step,
-        )  # (B, H, 6)
-        hdv = np.swapaxes(self.hdv_future(h), 0, 1)  # (H, M, 6)
-        states = np.empty((1, b, h, 1 + hdv.shape[1], cav.shape[-1]))
-        states[0, :, :, 0] = cav
-        states[0, :, :, 1:] = hdv[None]
+            **self._sampling(),
+        )  # (Pc, B, H, 6)
+        hdv = np.swapaxes(self.hdv_future(h), 1, 2)  # (Ph, H, M, 6)
+        p = max(len(cav), len(hdv))
+        states = np.empty((p, b, h, 1 + hdv.shape[2], cav.shape[-1]))
+        states[:, :, :, 0] = cav
+        states[:, :, :, 1:] = hdv[:, None]
         return Rollout.of(states)
 
 

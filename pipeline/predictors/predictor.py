@@ -139,6 +139,23 @@ class Predictor(nn.Module):
                 c_hist = c[:, 1:]
         return out
 
+    def rollout_particles(
+        self,
+        states: np.ndarray,
+        past_controls: np.ndarray | None = None,
+        future_controls: np.ndarray | None = None,
+        horizon: int | None = None,
+        *,
+        particles: int = 1,
+        propagation: str = "expectation",
+        rng: np.random.Generator | None = None,
+        step=None,
+    ) -> np.ndarray:
+        """`rollout` with a particle axis first: (P', B, H, 6). A deterministic predictor has one
+        future whatever `particles` and `propagation` ask: P' = 1 (it broadcasts against the
+        P particles of a stochastic model). Ensembles (PETS-style propagation) override this."""
+        return self.rollout(states, past_controls, future_controls, horizon, step=step)[None]
+
     def _check_inputs(self, states: np.ndarray, controls: np.ndarray | None) -> None:
         if states.ndim != 3 or states.shape[1:] != (self.window, N_STATE):
             raise ValueError(f"{self.agent} predictor expects states (B, {self.window}, {N_STATE}), got {states.shape}")

@@ -307,7 +307,8 @@ def test_learned_objective_is_the_discounted_sum_of_step_costs():
     actions = np.random.default_rng(3).integers(9, size=(5, H))
     costs = cost_of(actions)
     cav, hdv = captured["cav"], dyn.hdv_future(H)
-    assert cav.shape == (5, H, 6) and hdv.shape == (3, H, 6)
+    assert cav.shape == (5, H, 6) and hdv.shape == (1, 3, H, 6)  # one particle: deterministic
+    hdv = hdv[0]
     for i in range(5):
         expect = sum(
             0.99**t * float(COST(cav[i, t, 0:2], cav[i, t, 2:4], hdv[:, t, 0:2], hdv[:, t, 2:4], env.road_edges_y))
@@ -322,9 +323,9 @@ def test_hdv_future_is_predicted_once_per_prepare(monkeypatch):
     calls = []
     rollout = dyn.f_hdv.rollout
 
-    def counting(states, *args, **kwargs):
-        calls.append((np.shape(states), kwargs.get("horizon")))
-        return rollout(states, *args, **kwargs)
+    def counting(states, past=None, future=None, horizon=None, **kwargs):
+        calls.append((np.shape(states), horizon))
+        return rollout(states, past, future, horizon, **kwargs)
 
     monkeypatch.setattr(dyn.f_hdv, "rollout", counting)
     cost_of = objective(env, hist, dyn)
@@ -346,15 +347,15 @@ def test_tail_steps_extend_the_scored_horizon_with_keep():
     seen = []
     rollout = dyn.f_cav.rollout
 
-    def spy(states, past, future, **kwargs):
+    def spy(states, past, future, horizon=None, **kwargs):
         seen.append(future.copy())
-        return rollout(states, past, future, **kwargs)
+        return rollout(states, past, future, horizon, **kwargs)
 
     dyn.f_cav.rollout = spy
     cost_of(np.full((2, H), 8))  # gas/right held: the wheel moves right every step
     (future,) = seen
     assert future.shape == (2, H + 2, 3)
-    assert dyn.hdv_future(H + 2).shape == (3, H + 2, 6)
+    assert dyn.hdv_future(H + 2).shape == (1, 3, H + 2, 6)
     # the tail holds the wheel where the plan left it and releases the pedals
     np.testing.assert_allclose(future[:, H:, 1], future[:, H - 1 : H, 1].repeat(2, axis=1))
     np.testing.assert_array_equal(future[:, H:, 0], 0.0)
