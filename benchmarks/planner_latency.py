@@ -135,9 +135,11 @@ def train_models(workdir: Path) -> Path:
 
 def make_agent(kind: str, f_cav: Predictor, f_hdv: Predictor, env: CrashImminentEnv, optimizer) -> MPCAgent:
     cost, discount = default_cost()
+    agent = dict(cost=cost, discount=discount, tail_steps=0, crash_cost=1e6, warm_start=False, particles=1,
+                 propagation="expectation", risk="mean", risk_alpha=0.1, window=WINDOW)  # fmt: skip
     if kind == "vectorised":
-        return MPCAgent(LearnedDynamics(f_cav, f_hdv, env.scenario), optimizer, cost, discount, 0, 1e6, False, WINDOW)
-    return LoopAgent(LoopDynamics(f_cav, f_hdv, cost, discount, env.scenario), optimizer, cost, discount, 0, 1e6, False, WINDOW)
+        return MPCAgent(LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0)), optimizer, **agent)
+    return LoopAgent(LoopDynamics(f_cav, f_hdv, cost, discount, env.scenario), optimizer, **agent)
 
 
 def decision_times(kind: str, f_cav: Predictor, f_hdv: Predictor, n: int, h: int, decisions: int, seed: int) -> np.ndarray:

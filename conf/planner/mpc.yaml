@@ -12,3 +12,7 @@ discount: 0.99       # per step, applied once by the agent
 tail_steps: 0        # [steps] keep/keep after the plan, scored too (0: the paper)
 crash_cost: 1.0e6    # per step at and after a collision (true-simulator rollouts only)
 warm_start: false    # give the optimizer the previous plan shifted by one step
+particles: 1         # futures per candidate (a deterministic predictor has one whatever is asked)
+propagation: expectation   # expectation | ts1 | tsinf (PETS trajectory sampling, for ensembles)
+risk: mean           # aggregation over particles: mean | max | cvar
+risk_alpha: 0.1      # cvar: the share of costliest particles averaged

@@ -19,7 +19,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 
 from pipeline import components
 from pipeline.planning.cost import TTCCost
-from pipeline.planning.dynamics import ObservationWindow, Scene, with_tail
+from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
 from pipeline.sim.features import OBS_FEATURES, span
 
@@ -47,12 +47,16 @@ class MPCAgent(TimedPolicy):
     dynamics backend and execute its first action (then replan).
 
     The objective of a batch of sequences (B, H): append `tail_steps` of keep/keep (the
-    consequences of where the plan leaves the CAV), roll out (P, B, H', V, 6), per-step costs
-    from `cost.of_states` (zero where a state does not count), discounted by `discount`**k and
-    summed, `crash_cost` per step at and after a collision (undiscounted), then the mean over
-    particles. `warm_start`: pass the previous plan shifted by one step (keep/keep appended)
-    to the optimizer as `x0`; the optimizer is `reset()` and the plan dropped per episode.
+    consequences of where the plan leaves the CAV), roll out `particles` futures as
+    `propagation` says (P, B, H', V, 6), per-step costs from `cost.of_states` (zero where a state
+    does not count), discounted by `discount`**k and summed, `crash_cost` per step at and after
+    a collision (undiscounted), then aggregated over particles by `risk`: `mean`, `max` (the
+    worst particle) or `cvar` (the mean of the worst `risk_alpha` share of particles).
+    `warm_start`: pass the previous plan shifted by one step (keep/keep appended) to the
+    optimizer as `x0`; the optimizer is `reset()` and the plan dropped per episode.
     """
+
+    RISKS = ("mean", "max", "cvar")
 
     def __init__(
         self,
@@ -63,16 +67,32 @@ class MPCAgent(TimedPolicy):
         tail_steps: int,
         crash_cost: float,
         warm_start: bool,
+        particles: int,
+        propagation: str,
+        risk: str,
+        risk_alpha: float,
         window: int,
     ):
         super().__init__()
-        self.check_params({"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost})
+        self.check_params(
+            {"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost, "particles": particles,
+             "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha}  # fmt: skip
+        )
         self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
+        self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
         self.history = ObservationWindow(window)
 
-    @staticmethod
-    def check_params(params: dict) -> None:
+    @classmethod
+    def check_params(cls, params: dict) -> None:
+        if "particles" in params and not params["particles"] >= 1:
+            raise ValueError(f"particles: must be >= 1, got {params['particles']}")
+        if "propagation" in params and params["propagation"] not in PROPAGATIONS:
+            raise ValueError(f"propagation: must be one of {PROPAGATIONS}, got {params['propagation']!r}")
+        if "risk" in params and params["risk"] not in cls.RISKS:
+            raise ValueError(f"risk: must be one of {cls.RISKS}, got {params['risk']!r}")
+        if "risk_alpha" in params and not 0 < params["risk_alpha"] <= 1:
+            raise ValueError(f"risk_alpha: must lie in (0, 1], got {params['risk_alpha']}")
         if "discount" in params and not 0 < params["discount"] <= 1:
             raise ValueError(f"discount: must lie in (0, 1], got {params['discount']}")
         if "tail_steps" in params and not params["tail_steps"] >= 0:
@@ -91,12 +111,12 @@ class MPCAgent(TimedPolicy):
 
         def cost_of(actions: np.ndarray) -> np.ndarray:
             actions = with_tail(actions, self.tail_steps)
-            out = self.dynamics.rollout(actions)  # states (P, B, H', V, 6)
+            out = self.dynamics.rollout(actions, self.particles, self.propagation)  # states (P, B, H', V, 6)
             step_costs = np.where(out.valid, self.cost.of_states(out.states, scene.edges_y), 0.0)  # (P, B, H')
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
             if out.crashed.any():
                 total = total + self.crash_cost * out.crashed.sum(axis=-1)
-            return total.mean(axis=0)
+            return aggregate(total, self.risk, self.risk_alpha)
 
         return cost_of
 
@@ -112,6 +132,17 @@ class MPCAgent(TimedPolicy):
         plan = np.asarray(self.optimizer.optimize(self.objective(scene), x0))
         self._plan = plan
         return int(plan[0])
+
+
+def aggregate(costs: np.ndarray, risk: str, alpha: float) -> np.ndarray:
+    """(P, B) particle costs -> (B,): `mean`, `max`, or `cvar` = the mean of the ceil(alpha P)
+    costliest particles (alpha = 1: the mean; alpha -> 0: the max)."""
+    if risk == "mean" or len(costs) == 1:
+        return costs.mean(axis=0)
+    if risk == "max":
+        return costs.max(axis=0)
+    worst = int(np.ceil(alpha * len(costs)))
+    return np.sort(costs, axis=0)[-worst:].mean(axis=0)
 
 
 class NoopAgent(TimedPolicy):

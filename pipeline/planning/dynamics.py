@@ -1,8 +1,8 @@
 """What an MPC planner rolls its candidate action sequences through: dynamics backends with
 one contract (mbrl-lib's `ModelEnv.evaluate_action_sequences`, split in two):
 
-    prepare(scene)                      once per decision
-    rollout(actions (B, H)) -> Rollout  predicted states (P, B, H, V, 6)
+    prepare(scene)                                           once per decision
+    rollout(actions (B, H), particles, propagation) -> Rollout  states (P, B, H, V, 6)
 
 P is the particle axis (1 for deterministic models and the true simulator), V the vehicles of
 the scene (the CAV first, then any number of HDVs), the last axis `STATE_FEATURES`. Scoring is
@@ -91,30 +91,21 @@ def with_tail(actions: np.ndarray, tail_steps: int) -> np.ndarray:
     return np.concatenate([actions, np.full((len(actions), tail_steps), KEEP, dtype=actions.dtype)], axis=1)
 
 
+PROPAGATIONS = ("expectation", "ts1", "tsinf")
+"""How particles are propagated through a stochastic model (PETS): the mean prediction, a member
+drawn anew every step, or one member per particle for the whole horizon."""
+
+
 class LearnedDynamics:
-    """Rollouts through the learned predictors. `particles` futures per candidate, propagated
-    as `propagation` says (`expectation`, `ts1`, `tsinf`: PETS' trajectory sampling) by
-    predictors that are stochastic (ensembles); a deterministic predictor gives one future
-    (P = 1), whatever is asked. The HDVs' particles are sampled too, and paired with the CAV's
-    particle by particle."""
+    """Rollouts through the learned predictors. `rollout(actions, particles, propagation)`:
+    `particles` futures per candidate, propagated as `propagation` says by predictors that are
+    stochastic (ensembles); a deterministic predictor gives one future (P = 1), whatever is
+    asked. The HDVs' particles are sampled too, and paired with the CAV's particle by particle.
+    Every draw comes from `rng`."""
 
-    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, particles: int = 1, propagation: str = "expectation", rng=None):
-        self.check_params({"particles": particles, "propagation": propagation})
-        self.f_cav, self.f_hdv, self.scenario = f_cav, f_hdv, scenario
-        self.particles, self.propagation, self.rng = particles, propagation, rng
+    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, rng: np.random.Generator):
+        self.f_cav, self.f_hdv, self.scenario, self.rng = f_cav, f_hdv, scenario, rng
         self.cav_step, self.hdv_step = f_cav.stepper(), f_hdv.stepper()
-
-    PROPAGATIONS = ("expectation", "ts1", "tsinf")
-
-    @classmethod
-    def check_params(cls, params: dict) -> None:
-        if "particles" in params and not params["particles"] >= 1:
-            raise ValueError(f"particles: must be >= 1, got {params['particles']}")
-        if "propagation" in params and params["propagation"] not in cls.PROPAGATIONS:
-            raise ValueError(f"propagation: must be one of {cls.PROPAGATIONS}, got {params['propagation']!r}")
-
-    def _sampling(self) -> dict:
-        return {"particles": self.particles, "propagation": self.propagation, "rng": self.rng}
 
     def prepare(self, scene: Scene) -> None:
         history = scene.history
@@ -125,15 +116,16 @@ class LearnedDynamics:
         self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
         self._hdv_future = {}
 
-    def hdv_future(self, horizon: int) -> np.ndarray:
+    def hdv_future(self, horizon: int, particles: int = 1, propagation: str = "expectation") -> np.ndarray:
         """(P', M, H, 6) predicted HDV states, computed once per decision and horizon."""
-        if horizon not in self._hdv_future:
-            self._hdv_future[horizon] = self.f_hdv.rollout_particles(
-                self.hdv_states, horizon=horizon, step=self.hdv_step, **self._sampling()
+        key = (horizon, particles, propagation)
+        if key not in self._hdv_future:
+            self._hdv_future[key] = self.f_hdv.rollout_particles(
+                self.hdv_states, horizon=horizon, step=self.hdv_step, particles=particles, propagation=propagation, rng=self.rng
             )
-        return self._hdv_future[horizon]
+        return self._hdv_future[key]
 
-    def rollout(self, actions: np.ndarray) -> Rollout:
+    def rollout(self, actions: np.ndarray, particles: int = 1, propagation: str = "expectation") -> Rollout:
         b, h = actions.shape
         controls = action_controls(actions, self.wheel, self.scenario)  # (B, H, 3)
         cav = self.f_cav.rollout_particles(
@@ -141,9 +133,11 @@ class LearnedDynamics:
             np.broadcast_to(self.past_controls, (b, *self.past_controls.shape)),
             controls,
             step=self.cav_step,
-            **self._sampling(),
+            particles=particles,
+            propagation=propagation,
+            rng=self.rng,
         )  # (Pc, B, H, 6)
-        hdv = np.swapaxes(self.hdv_future(h), 1, 2)  # (Ph, H, M, 6)
+        hdv = np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2)  # (Ph, H, M, 6)
         p = max(len(cav), len(hdv))
         states = np.empty((p, b, h, 1 + hdv.shape[2], cav.shape[-1]))
         states[:, :, :, 0] = cav
@@ -157,7 +151,8 @@ class TrueDynamics:
     def prepare(self, scene: Scene) -> None:
         self.env = scene.env
 
-    def rollout(self, actions: np.ndarray) -> Rollout:
+    def rollout(self, actions: np.ndarray, particles: int = 1, propagation: str = "expectation") -> Rollout:
+        """The true simulator is deterministic: one particle, whatever is asked."""
         b, h = actions.shape
         first = self.env.state_matrix()[:, STATE]
         states = np.empty((1, b, h, *first.shape))

@@ -36,8 +36,11 @@ def registered(name, n, horizon, rng, **overrides):
     return components.build(node, "planner.optimizer", {"rng": lambda: rng})
 
 
-def mpc(dynamics, optimizer, tail_steps=0, warm_start=False, window=5):
-    return MPCAgent(dynamics, optimizer, COST, 0.99, tail_steps, 1e6, warm_start, window)
+def mpc(dynamics, optimizer, tail_steps=0, warm_start=False, window=5, particles=1, risk="mean", risk_alpha=0.1):
+    return MPCAgent(
+        dynamics, optimizer, COST, discount=0.99, tail_steps=tail_steps, crash_cost=1e6, warm_start=warm_start,
+        particles=particles, propagation="expectation", risk=risk, risk_alpha=risk_alpha, window=window,
+    )  # fmt: skip
 
 
 class Recorder:
@@ -247,7 +250,7 @@ def fresh_pair(window=5):
 
 def learned(env, window=5):
     f_cav, f_hdv = fresh_pair(window)
-    return LearnedDynamics(f_cav, f_hdv, env.scenario)
+    return LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
 
 
 def env_after(steps, family="side_left", seed=0, actions=None):
@@ -546,3 +549,48 @@ def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed):
     # executing the chosen action and then keeping right does not crash now
     _, _, terminated, _, info = env.step(action)
     assert not terminated
+
+
+def test_risk_aggregates_particle_costs():
+    from pipeline.planning.agents import aggregate
+
+    costs = np.array([[1.0, 10.0], [2.0, 0.0], [3.0, 5.0], [10.0, 1.0]])  # (P=4, B=2)
+    np.testing.assert_allclose(aggregate(costs, "mean", 0.1), [4.0, 4.0])
+    np.testing.assert_allclose(aggregate(costs, "max", 0.1), [10.0, 10.0])
+    np.testing.assert_allclose(aggregate(costs, "cvar", 0.5), [6.5, 7.5])  # the worst 2 of 4
+    np.testing.assert_allclose(aggregate(costs, "cvar", 0.1), [10.0, 10.0])  # ceil(0.4) = 1: the max
+    np.testing.assert_allclose(aggregate(costs, "cvar", 1.0), [4.0, 4.0])
+    np.testing.assert_allclose(aggregate(costs[:1], "cvar", 0.5), costs[0])  # one particle: itself
+
+
+def test_particles_of_a_stochastic_model_reach_the_risk_measure():
+    """A stub backend with 3 particles whose costs differ: mean and max choose differently."""
+    env, hist = env_after(3)
+
+    class ThreeFutures:
+        def prepare(self, scene):
+            self.base = scene.history[-1, :, :6]
+
+        def rollout(self, actions, particles, propagation):
+            assert particles == 3
+            b, h = actions.shape
+            states = np.broadcast_to(self.base, (particles, b, h, *self.base.shape)).copy()
+            # candidate 0: safe in two particles, a near-miss in one; candidate 1: mildly risky in all
+            states[2, 0, :, 1, 0:2] = states[2, 0, :, 0, 0:2] + [15.0, 0.0]
+            states[2, 0, :, 1, 2:4] = states[2, 0, :, 0, 2:4] - [10.0, 0.0]
+            states[:, 1, :, 1, 0:2] = states[:, 1, :, 0, 0:2] + [12.0, 0.0]
+            states[:, 1, :, 1, 2:4] = states[:, 1, :, 0, 2:4] - [5.0, 0.0]
+            mask = np.zeros((particles, b, h), dtype=bool)
+            from pipeline.planning.dynamics import Rollout
+
+            return Rollout(states, crashed=mask, valid=~mask)
+
+    scene = Scene.observe(env, hist.array())
+    dyn = ThreeFutures()
+    dyn.prepare(scene)
+    by_risk = {}
+    for risk in ("mean", "max"):
+        costs = mpc(dyn, None, particles=3, risk=risk).objective(scene)(np.zeros((2, H), dtype=int))
+        by_risk[risk] = costs
+    assert int(np.argmin(by_risk["mean"])) == 0  # on average candidate 0 is safer ...
+    assert int(np.argmin(by_risk["max"])) == 1  # ... but its worst particle is worse: max avoids it
