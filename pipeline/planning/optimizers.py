@@ -8,7 +8,9 @@ beside their samples, so the result is never worse, under the model, than carryi
 the previous plan. They know nothing about vehicles.
 
 Each is built from `conf/planner/optimizer/<name>.yaml` (`pipeline.components`); a new one is
-a class with this contract plus one YAML file.
+a class with this contract plus one YAML file (`pipeline/planning/icem.py` and `mppi.py` were
+added that way). The helpers here (categorical sampling with temporal correlation, weighted
+frequencies, shifting a plan's distributions) are shared by them.
 """
 
 from __future__ import annotations
@@ -25,6 +27,36 @@ ObjFun = Callable[[np.ndarray], np.ndarray]
 def constant_sequences(horizon: int) -> np.ndarray:
     """(9, H): each action held for the whole horizon."""
     return np.repeat(np.arange(N_ACTIONS)[:, None], horizon, axis=1)
+
+
+def sample_sequences(probs: np.ndarray, n: int, rng: np.random.Generator, correlation: float = 0.0) -> np.ndarray:
+    """(n, H) action sequences drawn from per-step categorical distributions `probs` (H, 9).
+
+    `correlation` in [0, 1) is the discrete counterpart of iCEM's coloured noise: each step
+    repeats the previous step's action with this probability (else it is drawn from its own
+    distribution), so sequences hold actions for stretches, as an escape swerve does."""
+    cdf = probs.cumsum(axis=1)  # (H, 9)
+    u = rng.random((n, len(probs), 1))
+    draws = np.minimum((u > cdf[None]).sum(axis=2), N_ACTIONS - 1)
+    if correlation > 0:
+        stick = rng.random((n, len(probs))) < correlation
+        for t in range(1, len(probs)):
+            draws[:, t] = np.where(stick[:, t], draws[:, t - 1], draws[:, t])
+    return draws
+
+
+def frequencies(sequences: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """(H, 9): per step, the (weighted) share of each action among `sequences` (B, H)."""
+    weights = np.full(len(sequences), 1.0 / len(sequences)) if weights is None else weights
+    out = np.zeros((sequences.shape[1], N_ACTIONS))
+    for t in range(sequences.shape[1]):
+        np.add.at(out[t], sequences[:, t], weights)
+    return out
+
+
+def shifted(probs: np.ndarray) -> np.ndarray:
+    """Per-step distributions moved one step on (the first dropped, a uniform one appended)."""
+    return np.concatenate([probs[1:], np.full((1, N_ACTIONS), 1.0 / N_ACTIONS)])
 
 
 def _with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarray | None) -> np.ndarray:
@@ -90,9 +122,7 @@ class CEM:
         """Each decision starts from uniform distributions: nothing carries over."""
 
     def _sample(self, probs: np.ndarray) -> np.ndarray:
-        cdf = probs.cumsum(axis=1)  # (H, 9)
-        u = self.rng.random((self.n, self.horizon, 1))
-        return np.minimum((u > cdf[None]).sum(axis=2), N_ACTIONS - 1)
+        return sample_sequences(probs, self.n, self.rng)
 
     def optimize(self, obj_fun: ObjFun, x0: np.ndarray | None = None) -> np.ndarray:
         probs = np.full((self.horizon, N_ACTIONS), 1.0 / N_ACTIONS)

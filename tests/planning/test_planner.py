@@ -195,6 +195,36 @@ def test_every_registered_optimizer_keeps_its_best_and_is_reproducible(name):
     np.testing.assert_array_equal(best, again)  # same seed, same plan
 
 
+ITERATIVE = [name for name in OPTIMIZERS if "iterations" in OmegaConf.load(CONF_DIR / f"planner/optimizer/{name}.yaml")]
+
+
+@pytest.mark.parametrize("name", ITERATIVE)
+@pytest.mark.parametrize("seed", range(5))
+def test_every_iterative_optimizer_finds_the_optimum_of_a_toy_objective(name, seed):
+    """A piecewise-constant optimum (as an escape is: swerve, then hold) among 9^6 sequences,
+    found from 90 samples an iteration (uniform sampling of the same budget: p ~ 1e-3)."""
+    target = np.array([6, 6, 6, 2, 2, 2])
+    best = registered(name, 90, len(target), np.random.default_rng(seed), iterations=6).optimize(
+        lambda a: (np.asarray(a) != target).sum(axis=1).astype(float)
+    )
+    np.testing.assert_array_equal(best, target)
+
+
+def test_icem_and_mppi_carry_their_distributions_to_the_next_decision_until_reset():
+    target = np.array([6, 6, 6, 2, 2, 2])
+    obj = lambda a: (np.asarray(a) != target).sum(axis=1).astype(float)  # noqa: E731
+    for name in ("icem", "mppi"):
+        opt = registered(name, 90, len(target), np.random.default_rng(0), iterations=6)
+        opt.optimize(obj)
+        first = Recorder(obj)
+        opt.optimize(first)  # warm: the first batch already leans towards the shifted target
+        warm = float((first.batches[0][:, :2] == 6).mean())
+        opt.reset()
+        cold = Recorder(obj)
+        opt.optimize(cold)
+        assert warm > 0.4 and float((cold.batches[0][:, :2] == 6).mean()) < 0.25, name
+
+
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_every_registered_optimizer_uses_its_warm_start(name):
     # the unique optimum is a sequence uniform sampling essentially never proposes (9^-8):

@@ -1,0 +1,12 @@
+# iCEM for discrete actions (pipeline/planning/icem.py): population decay, kept elites,
+# temporally correlated sampling, warm-started from the previous decision.
+_target_: pipeline.planning.icem.ICEM
+n: ${n}                    # sequences of the first iteration
+horizon: ${h}              # [steps of 0.05 s]
+iterations: 3
+elites: 0.1                # share of n refitted to
+population_decay: 1.25     # iteration i samples n / 1.25^i sequences (at least 2 x elites)
+keep_elites: 0.3           # share of the elites scored again next iteration and next decision
+correlation: 0.8           # a step repeats the previous action with this probability
+alpha: 0.1                 # weight kept on the previous distribution when refitting
+constant_candidates: false
