@@ -14,6 +14,7 @@ from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import load_pair
 from pipeline.predictors.source import models_folder
 from pipeline.sim.motion import cav_acceleration_metrics
+from pipeline.stats import wilson_interval
 
 COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
 
@@ -67,10 +68,14 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
     table = results_frame(results)
     decision_ms = np.asarray(policy.decision_ms)
     median_min_ttc = float(np.median(min_ttc.per_episode))
+    successes = int(table["success"].sum())
+    ci_low, ci_high = wilson_interval(successes, len(table))
     metrics = {
         "success_rate": float(table["success"].mean()),
+        "success_ci_low": ci_low,  # Wilson 95% interval of the success rate
+        "success_ci_high": ci_high,
         "episodes": len(table),
-        "successes": int(table["success"].sum()),
+        "successes": successes,
         **{f"crashes_{kind}": int((table["collision"] == kind).sum()) for kind in COLLISION_KINDS},
         "min_ttc_s": median_min_ttc if np.isfinite(median_min_ttc) else None,  # None: most never closed in
         "decision_ms_p50": float(np.percentile(decision_ms, 50)),

@@ -12,8 +12,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from matplotlib.patches import Rectangle  # noqa: E402
+
 from pipeline.reporting.figures import save_figure  # noqa: E402
 from pipeline.reporting.paper import DECISION_MS, SUCCESS_RANGES  # noqa: E402
+from pipeline.stats import wilson_interval  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -65,14 +68,34 @@ def runs_table(runs: pd.DataFrame, extra_keys: list[str] | None = None) -> pd.Da
         "decision_ms_p50": runs.get("metrics.decision_ms_p50", pd.Series([np.nan] * len(runs), index=runs.index)).astype(float),
     }
     out = pd.DataFrame(columns)
+    low, high = _intervals(runs, out)
+    out["ci_low"], out["ci_high"] = low, high
     return out.sort_values(CELL_KEYS, kind="stable").reset_index(drop=True)
+
+
+def _intervals(runs: pd.DataFrame, table: pd.DataFrame) -> tuple[list[float], list[float]]:
+    """Each run's Wilson 95% interval: logged by plan_eval (`success_ci_low/high`), or computed
+    from its success rate and episodes for runs logged before it was (NaN if neither)."""
+    low, high = [], []
+    for i in range(len(table)):
+        row = runs.iloc[i]
+        lo, hi = row.get("metrics.success_ci_low", np.nan), row.get("metrics.success_ci_high", np.nan)
+        if pd.isna(lo) or pd.isna(hi):
+            n = table["episodes"].iloc[i]
+            lo, hi = wilson_interval(int(round(table["success_rate"].iloc[i] * n)), int(n)) if n > 0 else (np.nan, np.nan)
+        low.append(float(lo))
+        high.append(float(hi))
+    return low, high
+
+
+VALUE_COLUMNS = ("success_rate", "episodes", "decision_ms_p50", "ci_low", "ci_high")
 
 
 def variants(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     """(label, rows) per combination of the non-grid keys that vary in the sweep, e.g.
     `predictor=fcn family=cut_in`; one ("", table) when only speed, n and h vary. Cells are
     never averaged across predictors, planners or families."""
-    keys = [c for c in table.columns if c not in (*CELL_KEYS, "success_rate", "episodes", "decision_ms_p50")]
+    keys = [c for c in table.columns if c not in (*CELL_KEYS, *VALUE_COLUMNS)]
     varying = [k for k in keys if table[k].nunique() > 1]
     if not varying:
         return [("", table)]
@@ -97,11 +120,27 @@ def heatmaps(table: pd.DataFrame, path: Path) -> Path:
             ax.set_yticks(range(len(grid.index)), [str(i) for i in grid.index])
             for (i, j), v in np.ndenumerate(grid.to_numpy()):
                 ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
-            ax.set_title(_panel_title(label, speed))
+            _hatch_indistinguishable(ax, sub, grid)
+            ax.set_title(_panel_title(label, speed, "\nhatched: CI overlaps the best cell's"))
             ax.set_xlabel("planning horizon h [steps]")
             ax.set_ylabel("trajectories n")
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="success rate")
     return save_figure(fig, path, tight=False, bbox_inches="tight")
+
+
+def _hatch_indistinguishable(ax, sub: pd.DataFrame, grid: pd.DataFrame) -> None:
+    """Hatch the cells whose Wilson 95% interval overlaps the best cell's: the data cannot tell
+    them from the best."""
+    if sub.empty or sub["ci_low"].isna().all():
+        return
+    lows = sub.pivot_table(index="n", columns="h", values="ci_low", aggfunc="mean")
+    highs = sub.pivot_table(index="n", columns="h", values="ci_high", aggfunc="mean")
+    values = grid.to_numpy()
+    bi, bj = np.unravel_index(np.nanargmax(values), values.shape)
+    best_low = lows.to_numpy()[bi, bj]
+    for (i, j), high in np.ndenumerate(highs.to_numpy()):
+        if (i, j) != (bi, bj) and np.isfinite(high) and high >= best_low:
+            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="//", edgecolor="k", linewidth=0, alpha=0.5))
 
 
 def lines(table: pd.DataFrame, path: Path) -> Path:
@@ -113,12 +152,13 @@ def lines(table: pd.DataFrame, path: Path) -> Path:
         for ax, speed in zip(axes[row], speeds):
             sub = sub_table[sub_table["speed"] == speed]
             for n, g in sub.groupby("n"):
-                g = g.groupby("h")["success_rate"].mean()
-                ax.plot(g.index, g.values, marker="o", label=f"n={n}")
+                g = g.groupby("h")[["success_rate", "ci_low", "ci_high"]].mean()
+                err = np.vstack([g["success_rate"] - g["ci_low"], g["ci_high"] - g["success_rate"]])
+                ax.errorbar(g.index, g["success_rate"], yerr=np.nan_to_num(err), marker="o", capsize=2, label=f"n={n}")
             for (s, h), (lo, hi) in SUCCESS_RANGES.items():
                 if s == speed:
                     ax.vlines(h, lo - 0.015, hi + 0.015, colors="k", linewidth=4, alpha=0.35)  # visible even if lo == hi
-            ax.set_title(_panel_title(label, speed, " (grey bars: the authors)"))
+            ax.set_title(_panel_title(label, speed, " (error bars: Wilson 95%; grey: the authors)"))
             ax.set_xticks(horizons)  # the swept h, not matplotlib's own ticks
             ax.set_xlabel("planning horizon h [steps]")
             ax.set_ylim(-0.02, 1.02)

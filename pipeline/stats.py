@@ -1,0 +1,41 @@
+"""Statistics for success rates: the Wilson score interval of a rate, and the exact McNemar
+test of two planners evaluated on the same seeds. Pure Python (no scipy)."""
+
+from __future__ import annotations
+
+import math
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """(low, high) of the Wilson score interval for `successes` of `n` (95% by default).
+    Unlike the normal approximation it stays inside [0, 1] and is honest at 0% and 100%."""
+    if n <= 0:
+        raise ValueError(f"n must be positive, got {n}")
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must lie in [0, {n}], got {successes}")
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mcnemar_exact(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value from the discordant pairs: `only_a` seeds that planner A
+    survived and B did not, `only_b` the reverse (a binomial test of only_a in only_a + only_b
+    at p = 1/2). 1.0 when there are no discordant pairs."""
+    if only_a < 0 or only_b < 0:
+        raise ValueError(f"counts must be >= 0, got {only_a}, {only_b}")
+    n = only_a + only_b
+    if n == 0:
+        return 1.0
+    k = min(only_a, only_b)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def paired_counts(a: list[bool], b: list[bool]) -> tuple[int, int]:
+    """(A only, B only) successes over the same seeds, in the same order."""
+    if len(a) != len(b):
+        raise ValueError(f"paired results need the same seeds: {len(a)} vs {len(b)}")
+    return sum(x and not y for x, y in zip(a, b)), sum(y and not x for x, y in zip(a, b))

@@ -1,0 +1,41 @@
+"""Wilson interval and exact McNemar against hand-computed values."""
+
+import math
+
+import pytest
+
+from pipeline.stats import mcnemar_exact, paired_counts, wilson_interval
+
+
+def test_wilson_matches_hand_computed_values():
+    # 8 of 10, z = 1.96: centre (0.8 + 0.19208) / 1.38416 = 0.716738, half-width
+    # 1.96 sqrt(0.016 + 0.009604) / 1.38416 = 0.226581 -> (0.4902, 0.9433), the textbook value
+    low, high = wilson_interval(8, 10, z=1.96)
+    assert low == pytest.approx(0.490157, abs=1e-6) and high == pytest.approx(0.943319, abs=1e-6)
+    # 0 of 20: low 0, high z^2/n / (1 + z^2/n) = 0.161125...
+    low, high = wilson_interval(0, 20, z=1.96)
+    assert low == 0.0 and high == pytest.approx(3.8416 / 20 / (1 + 3.8416 / 20), abs=1e-9)
+    low, high = wilson_interval(100, 100)
+    assert high == 1.0 and low == pytest.approx(0.963005, abs=1e-5)
+
+
+@pytest.mark.parametrize("bad", [(5, 0), (-1, 10), (11, 10)])
+def test_wilson_refuses_impossible_counts(bad):
+    with pytest.raises(ValueError):
+        wilson_interval(*bad)
+
+
+def test_mcnemar_matches_hand_computed_values():
+    # 10 discordant pairs split 9 : 1 -> 2 * (C(10,0) + C(10,1)) / 2^10 = 22 / 1024
+    assert mcnemar_exact(9, 1) == pytest.approx(22 / 1024)
+    assert mcnemar_exact(1, 9) == pytest.approx(22 / 1024)
+    assert mcnemar_exact(5, 5) == 1.0  # capped
+    assert mcnemar_exact(0, 0) == 1.0
+    assert mcnemar_exact(12, 0) == pytest.approx(2 / 4096)
+    assert mcnemar_exact(20, 3) == pytest.approx(2 * sum(math.comb(23, i) for i in range(4)) / 2**23)
+
+
+def test_paired_counts():
+    assert paired_counts([True, True, False, False], [True, False, True, False]) == (1, 1)
+    with pytest.raises(ValueError, match="same seeds"):
+        paired_counts([True], [True, False])
