@@ -82,6 +82,9 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         "decision_ms_p99": float(np.percentile(decision_ms, 99)),
         "decisions": len(decision_ms),
     }
+    evaluations = getattr(policy, "model_evaluations", None)
+    if evaluations:  # an MPC planner: members x particles x sequences x steps, per decision
+        metrics["model_evaluations_per_decision"] = float(np.mean(evaluations))
     metrics.update(cav_acceleration_metrics(recorder.frame(), app.scenario.friction_coefficient))
     for family, group in table.groupby("family"):
         metrics[f"success_rate_{family}"] = float(group["success"].mean())

@@ -106,6 +106,7 @@ class LearnedDynamics:
     def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, rng: np.random.Generator):
         self.f_cav, self.f_hdv, self.scenario, self.rng = f_cav, f_hdv, scenario, rng
         self.cav_step, self.hdv_step = f_cav.stepper(), f_hdv.stepper()
+        self.members = getattr(f_cav, "members", 1)  # networks evaluated per prediction
 
     def prepare(self, scene: Scene) -> None:
         history = scene.history
