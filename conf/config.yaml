@@ -23,9 +23,8 @@ tracking:
 
 record: false   # plan_eval: save an animated GIF of the first episode
 
-warmup:
-  speeds: [15.0, 20.0, 25.0]
-  families: [side_left, side_right, cut_in]
+warmup: {}      # defaults: the paper's speeds and every registered family (pipeline/config.py:WarmupConfig);
+                # set warmup.speeds / warmup.families here or on the command line to change them
 
 hydra:
   run:

@@ -23,7 +23,8 @@ from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from pipeline.errors import ConfigError
-from pipeline.sim.config import ScenarioConfig
+from pipeline.sim.config import SPEEDS_MPS, ScenarioConfig, moved_key_message
+from pipeline.sim.families import FAMILIES
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -163,20 +164,19 @@ class TrackingConfig:
 
 @dataclass
 class WarmupConfig:
-    """warmup_collect: which speeds and families its random-action episodes cycle through."""
+    """warmup_collect: which speeds and families its random-action episodes cycle through
+    (default: the paper's speeds and every registered family, in registry order)."""
 
-    speeds: list[float] = field(default_factory=lambda: [15.0, 20.0, 25.0])
-    families: list[str] = field(default_factory=lambda: ["side_left", "side_right", "cut_in"])
+    speeds: list[float] = field(default_factory=lambda: list(SPEEDS_MPS))
+    families: list[str] = field(default_factory=lambda: list(FAMILIES))
 
     def __post_init__(self) -> None:
-        from pipeline.sim.config import CONCRETE_FAMILIES
-
         _check(len(self.speeds) > 0, "warmup.speeds", "must not be empty")
         for s in self.speeds:
             _check(s > 0, "warmup.speeds", f"speeds must be positive, got {s}")
         _check(len(self.families) > 0, "warmup.families", "must not be empty")
         for f in self.families:
-            _check(f in CONCRETE_FAMILIES, "warmup.families", f"must be among {CONCRETE_FAMILIES}, got {f!r}")
+            _check(f in FAMILIES, "warmup.families", f"must be among {tuple(FAMILIES)}, got {f!r}")
 
 
 @dataclass
@@ -250,12 +250,25 @@ def _unknown_keys(node: DictConfig, prefix: str = "") -> None:
     for key in node.keys():
         dotted = f"{prefix}{key}"
         if key not in fields:
+            if prefix == "scenario." and moved_key_message(str(key), prefix):
+                raise ConfigError(moved_key_message(str(key), prefix))
             hint = difflib.get_close_matches(str(key), fields, n=1)
             near = f"; did you mean `{prefix}{hint[0]}`?" if hint else f"; valid keys here: {sorted(fields)}"
             raise ConfigError(f"{dotted}: unknown key (not in the {schema.__name__} schema){near}")
         child = node._get_node(key)
         if isinstance(child, DictConfig) and not child._is_missing() and not child._is_none():
             _unknown_keys(child, f"{dotted}.")
+
+
+def check_overrides(overrides: list[str]) -> None:
+    """Refuse command-line overrides of a flat family key (`scenario.cut_in_brake_mps2=4`),
+    naming where it lives now. Hydra's own error would only say the key is not in the schema."""
+    for override in overrides:
+        key = override.split("=", 1)[0].lstrip("+~")
+        if key.startswith("scenario.") and key.count(".") == 1:
+            message = moved_key_message(key.removeprefix("scenario."), "scenario.")
+            if message:
+                raise ConfigError(message)
 
 
 def _non_finite(value, key: str) -> None:

@@ -26,8 +26,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.config import REPO_ROOT, AppConfig, validate
-from pipeline.errors import NonFiniteError, StageInputError, Terminated
+from pipeline.config import REPO_ROOT, AppConfig, check_overrides, validate
+from pipeline.errors import ConfigError, NonFiniteError, StageInputError, Terminated
 from pipeline.io import check_writable_dir, write_text_atomic
 from pipeline.tracking import SWEPT_KEYS_ENV, Tracker
 
@@ -207,6 +207,11 @@ def main_of(
         from pipeline.sweep import close_open_sweeps
 
         signal.signal(signal.SIGTERM, _raise_terminated)
+        try:
+            check_overrides(sys.argv[1:])
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(1)
         try:
             task()
         except KeyboardInterrupt:

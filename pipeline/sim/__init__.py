@@ -2,7 +2,8 @@
 
 from pipeline.sim.actions import KEEP, N_ACTIONS, ControlState, apply_action
 from pipeline.errors import ConfigError
-from pipeline.sim.config import FAMILIES, ScenarioConfig
+from pipeline.sim.config import ScenarioConfig
+from pipeline.sim.families import FAMILIES, MIXED, register_family
 from pipeline.sim.env import CONTROL_FEATURES, DT_S, OBS_FEATURES, STATE_FEATURES, CrashImminentEnv
 from pipeline.sim.vehicles import ROLES
 
@@ -14,6 +15,7 @@ __all__ = [
     "ENV_ID",
     "FAMILIES",
     "KEEP",
+    "MIXED",
     "N_ACTIONS",
     "OBS_FEATURES",
     "ROLES",
@@ -23,4 +25,5 @@ __all__ = [
     "CrashImminentEnv",
     "ScenarioConfig",
     "apply_action",
+    "register_family",
 ]

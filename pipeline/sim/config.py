@@ -1,71 +1,79 @@
-"""The crash-imminent scenario's parameters: one validated dataclass, units in names.
+"""The crash-imminent scenario's parameters: validated dataclasses, units in names.
+
+`ScenarioConfig` holds the keys every family shares (traffic, the follower, the CAV's
+controls, physics, rendering) plus one field per registered family
+(`pipeline.sim.families`), named after it and holding that family's own parameter dataclass:
+`scenario.cut_in.brake_mps2` on the command line, `config={"cut_in": {"brake_mps2": 4}}` for
+the env. The class is generated from the registry, so a new family needs no edit here.
 
 `ScenarioConfig.from_dict` is the only way a dict becomes a scenario: unknown keys and
 out-of-range values raise `ConfigError` naming the key, so a typo never runs silently
-(highway-env's own `configure()` is a plain dict update and would accept it).
+(highway-env's own `configure()` is a plain dict update and would accept it). A family key
+of the old flat spelling (`cut_in_brake_mps2`, `lane_change_start_s`) is refused naming
+where it lives now.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass, fields
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 
 from pipeline.errors import ConfigError
+from pipeline.sim.checks import at_least, fraction, non_negative, positive
 from pipeline.sim.dynamics import DRY_ASPHALT_MU, VehicleParams
+from pipeline.sim.families import FAMILIES, MIXED, family_choices
 
-FAMILIES = ("side_left", "side_right", "cut_in", "mixed")
-"""Scenario families; `mixed` draws one of the other three per episode."""
+SPEEDS_MPS = (15.0, 20.0, 25.0)
+"""The paper's nominal traffic speeds [m/s]: warm-up cycles through them, benchmarks report each."""
 
-CONCRETE_FAMILIES = FAMILIES[:-1]
-
-
-def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name} must be a positive number, got {value!r}")
-
-
-def _non_negative(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ConfigError(f"{name} must be a non-negative number, got {value!r}")
+RENAMED_KEYS = {
+    "cut_in_ahead_m": "cut_in.at_fault_ahead_m",
+    "cut_in_brake_mps2": "cut_in.brake_mps2",
+    "cut_in_brake_after_s": "cut_in.brake_after_s",
+    "cut_in_speed_drop_mps": "cut_in.speed_drop_mps",
+}
+"""Flat keys of the single-dataclass ScenarioConfig whose family field has a new name."""
 
 
-def _fraction(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= 1):
-        raise ConfigError(f"{name} must lie in [0, 1], got {value!r}")
+def moved_key(key: str) -> tuple[str, ...]:
+    """Where a flat family key of the old ScenarioConfig lives now, relative to `scenario`:
+    `cut_in_brake_mps2` -> (`cut_in.brake_mps2`,), `lane_change_start_s` -> one key per family
+    that has it. Empty for any other key."""
+    if key in RENAMED_KEYS:
+        return (RENAMED_KEYS[key],)
+    return tuple(f"{name}.{key}" for name, family in FAMILIES.items() if key in _field_names(family.params))
+
+
+def moved_key_message(key: str, prefix: str = "") -> str | None:
+    """The error for a flat family key (`prefix` + key, e.g. `scenario.`), or None."""
+    new = moved_key(key)
+    if not new:
+        return None
+    where = ", ".join(f"{prefix}{k}" for k in new)
+    return f"{prefix}{key} is a family parameter now: set {where} (see README, Scenario)"
+
+
+def _field_names(cls) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls))
 
 
 @dataclass
-class ScenarioConfig:
-    """Every geometry and behaviour parameter of the scenario.
+class CommonScenarioConfig:
+    """The scenario keys every family shares; `ScenarioConfig` adds one field per family.
 
     Longitudinal offsets are centre to centre along the road; vehicles are 5 m long, 2 m wide.
     """
 
     # --- traffic ---
-    family: str = "mixed"  # one of FAMILIES
+    family: str = MIXED  # a registered family (pipeline.sim.families) or `mixed`
     speed: float = 20.0  # [m/s] nominal initial speed of the traffic (paper: 15, 20, 25)
     speed_noise: float = 1.0  # [m/s] std of the N(0, .) noise added to each vehicle's speed
     duration: float = 5.0  # [s] episode length; success = reaching it without a collision
     lane_width_m: float = 4.0  # [m] width of each of the 3 lanes
 
-    # --- geometry (initial positions relative to the CAV, centre to centre) ---
-    at_fault_ahead_m: float = 1.0  # [m] at-fault HDV ahead of the CAV (side families), adjacent lane
-    blind_spot_sync: bool = True  # side families: shift the at-fault's start by its relative speed so it
-    # is at_fault_ahead_m ahead of the CAV halfway through its lane change (else: at t = 0)
-    cut_in_ahead_m: float = 10.0  # [m] at-fault HDV ahead of the CAV in the cut_in family
-    lead_ahead_m: float = 15.0  # [m] slower lead HDV ahead of the at-fault HDV, same lane
-    follower_behind_m: float = 9.0  # [m] follower HDV behind the CAV, CAV's lane
-    lead_speed_delta_mps: float = -2.0  # [m/s] lead's speed relative to `speed`
-
-    # --- the at-fault HDV's scripted aggressive lane change ---
-    lane_change_start_s: float = 0.2  # [s] when it starts steering into the CAV's lane
-    lane_change_duration_s: float = 2.0  # [s] duration of the cosine lateral profile, lane to lane
-    cut_in_brake_mps2: float = 6.0  # [m/s^2] cut_in: its braking once in the CAV's lane
-    cut_in_brake_after_s: float = 0.8  # [s] cut_in: braking starts this long after the change starts
-    cut_in_speed_drop_mps: float = 8.0  # [m/s] cut_in: it brakes until it has shed this much speed
-
-    # --- the follower HDV: a tailgating IDM driver reacting late ---
+    # --- the follower HDV, every family: a tailgating IDM driver reacting late ---
+    follower_behind_m: float = 9.0  # [m] follower HDV behind the CAV (centre to centre), CAV's lane
     reaction_delay_s: float = 0.8  # [s] delay between what it sees and how it reacts
     follower_time_headway_s: float = 0.6  # [s] IDM desired time headway
     follower_min_gap_m: float = 2.0  # [m] IDM jam distance (bumper to bumper)
@@ -90,50 +98,36 @@ class ScenarioConfig:
     scaling: float = 5.5  # [px/m]
 
     def __post_init__(self) -> None:
-        if self.family not in FAMILIES:
-            raise ConfigError(f"family must be one of {FAMILIES}, got {self.family!r}")
-        _positive("speed", self.speed)
-        _positive("duration", self.duration)
-        _positive("lane_width_m", self.lane_width_m)
-        _positive("lane_change_duration_s", self.lane_change_duration_s)
-        _positive("max_accel_mps2", self.max_accel_mps2)
-        _positive("max_decel_mps2", self.max_decel_mps2)
-        _positive("steering_step", self.steering_step)
-        _positive("max_steering_rad", self.max_steering_rad)
-        _positive("friction_coefficient", self.friction_coefficient)
-        _positive("steering_rate_radps", self.steering_rate_radps)
-        _positive("brake_build_up_s", self.brake_build_up_s)
-        _positive("throttle_build_up_s", self.throttle_build_up_s)
-        _positive("follower_time_headway_s", self.follower_time_headway_s)
-        _positive("scaling", self.scaling)
-        _positive("screen_width", self.screen_width)
-        _positive("screen_height", self.screen_height)
+        if self.family not in family_choices():
+            raise ConfigError(f"family must be one of {family_choices()}, got {self.family!r}")
         for name in (
-            "speed_noise",
-            "at_fault_ahead_m",
-            "cut_in_ahead_m",
-            "lead_ahead_m",
-            "follower_behind_m",
-            "lane_change_start_s",
-            "cut_in_brake_mps2",
-            "cut_in_brake_after_s",
-            "cut_in_speed_drop_mps",
-            "reaction_delay_s",
-            "follower_min_gap_m",
+            "speed",
+            "duration",
+            "lane_width_m",
+            "max_accel_mps2",
+            "max_decel_mps2",
+            "steering_step",
+            "max_steering_rad",
+            "friction_coefficient",
+            "steering_rate_radps",
+            "brake_build_up_s",
+            "throttle_build_up_s",
+            "follower_time_headway_s",
+            "scaling",
+            "screen_width",
+            "screen_height",
         ):
-            _non_negative(name, getattr(self, name))
-        if not math.isfinite(self.lead_speed_delta_mps):
-            raise ConfigError(f"lead_speed_delta_mps must be finite, got {self.lead_speed_delta_mps!r}")
-        _fraction("throttle_level", self.throttle_level)
-        _fraction("brake_level", self.brake_level)
+            positive(name, getattr(self, name))
+        for name in ("speed_noise", "reaction_delay_s", "follower_min_gap_m"):
+            non_negative(name, getattr(self, name))
+        fraction("throttle_level", self.throttle_level)
+        fraction("brake_level", self.brake_level)
         if self.steering_step > 1:
             raise ConfigError(f"steering_step must be at most 1 (the wheel range is [-1, 1]), got {self.steering_step}")
-        if self.lead_ahead_m < 5.0:
-            raise ConfigError(f"lead_ahead_m must be at least one vehicle length (5 m), got {self.lead_ahead_m}")
-        if self.follower_behind_m < 5.0:
-            raise ConfigError(
-                f"follower_behind_m must be at least one vehicle length (5 m), got {self.follower_behind_m}"
-            )
+        at_least("follower_behind_m", self.follower_behind_m, 5.0, "one vehicle length (5 m)")
+        for name, family in FAMILIES.items():
+            if not isinstance(getattr(self, name, None), family.params):
+                raise ConfigError(f"{name} must be a {family.params.__name__}, got {getattr(self, name, None)!r}")
 
     def vehicle_params(self) -> VehicleParams:
         """The physics every vehicle of the scenario shares."""
@@ -147,17 +141,69 @@ class ScenarioConfig:
             brake_build_up_s=self.brake_build_up_s,
         )
 
-    @classmethod
-    def keys(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
+    def family_params(self, family: str):
+        """The parameter dataclass of a registered `family` (not `mixed`)."""
+        return getattr(self, family)
 
     @classmethod
-    def from_dict(cls, values: dict | None) -> "ScenarioConfig":
+    def keys(cls) -> tuple[str, ...]:
+        return _field_names(cls)
+
+    @classmethod
+    def from_dict(cls, values: Mapping | None) -> "ScenarioConfig":
+        """A validated scenario from flat shared keys plus `{family: {key: value}}` nodes."""
         values = dict(values or {})
+        for key in values:
+            message = moved_key_message(key)
+            if message and key not in cls.keys():
+                raise ConfigError(message)
         unknown = sorted(set(values) - set(cls.keys()))
         if unknown:
             raise ConfigError(f"unknown scenario config key(s) {unknown}; valid keys: {list(cls.keys())}")
+        for name, family in FAMILIES.items():
+            if isinstance(values.get(name), Mapping):
+                values[name] = _family_from_dict(family.params, name, values[name])
         return cls(**values)
 
+    def merged(self, overrides: Mapping | None) -> "ScenarioConfig":
+        """This scenario with `overrides` applied; a family node is updated key by key."""
+        values = self.to_dict()
+        for key, value in (overrides or {}).items():
+            if key in FAMILIES and isinstance(value, Mapping):
+                values[key] = {**values[key], **value}
+            else:
+                values[key] = value
+        return self.from_dict(values)
+
     def to_dict(self) -> dict:
+        """Shared keys flat, each family's parameters as a nested dict under its name."""
         return dataclasses.asdict(self)
+
+
+def _family_from_dict(params: type, name: str, values: Mapping):
+    unknown = sorted(set(values) - set(_field_names(params)))
+    if unknown:
+        keys = [f"{name}.{k}" for k in unknown]
+        raise ConfigError(f"unknown scenario config key(s) {keys}; valid keys of {name}: {list(_field_names(params))}")
+    return params(**values)
+
+
+def _with_family_fields(common: type) -> type:
+    """`common` plus one field per registered family, `<name>: <its FamilyParams>`."""
+    clash = sorted(set(FAMILIES) & set(_field_names(common)))
+    if clash:
+        raise ValueError(f"family names {clash} clash with shared scenario keys")
+    cls = dataclasses.make_dataclass(
+        "ScenarioConfig",
+        [(name, family.params, field(default_factory=family.params)) for name, family in FAMILIES.items()],
+        bases=(common,),
+    )
+    cls.__module__ = __name__  # picklable, and named so in schema errors
+    cls.__doc__ = (
+        "The scenario: the keys every family shares (`CommonScenarioConfig`) plus one field per\n"
+        "registered family, `<family>: <its parameter dataclass>` (generated from the registry)."
+    )
+    return cls
+
+
+ScenarioConfig = _with_family_fields(CommonScenarioConfig)

@@ -1,7 +1,8 @@
 """`CrashImminent-v0`: a CAV beside an HDV that is about to change lane into it.
 
 Built on highway-env's `AbstractEnv`: its straight-road network, vehicles and collision
-checks. What this module adds is the scenario (who is where, at what speed, doing what),
+checks. What this module adds is the scenario (the road, the CAV and the follower here; the
+other HDVs placed by the episode's family, `pipeline.sim.families`),
 friction-limited single-track dynamics for every vehicle (`pipeline.sim.dynamics`), the
 paper's discrete pedal/steering action logic, and a numpy observation (highway-env's
 Kinematics observation builds a pandas DataFrame every step).
@@ -22,16 +23,9 @@ from highway_env.road.road import Road, RoadNetwork
 
 from pipeline.sim.actions import ControlState, N_ACTIONS, apply_action
 from pipeline.errors import ConfigError
-from pipeline.sim.config import CONCRETE_FAMILIES, ScenarioConfig
-from pipeline.sim.vehicles import (
-    CAV,
-    ROAD_EDGE,
-    ROLES,
-    AtFaultVehicle,
-    FollowerVehicle,
-    LeadVehicle,
-    RoadEdge,
-)
+from pipeline.sim.config import ScenarioConfig
+from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
+from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge
 
 STATE_FEATURES = ("x", "y", "vx", "vy", "ax", "ay")
 """Physical state of one vehicle: position [m], velocity [m/s], acceleration [m/s^2]."""
@@ -79,7 +73,8 @@ class _PedalSteeringAction(ActionType):
 class CrashImminentEnv(AbstractEnv):
     """The crash-imminent scenario of Dong, Chen & Labi, on highway-env.
 
-    Config keys: those of `ScenarioConfig` (validated, unknown keys rejected). Reward is
+    Config keys: those of `ScenarioConfig` (validated, unknown keys rejected; a family's own
+    keys under its name, `{"cut_in": {"brake_mps2": 4.0}}`). Reward is
     -1 on the step the CAV crashes and 0 otherwise; `info` carries `crashed`, `collision`
     (None or one of 'at_fault', 'lead', 'follower', 'road_edge'), `family`, `success`
     (only meaningful at the end of an episode) and `roles`.
@@ -107,7 +102,7 @@ class CrashImminentEnv(AbstractEnv):
     def configure(self, config: dict | None) -> None:
         """Scenario keys are validated through `ScenarioConfig`; highway-env's keys are fixed."""
         if config:
-            self.scenario = ScenarioConfig.from_dict({**self.scenario.to_dict(), **config})
+            self.scenario = self.scenario.merged(config)
         super().configure(None)
         self.config.update(
             screen_width=self.scenario.screen_width,
@@ -132,7 +127,7 @@ class CrashImminentEnv(AbstractEnv):
     def _reset(self) -> None:
         sc = self.scenario
         rng = self.np_random
-        self.family = sc.family if sc.family != "mixed" else str(rng.choice(CONCRETE_FAMILIES))
+        self.family = draw_family(sc.family, rng)
         self.road = self._create_road()
         self._create_vehicles(rng)
         self.controls = ControlState()
@@ -167,43 +162,20 @@ class CrashImminentEnv(AbstractEnv):
         return road
 
     def _create_vehicles(self, rng: np.random.Generator) -> None:
+        """The CAV, the family's HDVs (`FAMILY_ROLES`, placed by its builder) and the follower;
+        the speed noise is drawn first, then whatever the family draws."""
         sc = self.scenario
         road = self.road
         w = sc.lane_width_m
         params = sc.vehicle_params()
         noise = rng.normal(0.0, sc.speed_noise, size=len(ROLES)) if sc.speed_noise > 0 else np.zeros(len(ROLES))
         speeds = dict(zip(ROLES, sc.speed + noise))
-        speeds["lead"] += sc.lead_speed_delta_mps
-        if self.family == "side_left":
-            side_lane = 0
-        elif self.family == "side_right":
-            side_lane = 2
-        else:  # cut_in, from either side
-            side_lane = int(rng.choice([0, 2]))
-        self.at_fault_lane = side_lane
-        cut_in = self.family == "cut_in"
-        ahead = sc.cut_in_ahead_m if cut_in else sc.at_fault_ahead_m
-        if sc.blind_spot_sync and not cut_in:
-            # a faster at-fault driver starts further back: it is in the CAV's blind spot when it merges
-            ahead -= (speeds["at_fault"] - speeds["cav"]) * (sc.lane_change_start_s + sc.lane_change_duration_s / 2)
 
         cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"], params=params)
-        at_fault = AtFaultVehicle(
-            road,
-            [ahead, side_lane * w],
-            0.0,
-            speeds["at_fault"],
-            params=params,
-            target_y_m=CAV_LANE * w,
-            lane_change_start_s=sc.lane_change_start_s,
-            lane_change_duration_s=sc.lane_change_duration_s,
-            brake_mps2=sc.cut_in_brake_mps2 if cut_in else 0.0,
-            brake_after_s=sc.cut_in_brake_after_s,
-            speed_drop_mps=sc.cut_in_speed_drop_mps if cut_in else 0.0,
-        )
-        lead = LeadVehicle(
-            road, [ahead + sc.lead_ahead_m, side_lane * w], 0.0, max(speeds["lead"], 0.0), params=params
-        )
+        scene = Scene(road=road, scenario=sc, speeds=speeds, rng=rng, vehicle_params=params, cav_lane=CAV_LANE)
+        placed = FAMILIES[self.family].build(sc.family_params(self.family), scene)
+        if tuple(placed) != FAMILY_ROLES:
+            raise RuntimeError(f"family {self.family!r} placed roles {tuple(placed)}, expected {FAMILY_ROLES}")
         follower = FollowerVehicle(
             road,
             [-sc.follower_behind_m, CAV_LANE * w],
@@ -214,7 +186,8 @@ class CrashImminentEnv(AbstractEnv):
             time_headway_s=sc.follower_time_headway_s,
             min_gap_m=sc.follower_min_gap_m,
         )
-        road.vehicles = [cav, at_fault, lead, follower]  # ROLES order; the CAV first
+        by_role = {"cav": cav, **placed, "follower": follower}
+        road.vehicles = [by_role[role] for role in ROLES]  # ROLES order; the CAV first
         self.controlled_vehicles = [cav]
         self.vehicles_by_role = dict(zip(ROLES, road.vehicles))
 

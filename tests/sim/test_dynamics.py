@@ -55,7 +55,7 @@ PATTERNS = ["random", "held_0", "held_2", "held_6", "held_8", "alternating_lock"
 @pytest.mark.parametrize("pattern", PATTERNS)
 def test_no_step_changes_any_velocity_by_more_than_mu_g_dt(speed, pattern):
     # the HDVs away (lane change never starts) so that the CAV drives the full 5 s
-    env = CrashImminentEnv(config={"family": "side_left", "speed": speed, "lane_change_start_s": 100.0})
+    env = CrashImminentEnv(config={"family": "side_left", "speed": speed, "side_left": {"lane_change_start_s": 100.0}})
     limit = env.scenario.friction_coefficient * G_MPS2 * DT_S
     rng = np.random.default_rng(speed)
     for seed in range(3):
@@ -77,7 +77,7 @@ def test_hdv_behaviours_stay_inside_the_friction_circle(family):
 
 def test_a_wet_road_lowers_the_limit():
     wet = CrashImminentEnv(
-        config={"family": "side_left", "speed": 25, "lane_change_start_s": 100.0, "friction_coefficient": 0.6}
+        config={"family": "side_left", "speed": 25, "side_left": {"lane_change_start_s": 100.0}, "friction_coefficient": 0.6}
     )
     changes = _velocity_changes(wet, lambda t: 0, seed=0)  # brake and full left lock
     peak_mps2 = changes.max() / DT_S

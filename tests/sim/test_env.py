@@ -125,7 +125,7 @@ def test_leaving_the_road_is_a_road_edge_crash():
 
 
 def test_success_when_the_hdvs_are_out_of_the_way():
-    env = CrashImminentEnv(config={"family": "side_left", "lane_change_start_s": 100.0, "speed_noise": 0.0})
+    env = CrashImminentEnv(config={"family": "side_left", "side_left": {"lane_change_start_s": 100.0}, "speed_noise": 0.0})
     obs, info = run(env, lambda t: KEEP, seed=0)
     assert info["success"] and info["collision"] is None
     assert info["time_s"] == pytest.approx(5.0)

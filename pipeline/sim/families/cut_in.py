@@ -1,0 +1,50 @@
+"""`cut_in`: the at-fault HDV, from either adjacent lane, cuts in ahead of the CAV and brakes
+hard: the rear-end threat, squeezed by the tailgating follower behind."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+from pipeline.sim.checks import non_negative
+from pipeline.sim.families import register_family
+from pipeline.sim.families.base import Scene
+from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_change
+
+if TYPE_CHECKING:
+    from highway_env.vehicle.kinematics import Vehicle
+
+SIDE_LANES = (0, 2)  # the at-fault HDV's lane is drawn from these per episode
+
+
+@dataclass
+class CutInParams(LaneChangeParams):
+    """The cut-in: where the at-fault HDV starts and how it brakes once in the CAV's lane."""
+
+    FAMILY: ClassVar[str] = "cut_in"
+
+    at_fault_ahead_m: float = 10.0  # [m] at-fault HDV ahead of the CAV, adjacent lane
+    brake_mps2: float = 6.0  # [m/s^2] its braking once in the CAV's lane
+    brake_after_s: float = 0.8  # [s] braking starts this long after the lane change starts
+    speed_drop_mps: float = 8.0  # [m/s] it brakes until it has shed this much speed
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("at_fault_ahead_m", "brake_mps2", "brake_after_s", "speed_drop_mps"):
+            non_negative(self.key(name), getattr(self, name))
+
+
+def build(params: CutInParams, scene: Scene) -> dict[str, Vehicle]:
+    lane = int(scene.rng.choice(list(SIDE_LANES)))
+    return place_lane_change(
+        params,
+        scene,
+        lane=lane,
+        ahead_m=params.at_fault_ahead_m,
+        brake_mps2=params.brake_mps2,
+        brake_after_s=params.brake_after_s,
+        speed_drop_mps=params.speed_drop_mps,
+    )
+
+
+register_family(CutInParams, build)

@@ -1,0 +1,68 @@
+"""What the lane-change families share: an at-fault HDV in an adjacent lane, stuck behind a
+slower lead, changes lane into the CAV without checking it (a cosine lateral profile, see
+`pipeline.sim.vehicles.AtFaultVehicle`). `side` and `cut_in` differ in where it starts and what
+it does once in the CAV's lane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pipeline.sim.checks import at_least, finite, non_negative, positive
+from pipeline.sim.families.base import FamilyParams, Scene
+
+if TYPE_CHECKING:
+    from highway_env.vehicle.kinematics import Vehicle
+
+
+@dataclass
+class LaneChangeParams(FamilyParams):
+    """The at-fault HDV's scripted lane change and the lead it overtakes (centre to centre)."""
+
+    lead_ahead_m: float = 15.0  # [m] slower lead HDV ahead of the at-fault HDV, same lane
+    lead_speed_delta_mps: float = -2.0  # [m/s] lead's speed relative to `scenario.speed`
+    lane_change_start_s: float = 0.2  # [s] when the at-fault HDV starts steering into the CAV's lane
+    lane_change_duration_s: float = 2.0  # [s] duration of the cosine lateral profile, lane to lane
+
+    def __post_init__(self) -> None:
+        at_least(self.key("lead_ahead_m"), self.lead_ahead_m, 5.0, "one vehicle length (5 m)")
+        finite(self.key("lead_speed_delta_mps"), self.lead_speed_delta_mps)
+        non_negative(self.key("lane_change_start_s"), self.lane_change_start_s)
+        positive(self.key("lane_change_duration_s"), self.lane_change_duration_s)
+
+
+def place_lane_change(
+    params: LaneChangeParams,
+    scene: Scene,
+    *,
+    lane: int,
+    ahead_m: float,
+    brake_mps2: float = 0.0,
+    brake_after_s: float = 0.0,
+    speed_drop_mps: float = 0.0,
+) -> dict[str, Vehicle]:
+    """The at-fault HDV `ahead_m` ahead of the CAV in `lane`, changing into the CAV's lane
+    (then braking at `brake_mps2` from `brake_after_s` after the change starts, until it has
+    shed `speed_drop_mps`), and the lead `params.lead_ahead_m` ahead of it in the same lane."""
+    from pipeline.sim.vehicles import AtFaultVehicle, LeadVehicle  # highway-env: only when a scene is built
+
+    speeds = scene.speeds
+    at_fault = AtFaultVehicle(
+        scene.road,
+        [ahead_m, scene.lane_y_m(lane)],
+        0.0,
+        speeds["at_fault"],
+        params=scene.vehicle_params,
+        target_y_m=scene.lane_y_m(scene.cav_lane),
+        lane_change_start_s=params.lane_change_start_s,
+        lane_change_duration_s=params.lane_change_duration_s,
+        brake_mps2=brake_mps2,
+        brake_after_s=brake_after_s,
+        speed_drop_mps=speed_drop_mps,
+    )
+    lead_speed = max(speeds["lead"] + params.lead_speed_delta_mps, 0.0)
+    lead = LeadVehicle(
+        scene.road, [ahead_m + params.lead_ahead_m, scene.lane_y_m(lane)], 0.0, lead_speed, params=scene.vehicle_params
+    )
+    return {"at_fault": at_fault, "lead": lead}
