@@ -3,7 +3,8 @@
 
     python benchmarks/calibration.py [--seeds 100] [--jobs 2] [--out outputs/calibration.json]
 
-For every family in {side_left, side_right, cut_in} and speed in {15, 20, 25}: the share
+For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
+being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
 of seeds 0..N-1 that crash under keep/keep, and the share for which `find_escape` finds an
 action sequence that, replayed on a fresh reset, reaches the end with no collision.
 Targets: 100% and >= 95%.
@@ -20,11 +21,10 @@ from pathlib import Path
 from joblib import Parallel, delayed
 
 from pipeline.sim import KEEP
+from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
+from pipeline.sim.families import FAMILIES
 from pipeline.sim.search import escape_rate
-
-FAMILIES = ("side_left", "side_right", "cut_in")
-SPEEDS = (15, 20, 25)
 
 
 def keep_crash_rate(family: str, speed: float, seeds) -> float:
@@ -60,10 +60,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("outputs/calibration.json"))
+    parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
     args = parser.parse_args()
 
     rows = Parallel(n_jobs=args.jobs)(
-        delayed(cell)(family, speed, args.seeds) for family, speed in itertools.product(FAMILIES, SPEEDS)
+        delayed(cell)(family, int(speed), args.seeds) for family, speed in itertools.product(args.families, SPEEDS_MPS)
     )
     print("| family | speed (m/s) | seeds | keep/keep crash | escape found (true-sim search) |")
     print("|---|---|---|---|---|")

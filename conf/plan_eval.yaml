@@ -18,7 +18,8 @@ hydra:
         planner=mpc|cem|mpc_paper|oracle|oracle_cem|noop|brake|idm
         predictor=linreg|fcn|lstm   (predictor.source=<run id> to load from a tracking run)
         speed=20 n=30 h=3 episodes=20 seed=0
-        scenario=mixed|side_left|side_right|cut_in
+        scenario=mixed|<family>     the families: "scenario" under Configuration groups below
+        scenario.cut_in.brake_mps2=4   a family's own keys: scenario.<family>.<key>
         planner.cost.T_safe=5 planner.cost.d_s=0.5 planner.cost.lambda=1 planner.cost.circles=3
         record=true                 an animated GIF of the first episode
         -m speed=15,20,25 n=5,10,20,30 h=1,3,5,7,10   the paper's grid as a sweep

@@ -16,8 +16,9 @@ hydra:
       Main keys (key=value on the command line):
         episodes=50                 warm-up episodes (the authors' 50)
         seed=0                      the one seed every generator derives from
-        warmup.speeds=[15,20,25]    nominal speeds the episodes cycle through [m/s]
-        warmup.families=[side_left,side_right,cut_in]
+        warmup.speeds=[15,20,25]    nominal speeds the episodes cycle through [m/s] (default)
+        warmup.families=[side_left,cut_in]   families they cycle through (default: every
+                                    registered family, pipeline/sim/families)
         paths.data_dir=... paths.output_dir=...   move every read and write
         tracking.enabled=false      run without MLflow
 

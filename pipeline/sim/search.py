@@ -3,12 +3,11 @@
 `copy.deepcopy` of the environment is cheap (~0.3 ms) and carries the RNG, so a rollout on
 a copy is exactly what the real episode would do with the same actions. This gives:
 
-- `rollout_true`: cost and crash flags of a batch of action sequences from the current
-  state, the dynamics used by the oracle planner;
-- `find_escape`: a beam search over piecewise-constant action sequences that proves a
-  seed solvable (the calibration of the scenarios).
-
-The oracle planner (`pipeline.planning`) reuses `state_cost` and rolls copies the same way.
+- `state_cost`: the TTC cost of the env's current state, which the oracle planner
+  (`pipeline.planning`) sums along its rollouts on copies of the env;
+- `find_escape` (`beam_search` with widening beams): a search over piecewise-constant action
+  sequences that proves a seed solvable, `replay` to check a found sequence, and
+  `escape_rate` over seeds (the calibration of the scenarios, `benchmarks/calibration.py`).
 """
 
 from __future__ import annotations

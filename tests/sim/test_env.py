@@ -44,6 +44,11 @@ def test_same_seed_same_episode_and_different_seed_differs():
         ({"duration": 0}, "duration"),
         ({"throttle_level": 1.5}, "throttle_level"),
         ({"reaction_delay_s": -0.1}, "reaction_delay_s"),
+        ({"cut_in": {"brake_mps2": -1}}, r"scenario\.cut_in\.brake_mps2"),
+        ({"side_left": {"lead_ahead_m": 2}}, r"scenario\.side_left\.lead_ahead_m"),
+        ({"cut_in": {"brake": 1}}, r"cut_in\.brake\b"),
+        ({"cut_in_brake_mps2": 4}, r"cut_in_brake_mps2 is a family parameter now: set cut_in\.brake_mps2"),
+        ({"lane_change_start_s": 1}, r"side_left\.lane_change_start_s, side_right\.lane_change_start_s, cut_in\."),
     ],
 )
 def test_bad_config_names_the_key(config, key):
@@ -78,12 +83,6 @@ def test_side_right_and_cut_in_sides():
     assert sides == {0.0, 2 * w}
 
 
-def test_mixed_draws_every_family():
-    env = CrashImminentEnv(config={"family": "mixed"})
-    families = {env.reset(seed=s)[1]["family"] for s in range(30)}
-    assert families == {"side_left", "side_right", "cut_in"}
-
-
 def test_observation_is_finite_differences():
     env = CrashImminentEnv(config={"family": "cut_in"})
     obs0, _ = env.reset(seed=0)
@@ -106,15 +105,6 @@ def test_brake_slows_gas_speeds_up_steering_moves_laterally():
     keep, brake, gas = final(4), final(1), final(7)
     assert brake[2] < keep[2] < gas[2]
     assert final(3, steps=6)[1] < keep[1] < final(5, steps=6)[1]  # left is -y, right is +y
-
-
-def test_keep_policy_crashes_on_a_fast_subset_of_seeds():
-    for family in ("side_left", "side_right", "cut_in"):
-        for speed in (15, 20, 25):
-            env = CrashImminentEnv(config={"family": family, "speed": speed})
-            for seed in range(5):
-                _, info = run(env, lambda t: KEEP, seed)
-                assert info["crashed"] and not info["success"], (family, speed, seed)
 
 
 def test_leaving_the_road_is_a_road_edge_crash():

@@ -1,11 +1,13 @@
 import pytest
 
 from pipeline.sim import KEEP
+from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
+from pipeline.sim.families import FAMILIES, MIXED
 from pipeline.sim.search import escape_rate, find_escape, replay
 
 
-@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
+@pytest.mark.parametrize("family", list(FAMILIES))
 def test_search_finds_an_escape_that_replays(family):
     env = CrashImminentEnv(config={"family": family, "speed": 20})
     env.reset(seed=4)
@@ -29,8 +31,8 @@ def test_copies_are_deterministic():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in", "mixed"])
-@pytest.mark.parametrize("speed", [15, 20, 25])
+@pytest.mark.parametrize("family", [*FAMILIES, MIXED])
+@pytest.mark.parametrize("speed", SPEEDS_MPS)
 def test_keep_policy_crashes_on_100_seeds(family, speed):
     env = CrashImminentEnv(config={"family": family, "speed": speed})
     for seed in range(100):
@@ -43,8 +45,8 @@ def test_keep_policy_crashes_on_100_seeds(family, speed):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("family", ["side_left", "side_right", "cut_in"])
-@pytest.mark.parametrize("speed", [15, 20, 25])
+@pytest.mark.parametrize("family", list(FAMILIES))
+@pytest.mark.parametrize("speed", SPEEDS_MPS)
 def test_escape_found_for_95_percent_of_100_seeds(family, speed):
     rate, failed = escape_rate(family, speed, range(100))
     assert rate >= 0.95, failed

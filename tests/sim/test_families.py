@@ -1,0 +1,150 @@
+"""The contract of a scenario family, checked for every registered one (a new family is
+tested by being registered): its config file, its parameters, its scene, crash-imminence
+under keep/keep, determinism per seed, the env checker; and `mixed` over the registry."""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+import yaml
+from gymnasium.utils.env_checker import check_env
+
+import pipeline  # noqa: F401
+from pipeline.sim import ENV_ID, KEEP, OBS_FEATURES, ROLES, ConfigError, CrashImminentEnv
+from pipeline.sim.config import SPEEDS_MPS, ScenarioConfig
+from pipeline.sim.families import FAMILIES, MIXED, FamilyParams
+from pipeline.config import WarmupConfig, check_overrides, validate
+
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+NAMES = list(FAMILIES)
+
+
+def run(env, action, seed):
+    obs, info = env.reset(seed=seed)
+    observations = [obs]
+    while True:
+        obs, _, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        if terminated or truncated:
+            return np.array(observations), info
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_has_a_config_file_selecting_it(name, tiny):
+    path = CONF_DIR / "scenario" / f"{name}.yaml"
+    assert path.exists(), f"scenario={name} needs {path}"
+    assert yaml.safe_load(path.read_text())["family"] == name
+    app = validate(tiny("plan_eval", f"scenario={name}", "speed=25"))
+    assert app.scenario.family == name and app.scenario.speed == 25
+    assert isinstance(app.scenario.family_params(name), FAMILIES[name].params)
+
+
+def test_every_scenario_config_file_is_a_family_or_mixed():
+    files = {p.stem for p in (CONF_DIR / "scenario").glob("*.yaml")}
+    assert files == {*FAMILIES, MIXED}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_parameters_are_a_validated_dataclass_named_after_it(name):
+    params = FAMILIES[name].params
+    assert issubclass(params, FamilyParams) and params.FAMILY == name
+    defaults = params()
+    assert name in ScenarioConfig.keys() and getattr(ScenarioConfig(), name) == defaults
+    for f in dataclasses.fields(params):
+        if isinstance(getattr(defaults, f.name), bool):
+            continue
+        with pytest.raises(ConfigError, match=rf"scenario\.{name}\.{f.name}\b"):
+            params(**{f.name: math.nan})
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_its_keys_are_set_under_its_name(name):
+    field = dataclasses.fields(FAMILIES[name].params)[0]
+    value = getattr(FAMILIES[name].params(), field.name) + 1.0
+    env = CrashImminentEnv(config={"family": name, name: {field.name: value}})
+    assert getattr(env.scenario.family_params(name), field.name) == value
+    env.reset(seed=0, options={"config": {"speed": 15}})  # a later update keeps it
+    assert getattr(env.scenario.family_params(name), field.name) == value
+    with pytest.raises(ConfigError, match=rf"{name}\.no_such_key"):
+        CrashImminentEnv(config={name: {"no_such_key": 1}})
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_scene_and_checker(name):
+    env = gymnasium.make(ENV_ID, config={"family": name})
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (len(ROLES), len(OBS_FEATURES)) and np.isfinite(obs).all()
+    assert info["family"] == name and info["roles"] == ROLES
+    w = env.unwrapped.scenario.lane_width_m
+    assert obs[0, 0:2] == pytest.approx([0.0, w])  # the CAV, middle lane
+    assert obs[3, 1] == pytest.approx(w) and obs[3, 0] < obs[0, 0]  # the follower behind it
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_same_seed_same_episode_different_seed_differs(name):
+    env = CrashImminentEnv(config={"family": name})
+    actions = np.random.default_rng(5).integers(9, size=100)
+    episodes = []
+    for seed in (3, 3, 4):
+        obs, info = env.reset(seed=seed)
+        frames = [obs]
+        for a in actions:
+            obs, _, terminated, truncated, info = env.step(int(a))
+            frames.append(obs)
+            if terminated or truncated:
+                break
+        episodes.append((np.array(frames), info))
+    (a, info_a), (b, info_b), (c, _) = episodes
+    np.testing.assert_array_equal(a, b)
+    assert info_a == info_b
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize("speed", SPEEDS_MPS)
+@pytest.mark.parametrize("name", NAMES)
+def test_keep_keep_crashes_on_a_fast_subset_of_seeds(name, speed):
+    env = CrashImminentEnv(config={"family": name, "speed": speed})
+    for seed in range(5):
+        _, info = run(env, KEEP, seed)
+        assert info["crashed"] and not info["success"], (name, speed, seed)
+
+
+def test_mixed_draws_every_registered_family():
+    env = CrashImminentEnv(config={"family": MIXED})
+    drawn = {env.reset(seed=s)[1]["family"] for s in range(10 * len(FAMILIES))}
+    assert drawn == set(FAMILIES)
+
+
+def test_warmup_defaults_cycle_through_every_family():
+    assert WarmupConfig().families == NAMES
+    assert tuple(WarmupConfig().speeds) == SPEEDS_MPS
+
+
+def test_family_keys_on_the_command_line_are_typed_and_checked(tiny):
+    app = validate(tiny("plan_eval", "scenario=mixed", "scenario.cut_in.brake_mps2=4"))
+    assert app.scenario.cut_in.brake_mps2 == 4.0 and app.scenario.side_left == FAMILIES["side_left"].params()
+    with pytest.raises(Exception, match=r"scenario\.cut_in\.brake_mps2"):
+        tiny("plan_eval", "scenario.cut_in.brake_mps2=hard")
+    with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a non-negative"):
+        validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=-1"))
+
+
+@pytest.mark.parametrize(
+    "override, new",
+    [
+        ("scenario.cut_in_brake_mps2=4", r"scenario\.cut_in\.brake_mps2\b"),
+        ("+scenario.cut_in_ahead_m=8", r"scenario\.cut_in\.at_fault_ahead_m\b"),
+        ("scenario.blind_spot_sync=false", r"scenario\.side_left\.blind_spot_sync, scenario\.side_right\.blind_spot_sync$"),
+    ],
+)
+def test_old_flat_family_keys_name_the_new_key(tiny, override, new):
+    message = r"is a family parameter now: set .*" + new
+    with pytest.raises(ConfigError, match=message.replace("$", r" \(see README")):
+        check_overrides([override])  # what every stage's entry point runs first
+    if override.startswith("+"):  # reaches the schema check, which says the same
+        with pytest.raises(ConfigError, match=message.replace("$", r" \(see README")):
+            validate(tiny("plan_eval", override))
