@@ -25,7 +25,9 @@ FAMILIES: dict[str, Family] = {}
 
 
 def register_family(params: type[FamilyParams], build: Builder) -> Family:
-    """Register `params.FAMILY` with its parameter dataclass and builder."""
+    """Register `params.FAMILY` with its parameter dataclass and builder. Called by the family
+    modules imported below: `ScenarioConfig` gets its family fields when `pipeline.sim.config`
+    is first imported, so a family registered later has no config node."""
     name = params.FAMILY
     if not name.isidentifier() or name == MIXED:
         raise ValueError(f"a family name must be an identifier other than {MIXED!r}, got {name!r}")
