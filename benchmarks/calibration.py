@@ -24,7 +24,7 @@ from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES
-from pipeline.sim.search import escape_rate
+from pipeline.planning.search import escape_rate
 
 
 def keep_crash_rate(family: str, speed: float, seeds) -> float:

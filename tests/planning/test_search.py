@@ -4,7 +4,7 @@ from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES, MIXED
-from pipeline.sim.search import escape_rate, find_escape, replay
+from pipeline.planning.search import escape_rate, find_escape, replay
 
 
 @pytest.mark.parametrize("family", list(FAMILIES))
