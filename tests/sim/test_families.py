@@ -4,6 +4,9 @@ under keep/keep, determinism per seed, the env checker; and `mixed` over the reg
 
 import dataclasses
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium
@@ -148,3 +151,58 @@ def test_old_flat_family_keys_name_the_new_key(tiny, override, new):
     if override.startswith("+"):  # reaches the schema check, which says the same
         with pytest.raises(ConfigError, match=message.replace("$", r" \(see README")):
             validate(tiny("plan_eval", override))
+
+
+DRIFT = '''
+from dataclasses import dataclass
+from typing import ClassVar
+
+from pipeline.sim.families import register_family
+from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_change
+
+
+@dataclass
+class DriftParams(LaneChangeParams):
+    FAMILY: ClassVar[str] = "drift"
+    lane_change_duration_s: float = 4.0
+
+
+register_family(DriftParams, lambda params, scene: place_lane_change(params, scene, lane=0, ahead_m=0.0))
+'''
+
+CHECK = '''
+import sys
+import drift  # registered before the config schema is built, as the registry's import would be
+from hydra import compose, initialize_config_dir
+from pipeline.config import WarmupConfig, validate
+from pipeline.sim.env import CrashImminentEnv
+
+conf, extra = sys.argv[1:]
+with initialize_config_dir(config_dir=conf, version_base="1.3"):
+    cfg = compose("plan_eval", [f"hydra.searchpath=[file://{extra}]", "scenario=drift",
+                                "scenario.drift.lane_change_duration_s=3", "paths.run_dir=/tmp/unused"])
+app = validate(cfg)
+assert app.scenario.family == "drift" and app.scenario.drift.lane_change_duration_s == 3.0
+assert WarmupConfig().families[-1] == "drift"
+_, info = CrashImminentEnv(config={"family": "drift"}).reset(seed=0)
+assert info["family"] == "drift"
+env = CrashImminentEnv(config={"family": "mixed"})
+assert "drift" in {env.reset(seed=s)[1]["family"] for s in range(40)}
+print("ok")
+'''
+
+
+def test_a_new_family_is_a_module_and_a_yaml_file(tmp_path):
+    """README "Extending": a module that registers a family plus conf/scenario/<name>.yaml (here
+    in an extra config folder on Hydra's search path) give `scenario=<name>`, its typed keys,
+    `mixed` draws and warm-up defaults. In a fresh process: families register at import."""
+    (tmp_path / "drift.py").write_text(DRIFT)
+    (tmp_path / "extra" / "scenario").mkdir(parents=True)
+    (tmp_path / "extra" / "scenario" / "drift.yaml").write_text("family: drift\nspeed: ${speed}\n")
+    repo = CONF_DIR.parent
+    proc = subprocess.run(
+        [sys.executable, "-c", CHECK, str(CONF_DIR), str(tmp_path / "extra")],
+        cwd=repo, env={**os.environ, "PYTHONPATH": f"{tmp_path}:{repo}"},
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
