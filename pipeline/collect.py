@@ -79,7 +79,9 @@ def run_episodes(
         obs, info = env.reset(seed=int(seed), options={"config": {"speed": speed, "family": family}})
         policy.reset(env, obs)
         if recorder is not None:
-            recorder.start(obs, seed=int(seed), family=info["family"], speed=speed)
+            recorder.start(
+                obs, seed=int(seed), family=info["family"], speed=speed, scenario_params=info["scenario_params"]
+            )
         while True:
             action = policy.act(env, obs)
             obs, _, terminated, truncated, info = env.step(action)

@@ -17,9 +17,11 @@ Schema (`SCHEMA`, checked on every write and read):
 | action | int16 | the CAV's discrete action taken at this step; -1 for HDVs and the last step |
 | throttle, steering, brake | float64 | the CAV's commands resulting from `action` (applied from this step to the next); 0 for HDVs |
 | collision | string | on an episode's last step: what the CAV hit, "" if nothing |
+| scenario_params | string | JSON of the episode's `info["scenario_params"]` (what it drew: family, speeds, every behaviour parameter), same on every row of the episode |
 
 R_CAV (X_t, A_t, X_t+1) and R_HDV (X_t, X_t+1) windows are built from consecutive steps of
-one (episode, vehicle_id) by `pipeline.data.windows`. The parquet metadata records the
+one (episode, vehicle_id) by `pipeline.data.windows`; `episode_params` reads back what each
+episode drew. The parquet metadata records the
 config that made the file (`pipeline.config`, JSON) and the schema version.
 
 Writes are atomic (`pipeline.io.publish`: temporary file in the same folder, then one rename):
@@ -41,7 +43,7 @@ import numpy as np
 
 from pipeline.io import publish
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"  # 2: scenario_params
 
 SCHEMA = pa.schema(
     [
@@ -63,6 +65,7 @@ SCHEMA = pa.schema(
         ("steering", pa.float64()),
         ("brake", pa.float64()),
         ("collision", pa.string()),
+        ("scenario_params", pa.string()),
     ]
 )
 COLUMNS = tuple(SCHEMA.names)
@@ -181,6 +184,12 @@ def buffer_config(path: Path | str) -> dict:
     """The config recorded in a buffer file's metadata."""
     meta = pq.read_schema(path).metadata or {}
     return json.loads(meta.get(b"pipeline.config", b"{}"))
+
+
+def episode_params(df: pd.DataFrame) -> dict[int, dict]:
+    """episode -> its `scenario_params` (the dict `info["scenario_params"]` held at reset)."""
+    firsts = df.drop_duplicates("episode")
+    return {int(e): json.loads(p) for e, p in zip(firsts["episode"], firsts["scenario_params"])}
 
 
 def read_buffers(paths, *, made_by: str = "warmup_collect") -> pd.DataFrame:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 
@@ -19,11 +21,14 @@ class EpisodeRecorder:
         self._frames: list[pd.DataFrame] = []
         self._episode = -1
 
-    def start(self, obs: np.ndarray, *, seed: int, family: str, speed: float) -> None:
+    def start(
+        self, obs: np.ndarray, *, seed: int, family: str, speed: float, scenario_params: dict | None = None
+    ) -> None:
+        """`scenario_params`: the reset's `info["scenario_params"]` (stored as JSON per row)."""
         self._episode += 1
         self._obs = [np.asarray(obs, dtype=np.float64).copy()]
         self._actions: list[int] = []
-        self._meta = (seed, family, float(speed))
+        self._meta = (seed, family, float(speed), json.dumps(scenario_params or {}, sort_keys=True))
 
     def step(self, action: int, next_obs: np.ndarray) -> None:
         self._actions.append(int(action))
@@ -32,7 +37,7 @@ class EpisodeRecorder:
     def end(self, collision: str | None) -> None:
         obs = np.stack(self._obs)  # (T+1, V, 9)
         n_steps, n_vehicles, _ = obs.shape
-        seed, family, speed = self._meta
+        seed, family, speed, params = self._meta
         states = obs[:, :, :6]
         controls = np.zeros((n_steps, n_vehicles, 3))
         controls[:-1, 0] = obs[1:, 0, 6:9]  # commands resulting from the action at t
@@ -57,6 +62,7 @@ class EpisodeRecorder:
         for k, name in enumerate(("throttle", "steering", "brake")):
             data[name] = flat(controls[..., k])
         data["collision"] = flat(collisions)
+        data["scenario_params"] = np.full(n_steps * n_vehicles, params, dtype=object)
         self._frames.append(pd.DataFrame(data))
 
     def frame(self) -> pd.DataFrame:

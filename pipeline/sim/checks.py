@@ -34,3 +34,31 @@ def fraction(name: str, value: float) -> None:
 def at_least(name: str, value: float, low: float, why: str) -> None:
     if not (_number(value) and value >= low):
         raise ConfigError(f"{name} must be at least {why}, got {value!r}")
+
+
+def is_range(value) -> bool:
+    """A `[low, high]` range (a list or tuple), as opposed to a fixed value."""
+    return isinstance(value, (list, tuple))
+
+
+def ranged(check, name: str, value, *args) -> None:
+    """Check a value that may be fixed or a range `[low, high]` drawn per episode: each end
+    passes `check(name, end, *args)` and `low <= high`; the error names the key."""
+    if not is_range(value):
+        check(name, value, *args)
+        return
+    if len(value) != 2:
+        raise ConfigError(f"{name} must be a number or a range [low, high], got {list(value)!r}")
+    low, high = value
+    check(name, low, *args)
+    check(name, high, *args)
+    if low > high:
+        raise ConfigError(f"{name} must be a range [low, high] with low <= high, got {list(value)!r}")
+
+
+def draw(value, rng) -> float:
+    """One episode's value of a fixed value or a range `[low, high]`: always exactly one
+    `rng.uniform` call (a fixed value v is `uniform(v, v) == v`), so fixing a parameter to the
+    value an episode drew replays that episode, every later draw included."""
+    low, high = value if is_range(value) else (value, value)
+    return float(rng.uniform(low, high))

@@ -20,9 +20,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 from pipeline.errors import ConfigError
-from pipeline.sim.checks import at_least, fraction, non_negative, positive
+from pipeline.sim.checks import at_least, draw, fraction, non_negative, positive, ranged
 from pipeline.sim.dynamics import DRY_ASPHALT_MU, VehicleParams
 from pipeline.sim.families import FAMILIES, MIXED, family_choices
+from pipeline.sim.families.base import Ranged, between
 
 SPEEDS_MPS = (15.0, 20.0, 25.0)
 """The paper's nominal traffic speeds [m/s]: warm-up cycles through them, benchmarks report each."""
@@ -54,6 +55,10 @@ def moved_key_message(key: str, prefix: str = "") -> str | None:
     return f"{prefix}{key} is a family parameter now: set {where} (see README, Scenario)"
 
 
+FOLLOWER_KEYS = ("follower_behind_m", "reaction_delay_s", "follower_time_headway_s", "follower_min_gap_m")
+"""The shared keys that may be ranges (drawn per episode), like every family parameter."""
+
+
 def _field_names(cls) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls))
 
@@ -73,10 +78,11 @@ class CommonScenarioConfig:
     lane_width_m: float = 4.0  # [m] width of each of the 3 lanes
 
     # --- the follower HDV, every family: a tailgating IDM driver reacting late ---
-    follower_behind_m: float = 9.0  # [m] follower HDV behind the CAV (centre to centre), CAV's lane
-    reaction_delay_s: float = 0.8  # [s] delay between what it sees and how it reacts
-    follower_time_headway_s: float = 0.6  # [s] IDM desired time headway
-    follower_min_gap_m: float = 2.0  # [m] IDM jam distance (bumper to bumper)
+    # (fixed values or ranges [low, high] drawn per episode, like a family's parameters)
+    follower_behind_m: Ranged = between(8.0, 10.0)  # [m] follower HDV behind the CAV (centre to centre), CAV's lane
+    reaction_delay_s: Ranged = between(0.6, 1.0)  # [s] delay between what it sees and how it reacts
+    follower_time_headway_s: Ranged = between(0.5, 0.8)  # [s] IDM desired time headway
+    follower_min_gap_m: Ranged = 2.0  # [m] IDM jam distance (bumper to bumper)
 
     # --- the CAV's control transfer logic (paper: gas/brake exclusive, wheel +-0.1 per step) ---
     throttle_level: float = 0.6  # [0-1] pedal position applied by a `gas` action
@@ -112,19 +118,20 @@ class CommonScenarioConfig:
             "steering_rate_radps",
             "brake_build_up_s",
             "throttle_build_up_s",
-            "follower_time_headway_s",
             "scaling",
             "screen_width",
             "screen_height",
         ):
             positive(name, getattr(self, name))
-        for name in ("speed_noise", "reaction_delay_s", "follower_min_gap_m"):
-            non_negative(name, getattr(self, name))
+        non_negative("speed_noise", self.speed_noise)
+        ranged(positive, "follower_time_headway_s", self.follower_time_headway_s)
+        for name in ("reaction_delay_s", "follower_min_gap_m"):
+            ranged(non_negative, name, getattr(self, name))
         fraction("throttle_level", self.throttle_level)
         fraction("brake_level", self.brake_level)
         if self.steering_step > 1:
             raise ConfigError(f"steering_step must be at most 1 (the wheel range is [-1, 1]), got {self.steering_step}")
-        at_least("follower_behind_m", self.follower_behind_m, 5.0, "one vehicle length (5 m)")
+        ranged(at_least, "follower_behind_m", self.follower_behind_m, 5.0, "one vehicle length (5 m)")
         for name, family in FAMILIES.items():
             if not isinstance(getattr(self, name, None), family.params):
                 raise ConfigError(f"{name} must be a {family.params.__name__}, got {getattr(self, name, None)!r}")
@@ -140,6 +147,10 @@ class CommonScenarioConfig:
             throttle_build_up_s=self.throttle_build_up_s,
             brake_build_up_s=self.brake_build_up_s,
         )
+
+    def drawn_follower(self, rng) -> dict[str, float]:
+        """This episode's follower keys (`FOLLOWER_KEYS`): one `rng.uniform` each, in order."""
+        return {name: draw(getattr(self, name), rng) for name in FOLLOWER_KEYS}
 
     def family_params(self, family: str):
         """The parameter dataclass of a registered `family` (not `mixed`)."""

@@ -73,7 +73,8 @@ class CrashImminentEnv(AbstractEnv):
     keys under its name, `{"cut_in": {"brake_mps2": 4.0}}`). Reward is
     -1 on the step the CAV crashes and 0 otherwise; `info` carries `crashed`, `collision`
     (None or one of 'at_fault', 'lead', 'follower', 'road_edge'), `family`, `success`
-    (only meaningful at the end of an episode) and `roles`.
+    (only meaningful at the end of an episode) and `roles`; at reset also `scenario_params`,
+    a flat dict of everything the episode drew (family, speeds, each behaviour parameter).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": SIMULATION_HZ}
@@ -113,11 +114,14 @@ class CrashImminentEnv(AbstractEnv):
         self.action_space = self.action_type.space()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """highway-env's reset; `info["scenario_params"]` holds what the episode drew (flat)."""
         if options:
             unknown = set(options) - {"config"}
             if unknown:
                 raise ConfigError(f"unknown reset option(s) {sorted(unknown)}; only 'config' is accepted")
-        return super().reset(seed=seed, options=options)
+        obs, info = super().reset(seed=seed, options=options)
+        info["scenario_params"] = dict(self.scenario_params)
+        return obs, info
 
     # --- scene ---------------------------------------------------------------------------
     def _reset(self) -> None:
@@ -158,30 +162,41 @@ class CrashImminentEnv(AbstractEnv):
         return road
 
     def _create_vehicles(self, rng: np.random.Generator) -> None:
-        """The CAV, the family's HDVs (`FAMILY_ROLES`, placed by its builder) and the follower;
-        the speed noise is drawn first, then whatever the family draws."""
+        """The CAV, the family's HDVs (`FAMILY_ROLES`, placed by its builder) and the follower.
+        Draw order: the speed noise, the family's parameters (field order), the follower's
+        keys, then whatever the builder draws. Everything drawn is in `self.scenario_params`."""
         sc = self.scenario
         road = self.road
         w = sc.lane_width_m
         params = sc.vehicle_params()
         noise = rng.normal(0.0, sc.speed_noise, size=len(ROLES)) if sc.speed_noise > 0 else np.zeros(len(ROLES))
         speeds = dict(zip(ROLES, sc.speed + noise))
+        family_params = sc.family_params(self.family).drawn(rng)
+        follower_params = sc.drawn_follower(rng)
 
         cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"], params=params)
         scene = Scene(road=road, scenario=sc, speeds=speeds, rng=rng, vehicle_params=params, cav_lane=CAV_LANE)
-        placed = FAMILIES[self.family].build(sc.family_params(self.family), scene)
+        placed = FAMILIES[self.family].build(family_params, scene)
         if tuple(placed) != FAMILY_ROLES:
             raise RuntimeError(f"family {self.family!r} placed roles {tuple(placed)}, expected {FAMILY_ROLES}")
         follower = FollowerVehicle(
             road,
-            [-sc.follower_behind_m, CAV_LANE * w],
+            [-follower_params["follower_behind_m"], CAV_LANE * w],
             0.0,
             speeds["follower"],
             params=params,
-            delay_steps=int(round(sc.reaction_delay_s * SIMULATION_HZ)),
-            time_headway_s=sc.follower_time_headway_s,
-            min_gap_m=sc.follower_min_gap_m,
+            delay_steps=int(round(follower_params["reaction_delay_s"] * SIMULATION_HZ)),
+            time_headway_s=follower_params["follower_time_headway_s"],
+            min_gap_m=follower_params["follower_min_gap_m"],
         )
+        self.scenario_params = {
+            "family": self.family,
+            "speed": float(sc.speed),
+            **{f"speed_mps.{role}": float(v) for role, v in speeds.items()},
+            **family_params.flat(),
+            **follower_params,
+            **scene.drawn,
+        }
         by_role = {"cav": cav, **placed, "follower": follower}
         road.vehicles = [by_role[role] for role in ROLES]  # ROLES order; the CAV first
         self.controlled_vehicles = [cav]

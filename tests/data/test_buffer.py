@@ -5,9 +5,18 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline.collect import RandomPolicy, run_episodes
-from pipeline.data.buffer import COLUMNS, BufferFileError, buffer_config, read_buffer, read_buffers, write_buffer
+from pipeline.data.buffer import (
+    COLUMNS,
+    BufferFileError,
+    buffer_config,
+    episode_params,
+    read_buffer,
+    read_buffers,
+    write_buffer,
+)
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.sim.config import ScenarioConfig
+from pipeline.sim.env import CrashImminentEnv
 
 
 @pytest.fixture(scope="module")
@@ -15,6 +24,16 @@ def frame():
     rec = EpisodeRecorder()
     run_episodes(ScenarioConfig(), RandomPolicy(np.random.default_rng(0)), [1, 2, 3], recorder=rec, progress=False)
     return rec.frame()
+
+
+def test_each_episode_records_what_it_drew(frame, tmp_path):
+    """The buffer explains every episode: its `info["scenario_params"]` at reset, read back."""
+    path = write_buffer(frame, tmp_path / "b.parquet")
+    params = episode_params(read_buffer(path))
+    env = CrashImminentEnv(config=ScenarioConfig().to_dict())
+    for episode, seed in enumerate([1, 2, 3]):
+        assert params[episode] == env.reset(seed=seed)[1]["scenario_params"]
+    assert len({p["follower_behind_m"] for p in params.values()}) == 3
 
 
 def test_recorded_rows_follow_the_schema(frame):

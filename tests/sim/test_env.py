@@ -63,7 +63,8 @@ def test_reset_options_config_is_validated():
 
 
 def test_initial_layout_matches_the_paper_figure():
-    env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "speed": 20})
+    paper = {"lead_speed_delta_mps": -2.0, "at_fault_ahead_m": 1.0}  # fixed, not the default ranges
+    env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "speed": 20, "side_left": paper})
     obs, info = env.reset(seed=0)
     cav, at_fault, lead, follower = obs
     w = env.scenario.lane_width_m

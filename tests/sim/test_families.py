@@ -66,13 +66,76 @@ def test_parameters_are_a_validated_dataclass_named_after_it(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_its_keys_are_set_under_its_name(name):
     field = dataclasses.fields(FAMILIES[name].params)[0]
-    value = getattr(FAMILIES[name].params(), field.name) + 1.0
+    default = getattr(FAMILIES[name].params(), field.name)
+    value = (max(default) if isinstance(default, list) else default) + 1.0
     env = CrashImminentEnv(config={"family": name, name: {field.name: value}})
     assert getattr(env.scenario.family_params(name), field.name) == value
     env.reset(seed=0, options={"config": {"speed": 15}})  # a later update keeps it
     assert getattr(env.scenario.family_params(name), field.name) == value
     with pytest.raises(ConfigError, match=rf"{name}\.no_such_key"):
         CrashImminentEnv(config={name: {"no_such_key": 1}})
+
+
+def number_fields(name):
+    defaults = FAMILIES[name].params()
+    return [f.name for f in dataclasses.fields(defaults) if not isinstance(getattr(defaults, f.name), bool)]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_number_parameter_is_a_value_or_a_valid_range(name):
+    params = FAMILIES[name].params
+    for key in number_fields(name):
+        default = getattr(params(), key)
+        low = min(default) if isinstance(default, list) else default
+        params(**{key: [low, low + 1.0]})  # a range
+        params(**{key: low})  # a fixed value
+        with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be a range \[low, high\] with low <= high"):
+            params(**{key: [low + 1.0, low]})
+        with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be a number or a range"):
+            params(**{key: [low, low, low]})
+    for key in ("lane_change_start_s", "brake_mps2", "at_fault_ahead_m"):
+        if key in number_fields(name):
+            with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be .*non-negative"):
+                params(**{key: [-1.0, 1.0]})
+
+
+def test_shared_follower_keys_take_ranges_too():
+    assert ScenarioConfig.from_dict({"reaction_delay_s": [0.2, 0.4]}).reaction_delay_s == [0.2, 0.4]
+    with pytest.raises(ConfigError, match=r"^reaction_delay_s must be a range \[low, high\] with low <= high"):
+        ScenarioConfig.from_dict({"reaction_delay_s": [0.4, 0.2]})
+    with pytest.raises(ConfigError, match=r"^reaction_delay_s must be a non-negative"):
+        ScenarioConfig.from_dict({"reaction_delay_s": [-0.1, 0.2]})
+    with pytest.raises(ConfigError, match=r"^follower_behind_m must be at least one vehicle length"):
+        ScenarioConfig.from_dict({"follower_behind_m": [4.0, 9.0]})
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_drawn_parameters_differ_across_seeds_stay_in_range_and_are_reported(name):
+    env = CrashImminentEnv(config={"family": name})
+    defaults = FAMILIES[name].params()
+    drawn = [env.reset(seed=s)[1]["scenario_params"] for s in range(20)]
+    for key in number_fields(name):
+        default = getattr(defaults, key)
+        values = [d[f"{name}.{key}"] for d in drawn]
+        if isinstance(default, list):
+            assert all(default[0] <= v <= default[1] for v in values), key
+            assert len(set(values)) == len(values), key
+        else:
+            assert set(values) == {default}, key
+    assert all(d["family"] == name and d["speed"] == env.scenario.speed for d in drawn)
+    assert all(8.0 <= d["follower_behind_m"] <= 10.0 for d in drawn)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fixing_the_drawn_values_replays_the_episode(name):
+    """What `info["scenario_params"]` says is what ran: set as fixed values, same episode."""
+    env = CrashImminentEnv(config={"family": name})
+    a, _ = run(env, KEEP, 11)
+    params = env.reset(seed=11)[1]["scenario_params"]
+    fixed = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(f"{name}.") and k.split(".", 1)[1] in number_fields(name)}
+    follower = {k: params[k] for k in ("follower_behind_m", "reaction_delay_s", "follower_time_headway_s")}
+    b, _ = run(CrashImminentEnv(config={"family": name, name: fixed, **follower}), KEEP, 11)
+    np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -130,8 +193,12 @@ def test_warmup_defaults_cycle_through_every_family():
 def test_family_keys_on_the_command_line_are_typed_and_checked(tiny):
     app = validate(tiny("plan_eval", "scenario=mixed", "scenario.cut_in.brake_mps2=4"))
     assert app.scenario.cut_in.brake_mps2 == 4.0 and app.scenario.side_left == FAMILIES["side_left"].params()
-    with pytest.raises(Exception, match=r"scenario\.cut_in\.brake_mps2"):
-        tiny("plan_eval", "scenario.cut_in.brake_mps2=hard")
+    with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a non-negative"):
+        validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=hard"))
+    app = validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=[3,5]"))
+    assert app.scenario.cut_in.brake_mps2 == [3.0, 5.0]
+    with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a range"):
+        validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=[5,3]"))
     with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a non-negative"):
         validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=-1"))
 

@@ -10,11 +10,14 @@ places the rest, the HDVs of `FAMILY_ROLES`, and draws whatever it randomises fr
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+from pipeline.sim.checks import draw, ranged
 
 if TYPE_CHECKING:  # the registry is read by the config schema: no highway-env import here
     from highway_env.road.road import Road
@@ -22,6 +25,16 @@ if TYPE_CHECKING:  # the registry is read by the config schema: no highway-env i
 
     from pipeline.sim.config import ScenarioConfig
     from pipeline.sim.dynamics import VehicleParams
+
+Ranged = Any
+"""The type of a behaviour parameter: a fixed number or a range `[low, high]` drawn uniformly
+per episode (`pipeline.sim.checks.draw`). `Any` because OmegaConf types no number-or-list union."""
+
+
+def between(low: float, high: float):
+    """A dataclass field defaulting to the range `[low, high]`."""
+    return field(default_factory=lambda: [low, high])
+
 
 FAMILY_ROLES = ("at_fault", "lead")
 """The roles a family's builder places (the env places the CAV and the follower)."""
@@ -31,13 +44,33 @@ FAMILY_ROLES = ("at_fault", "lead")
 class FamilyParams:
     """Base of a family's parameters: one field per behaviour or geometry value, units in the
     name, each range-checked in `__post_init__` with `self.key(field)` as the key name. They
-    are set as `scenario.<family>.<field>` (command line) or `config={"<family>": {...}}`."""
+    are set as `scenario.<family>.<field>` (command line) or `config={"<family>": {...}}`.
+
+    Every number field is `Ranged`: a fixed value or `[low, high]`, drawn per episode from the
+    env's generator by `drawn` (booleans are switches, never drawn)."""
 
     FAMILY: ClassVar[str] = ""  # the registered family name; set by every registered class
 
     def key(self, name: str) -> str:
         """The dotted config key of field `name`, e.g. `scenario.cut_in.brake_mps2`."""
         return f"scenario.{self.FAMILY}.{name}"
+
+    def check(self, name: str, check, *args) -> None:
+        """`check(key, value, *args)` on field `name`, on both ends if it is a range."""
+        ranged(check, self.key(name), getattr(self, name), *args)
+
+    def drawn(self, rng: np.random.Generator) -> "FamilyParams":
+        """This episode's parameters: every number field drawn (one `rng.uniform` each, in
+        field order, fixed values included), booleans kept."""
+        values = {
+            f.name: getattr(self, f.name) if isinstance(getattr(self, f.name), bool) else draw(getattr(self, f.name), rng)
+            for f in dataclasses.fields(self)
+        }
+        return dataclasses.replace(self, **values)
+
+    def flat(self) -> dict[str, Any]:
+        """`{"<family>.<field>": value}` of every field (for `info["scenario_params"]`)."""
+        return {f"{self.FAMILY}.{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
 @dataclass(frozen=True)
@@ -50,6 +83,7 @@ class Scene:
     rng: np.random.Generator  # the env's generator
     vehicle_params: VehicleParams  # the physics every vehicle shares
     cav_lane: int  # the CAV's lane index (lane 0 is the leftmost)
+    drawn: dict = field(default_factory=dict)  # what the builder drew itself ({"<family>.<name>": value})
 
     def lane_y_m(self, lane: int) -> float:
         """y [m] of the centre line of `lane`."""

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 from pipeline.sim.checks import non_negative
 from pipeline.sim.families import register_family
-from pipeline.sim.families.base import Scene
+from pipeline.sim.families.base import Ranged, Scene, between
 from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_change
 
 if TYPE_CHECKING:
@@ -19,23 +19,27 @@ SIDE_LANES = (0, 2)  # the at-fault HDV's lane is drawn from these per episode
 
 @dataclass
 class CutInParams(LaneChangeParams):
-    """The cut-in: where the at-fault HDV starts and how it brakes once in the CAV's lane."""
+    """The cut-in: where the at-fault HDV starts and how it brakes once in the CAV's lane.
+
+    Default ranges: it starts 8-12 m ahead, brakes at 4-8 m/s^2 (firm to near the tyres' limit)
+    from 0.6-1.0 s after starting its lane change, until it has shed 6-10 m/s."""
 
     FAMILY: ClassVar[str] = "cut_in"
 
-    at_fault_ahead_m: float = 10.0  # [m] at-fault HDV ahead of the CAV, adjacent lane
-    brake_mps2: float = 6.0  # [m/s^2] its braking once in the CAV's lane
-    brake_after_s: float = 0.8  # [s] braking starts this long after the lane change starts
-    speed_drop_mps: float = 8.0  # [m/s] it brakes until it has shed this much speed
+    at_fault_ahead_m: Ranged = between(8.0, 12.0)  # [m] at-fault HDV ahead of the CAV, adjacent lane
+    brake_mps2: Ranged = between(4.0, 8.0)  # [m/s^2] its braking once in the CAV's lane
+    brake_after_s: Ranged = between(0.6, 1.0)  # [s] braking starts this long after the lane change starts
+    speed_drop_mps: Ranged = between(6.0, 10.0)  # [m/s] it brakes until it has shed this much speed
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("at_fault_ahead_m", "brake_mps2", "brake_after_s", "speed_drop_mps"):
-            non_negative(self.key(name), getattr(self, name))
+            self.check(name, non_negative)
 
 
 def build(params: CutInParams, scene: Scene) -> dict[str, Vehicle]:
     lane = int(scene.rng.choice(list(SIDE_LANES)))
+    scene.drawn["cut_in.lane"] = lane
     return place_lane_change(
         params,
         scene,

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from pipeline.sim.checks import at_least, finite, non_negative, positive
-from pipeline.sim.families.base import FamilyParams, Scene
+from pipeline.sim.families.base import FamilyParams, Ranged, Scene, between
 
 if TYPE_CHECKING:
     from highway_env.vehicle.kinematics import Vehicle
@@ -18,18 +18,23 @@ if TYPE_CHECKING:
 
 @dataclass
 class LaneChangeParams(FamilyParams):
-    """The at-fault HDV's scripted lane change and the lead it overtakes (centre to centre)."""
+    """The at-fault HDV's scripted lane change and the lead it overtakes (centre to centre).
 
-    lead_ahead_m: float = 15.0  # [m] slower lead HDV ahead of the at-fault HDV, same lane
-    lead_speed_delta_mps: float = -2.0  # [m/s] lead's speed relative to `scenario.speed`
-    lane_change_start_s: float = 0.2  # [s] when the at-fault HDV starts steering into the CAV's lane
-    lane_change_duration_s: float = 2.0  # [s] duration of the cosine lateral profile, lane to lane
+    Default ranges (drawn per episode): the driver starts within 0.1-0.5 s (no time to react
+    before it) and crosses lane to lane in 1.6-2.4 s (peak lateral speed 2.6-3.9 m/s: an
+    aggressive but ordinary lane change); the lead it overtakes is 12-18 m ahead, 1-3 m/s slower.
+    """
+
+    lead_ahead_m: Ranged = between(12.0, 18.0)  # [m] slower lead HDV ahead of the at-fault HDV, same lane
+    lead_speed_delta_mps: Ranged = between(-3.0, -1.0)  # [m/s] lead's speed relative to `scenario.speed`
+    lane_change_start_s: Ranged = between(0.1, 0.5)  # [s] when the at-fault HDV starts steering into the CAV's lane
+    lane_change_duration_s: Ranged = between(1.6, 2.4)  # [s] duration of the cosine lateral profile, lane to lane
 
     def __post_init__(self) -> None:
-        at_least(self.key("lead_ahead_m"), self.lead_ahead_m, 5.0, "one vehicle length (5 m)")
-        finite(self.key("lead_speed_delta_mps"), self.lead_speed_delta_mps)
-        non_negative(self.key("lane_change_start_s"), self.lane_change_start_s)
-        positive(self.key("lane_change_duration_s"), self.lane_change_duration_s)
+        self.check("lead_ahead_m", at_least, 5.0, "one vehicle length (5 m)")
+        self.check("lead_speed_delta_mps", finite)
+        self.check("lane_change_start_s", non_negative)
+        self.check("lane_change_duration_s", positive)
 
 
 def place_lane_change(
