@@ -95,7 +95,7 @@ def test_every_number_parameter_is_a_value_or_a_valid_range(name):
             params(**{key: [low, low, low]})
     for key in ("lane_change_start_s", "brake_mps2", "at_fault_ahead_m"):
         if key in number_fields(name):
-            with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be .*non-negative"):
+            with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be (a non-negative|a positive|at least)"):
                 params(**{key: [-1.0, 1.0]})
 
 
@@ -220,7 +220,7 @@ def test_old_flat_family_keys_name_the_new_key(tiny, override, new):
             validate(tiny("plan_eval", override))
 
 
-DRIFT = '''
+WEAVE = '''
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -229,32 +229,32 @@ from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_chang
 
 
 @dataclass
-class DriftParams(LaneChangeParams):
-    FAMILY: ClassVar[str] = "drift"
+class WeaveParams(LaneChangeParams):
+    FAMILY: ClassVar[str] = "weave"
     lane_change_duration_s: float = 4.0
 
 
-register_family(DriftParams, lambda params, scene: place_lane_change(params, scene, lane=0, ahead_m=0.0))
+register_family(WeaveParams, lambda params, scene: place_lane_change(params, scene, lane=0, ahead_m=0.0))
 '''
 
 CHECK = '''
 import sys
-import drift  # registered before the config schema is built, as the registry's import would be
+import weave  # registered before the config schema is built, as the registry's import would be
 from hydra import compose, initialize_config_dir
 from pipeline.config import WarmupConfig, validate
 from pipeline.sim.env import CrashImminentEnv
 
 conf, extra = sys.argv[1:]
 with initialize_config_dir(config_dir=conf, version_base="1.3"):
-    cfg = compose("plan_eval", [f"hydra.searchpath=[file://{extra}]", "scenario=drift",
-                                "scenario.drift.lane_change_duration_s=3", "paths.run_dir=/tmp/unused"])
+    cfg = compose("plan_eval", [f"hydra.searchpath=[file://{extra}]", "scenario=weave",
+                                "scenario.weave.lane_change_duration_s=3", "paths.run_dir=/tmp/unused"])
 app = validate(cfg)
-assert app.scenario.family == "drift" and app.scenario.drift.lane_change_duration_s == 3.0
-assert WarmupConfig().families[-1] == "drift"
-_, info = CrashImminentEnv(config={"family": "drift"}).reset(seed=0)
-assert info["family"] == "drift"
+assert app.scenario.family == "weave" and app.scenario.weave.lane_change_duration_s == 3.0
+assert WarmupConfig().families[-1] == "weave"
+_, info = CrashImminentEnv(config={"family": "weave"}).reset(seed=0)
+assert info["family"] == "weave"
 env = CrashImminentEnv(config={"family": "mixed"})
-assert "drift" in {env.reset(seed=s)[1]["family"] for s in range(40)}
+assert "weave" in {env.reset(seed=s)[1]["family"] for s in range(40)}
 print("ok")
 '''
 
@@ -263,9 +263,9 @@ def test_a_new_family_is_a_module_and_a_yaml_file(tmp_path):
     """README "Extending": a module that registers a family plus conf/scenario/<name>.yaml (here
     in an extra config folder on Hydra's search path) give `scenario=<name>`, its typed keys,
     `mixed` draws and warm-up defaults. In a fresh process: families register at import."""
-    (tmp_path / "drift.py").write_text(DRIFT)
+    (tmp_path / "weave.py").write_text(WEAVE)
     (tmp_path / "extra" / "scenario").mkdir(parents=True)
-    (tmp_path / "extra" / "scenario" / "drift.yaml").write_text("family: drift\nspeed: ${speed}\n")
+    (tmp_path / "extra" / "scenario" / "weave.yaml").write_text("family: weave\nspeed: ${speed}\n")
     repo = CONF_DIR.parent
     proc = subprocess.run(
         [sys.executable, "-c", CHECK, str(CONF_DIR), str(tmp_path / "extra")],

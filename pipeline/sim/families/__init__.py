@@ -51,6 +51,9 @@ def draw_family(family: str, rng: np.random.Generator) -> str:
 # the families, in the order `mixed` draws from (append new ones at the end)
 from pipeline.sim.families import side  # noqa: E402,F401  (side_left, side_right)
 from pipeline.sim.families import cut_in  # noqa: E402,F401
+from pipeline.sim.families import lead_brake  # noqa: E402,F401
+from pipeline.sim.families import drift  # noqa: E402,F401
+from pipeline.sim.families import double  # noqa: E402,F401
 
 __all__ = [
     "FAMILIES",

@@ -21,14 +21,17 @@ SIDE_LANES = (0, 2)  # the at-fault HDV's lane is drawn from these per episode
 class CutInParams(LaneChangeParams):
     """The cut-in: where the at-fault HDV starts and how it brakes once in the CAV's lane.
 
-    Default ranges: it starts 8-12 m ahead, brakes at 4-8 m/s^2 (firm to near the tyres' limit)
-    from 0.6-1.0 s after starting its lane change, until it has shed 6-10 m/s."""
+    Default ranges: it starts 8-12 m ahead, changes lane in 2.0-2.4 s, brakes at 5-7 m/s^2
+    from 0.7-0.9 s after starting its lane change, until it has shed 6-10 m/s. (Shorter lane
+    changes with harder braking mid-change exceed the tyres' grip at 25 m/s: the at-fault
+    car spins off the road and the scenario stops being crash-imminent.)"""
 
     FAMILY: ClassVar[str] = "cut_in"
 
+    lane_change_duration_s: Ranged = between(2.0, 2.4)
     at_fault_ahead_m: Ranged = between(8.0, 12.0)  # [m] at-fault HDV ahead of the CAV, adjacent lane
-    brake_mps2: Ranged = between(4.0, 8.0)  # [m/s^2] its braking once in the CAV's lane
-    brake_after_s: Ranged = between(0.6, 1.0)  # [s] braking starts this long after the lane change starts
+    brake_mps2: Ranged = between(5.0, 7.0)  # [m/s^2] its braking once in the CAV's lane
+    brake_after_s: Ranged = between(0.7, 0.9)  # [s] braking starts this long after the lane change starts
     speed_drop_mps: Ranged = between(6.0, 10.0)  # [m/s] it brakes until it has shed this much speed
 
     def __post_init__(self) -> None:

@@ -1,0 +1,70 @@
+"""`double`: two errors at once. The at-fault HDV changes lane into the CAV from one adjacent
+lane (drawn per episode) while an HDV rides alongside the CAV in the other adjacent lane
+(role `lead`: the family's second HDV), so neither side is free: the escapes are a gap ahead
+or behind, in the CAV's own lane (with the tailgating follower behind it)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+from pipeline.sim.checks import finite, non_negative, positive
+from pipeline.sim.families import register_family
+from pipeline.sim.families.base import Ranged, Scene, between
+from pipeline.sim.families.lane_change import LaneChangeParams
+
+if TYPE_CHECKING:
+    from highway_env.vehicle.kinematics import Vehicle
+
+SIDE_LANES = (0, 2)
+
+
+@dataclass
+class DoubleParams(LaneChangeParams):
+    """The side threat (a `side_*` lane change, `blind_spot_sync` always on) plus the HDV
+    alongside in the other lane. `lead_ahead_m` / `lead_speed_delta_mps` place that HDV
+    relative to the CAV: default -3..3 m, within 1 m/s."""
+
+    FAMILY: ClassVar[str] = "double"
+
+    lead_ahead_m: Ranged = between(-3.0, 3.0)  # [m] the HDV alongside, ahead of the CAV (other lane)
+    lead_speed_delta_mps: Ranged = between(-1.0, 1.0)  # [m/s] its speed relative to its role's speed
+    at_fault_ahead_m: Ranged = between(0.0, 2.0)  # [m] at-fault HDV ahead of the CAV halfway through
+
+    def __post_init__(self) -> None:  # not LaneChangeParams': here lead_ahead_m may be negative
+        for name in ("lead_ahead_m", "lead_speed_delta_mps"):
+            self.check(name, finite)
+        for name in ("lane_change_start_s", "at_fault_ahead_m"):
+            self.check(name, non_negative)
+        self.check("lane_change_duration_s", positive)
+
+
+def build(params: DoubleParams, scene: Scene) -> dict[str, Vehicle]:
+    from pipeline.sim.vehicles import AtFaultVehicle, LeadVehicle  # highway-env: only when a scene is built
+
+    lane = int(scene.rng.choice(list(SIDE_LANES)))
+    scene.drawn["double.lane"] = lane
+    relative_mps = scene.speeds["at_fault"] - scene.speeds["cav"]
+    ahead_m = params.at_fault_ahead_m - relative_mps * (params.lane_change_start_s + params.lane_change_duration_s / 2)
+    at_fault = AtFaultVehicle(
+        scene.road,
+        [ahead_m, scene.lane_y_m(lane)],
+        0.0,
+        scene.speeds["at_fault"],
+        params=scene.vehicle_params,
+        target_y_m=scene.lane_y_m(scene.cav_lane),
+        lane_change_start_s=params.lane_change_start_s,
+        lane_change_duration_s=params.lane_change_duration_s,
+    )
+    other = 2 - lane
+    alongside = LeadVehicle(
+        scene.road,
+        [params.lead_ahead_m, scene.lane_y_m(other)],
+        0.0,
+        max(scene.speeds["lead"] + params.lead_speed_delta_mps, 0.0),
+        params=scene.vehicle_params,
+    )
+    return {"at_fault": at_fault, "lead": alongside}
+
+
+register_family(DoubleParams, build)

@@ -1,0 +1,76 @@
+"""`lead_brake`: the HDV ahead of the CAV in its lane brakes hard, up to the tyres' limit, with
+the late follower behind: the rear-end squeeze from both sides. An HDV in one adjacent lane
+(drawn per episode) rides near the CAV, so only the other side is a clean escape."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+from pipeline.sim.checks import at_least, finite, non_negative, positive
+from pipeline.sim.families import register_family
+from pipeline.sim.families.base import FamilyParams, Ranged, Scene, between
+
+if TYPE_CHECKING:
+    from highway_env.vehicle.kinematics import Vehicle
+
+SIDE_LANES = (0, 2)  # the adjacent HDV's lane is drawn from these per episode
+
+
+@dataclass
+class LeadBrakeParams(FamilyParams):
+    """The braking HDV ahead (role `at_fault`) and the adjacent HDV (role `lead`).
+
+    Default ranges: 14-20 m ahead centre to centre (a 0.4-0.8 s bumper gap at 20 m/s), it
+    brakes at 6-9 m/s^2 (dry asphalt allows ~10.3) from 0.2-0.8 s on until it has shed 8-14
+    m/s; the adjacent HDV is -4..4 m from the CAV, within 1 m/s of its nominal speed."""
+
+    FAMILY: ClassVar[str] = "lead_brake"
+
+    at_fault_ahead_m: Ranged = between(14.0, 20.0)  # [m] braking HDV ahead of the CAV, CAV's lane
+    brake_mps2: Ranged = between(6.0, 9.0)  # [m/s^2] its braking (the tyres cap it at mu g)
+    brake_start_s: Ranged = between(0.2, 0.8)  # [s] when it starts braking
+    speed_drop_mps: Ranged = between(8.0, 14.0)  # [m/s] it brakes until it has shed this much speed
+    side_ahead_m: Ranged = between(-4.0, 4.0)  # [m] the adjacent HDV ahead of the CAV (negative: behind)
+    side_speed_delta_mps: Ranged = between(-1.0, 1.0)  # [m/s] its speed relative to its role's speed
+
+    def __post_init__(self) -> None:
+        self.check("at_fault_ahead_m", at_least, 6.0, "a vehicle length plus 1 m (6 m)")
+        self.check("brake_mps2", positive)
+        for name in ("brake_start_s", "speed_drop_mps"):
+            self.check(name, non_negative)
+        for name in ("side_ahead_m", "side_speed_delta_mps"):
+            self.check(name, finite)
+
+
+def build(params: LeadBrakeParams, scene: Scene) -> dict[str, Vehicle]:
+    from pipeline.sim.vehicles import AtFaultVehicle, LeadVehicle  # highway-env: only when a scene is built
+
+    lane_y = scene.lane_y_m(scene.cav_lane)
+    speed = scene.speeds["at_fault"]
+    braking = AtFaultVehicle(  # a "lane change" to its own lane: it only brakes
+        scene.road,
+        [params.at_fault_ahead_m, lane_y],
+        0.0,
+        speed,
+        params=scene.vehicle_params,
+        target_y_m=lane_y,
+        lane_change_start_s=0.0,
+        lane_change_duration_s=1.0,
+        brake_mps2=params.brake_mps2,
+        brake_after_s=params.brake_start_s,
+        speed_drop_mps=min(params.speed_drop_mps, speed - 1.0),  # never to a stop: it drives on slowly
+    )
+    lane = int(scene.rng.choice(list(SIDE_LANES)))
+    scene.drawn["lead_brake.side_lane"] = lane
+    side = LeadVehicle(
+        scene.road,
+        [params.side_ahead_m, scene.lane_y_m(lane)],
+        0.0,
+        max(scene.speeds["lead"] + params.side_speed_delta_mps, 0.0),
+        params=scene.vehicle_params,
+    )
+    return {"at_fault": braking, "lead": side}
+
+
+register_family(LeadBrakeParams, build)
