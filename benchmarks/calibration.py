@@ -1,13 +1,14 @@
 """Calibration of the scenarios: crash-imminent (keep/keep always crashes) and solvable
 (a search on copies of the true simulator finds an escape).
 
-    python benchmarks/calibration.py [--seeds 100] [--jobs 2] [--out outputs/calibration.json]
+    python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
 
 For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
 of seeds 0..N-1 that crash under keep/keep, and the share for which `find_escape` finds an
 action sequence that, replayed on a fresh reset, reaches the end with no collision.
-Targets: 100% and >= 95%.
+Targets: 100% and >= 95%. `--escape-seeds` runs the (much slower) escape search on the first N
+seeds only (default: all of `--seeds`).
 """
 
 from __future__ import annotations
@@ -40,14 +41,16 @@ def keep_crash_rate(family: str, speed: float, seeds) -> float:
     return crashes / len(seeds)
 
 
-def cell(family: str, speed: float, n_seeds: int) -> dict:
+def cell(family: str, speed: float, n_seeds: int, n_escape_seeds: int | None = None) -> dict:
     seeds = list(range(n_seeds))
+    escape_seeds = seeds[: n_escape_seeds if n_escape_seeds is not None else n_seeds]
     start = time.perf_counter()
-    escape, failed = escape_rate(family, speed, seeds)
+    escape, failed = escape_rate(family, speed, escape_seeds)
     return {
         "family": family,
         "speed": speed,
         "seeds": n_seeds,
+        "escape_seeds": len(escape_seeds),
         "keep_crash_rate": keep_crash_rate(family, speed, seeds),
         "escape_rate": escape,
         "escape_failed_seeds": failed,
@@ -58,20 +61,21 @@ def cell(family: str, speed: float, n_seeds: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100)
+    parser.add_argument("--escape-seeds", type=int, default=None)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("outputs/calibration.json"))
     parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
     args = parser.parse_args()
 
     rows = Parallel(n_jobs=args.jobs)(
-        delayed(cell)(family, int(speed), args.seeds) for family, speed in itertools.product(args.families, SPEEDS_MPS)
+        delayed(cell)(family, int(speed), args.seeds, args.escape_seeds) for family, speed in itertools.product(args.families, SPEEDS_MPS)
     )
-    print("| family | speed (m/s) | seeds | keep/keep crash | escape found (true-sim search) |")
+    print("| family | speed (m/s) | keep/keep crash (seeds) | escape found, true-sim search (seeds) | failed seeds |")
     print("|---|---|---|---|---|")
     for r in rows:
         print(
-            f"| {r['family']} | {r['speed']} | {r['seeds']} | {100 * r['keep_crash_rate']:.0f}% "
-            f"| {100 * r['escape_rate']:.0f}% |"
+            f"| {r['family']} | {r['speed']} | {100 * r['keep_crash_rate']:.0f}% ({r['seeds']}) "
+            f"| {100 * r['escape_rate']:.0f}% ({r['escape_seeds']}) | {r['escape_failed_seeds']} |"
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2))

@@ -38,16 +38,16 @@ CASES = {  # name -> overrides of plan_eval (2 episodes each, speed 20, mixed, s
     "brake": ["planner=brake"],
     "idm": ["planner=idm"],
 }
-GOLDEN = {
-    "brake": "1/2 c3da4603ee4789b7",
-    "cem": "1/2 5ee30018f66913ef",
-    "idm": "1/2 7a853e1a5cbe148a",
-    "long_horizon": "2/2 ef889fdea1b027c3",
-    "mpc": "0/2 c815921155c6e2c8",
-    "mpc_paper": "0/2 70302efa7738aba0",
-    "noop": "0/2 6be6bb942584df59",
-    "oracle": "1/1 9f895a8c6f1ce38b",
-    "oracle_cem": "0/1 2acaf0afce2f43d3",
+GOLDEN = {  # re-recorded for issue 12 (stochastic errant drivers, six families in mixed)
+    "brake": "1/2 51e3e782fbe79a43",
+    "cem": "0/2 ec82bf2a08452cc6",
+    "idm": "1/2 fc7f0e700c389078",
+    "long_horizon": "1/2 96c923b8c2b60524",
+    "mpc": "0/2 52f28bea27c58e87",
+    "mpc_paper": "0/2 5f6b8c166d93e0ff",
+    "noop": "0/2 7d0cea2cd32e40c3",
+    "oracle": "0/1 d0094ebe6f208aa1",
+    "oracle_cem": "0/1 f52765fe9bf4bd4e",
 }
 
 
