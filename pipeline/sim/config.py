@@ -77,6 +77,10 @@ class CommonScenarioConfig:
     duration: float = 5.0  # [s] episode length; success = reaching it without a collision
     lane_width_m: float = 4.0  # [m] width of each of the 3 lanes
 
+    # --- sensing: Gaussian noise on the observed HDV states (the truth drives the simulation) ---
+    sensor_noise_pos_m: float = 0.0  # [m] std of the noise on each HDV's observed x and y
+    sensor_noise_vel_mps: float = 0.0  # [m/s] std of the noise on each HDV's observed vx and vy
+
     # --- the follower HDV, every family: a tailgating IDM driver reacting late ---
     # (fixed values or ranges [low, high] drawn per episode, like a family's parameters)
     follower_behind_m: Ranged = between(8.0, 10.0)  # [m] follower HDV behind the CAV (centre to centre), CAV's lane
@@ -123,7 +127,8 @@ class CommonScenarioConfig:
             "screen_height",
         ):
             positive(name, getattr(self, name))
-        non_negative("speed_noise", self.speed_noise)
+        for name in ("speed_noise", "sensor_noise_pos_m", "sensor_noise_vel_mps"):
+            non_negative(name, getattr(self, name))
         ranged(positive, "follower_time_headway_s", self.follower_time_headway_s)
         for name in ("reaction_delay_s", "follower_min_gap_m"):
             ranged(non_negative, name, getattr(self, name))

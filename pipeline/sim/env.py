@@ -49,7 +49,7 @@ class _StateObservation(ObservationType):
         return spaces.Box(-np.inf, np.inf, shape=(len(ROLES), len(OBS_FEATURES)), dtype=np.float64)
 
     def observe(self) -> np.ndarray:
-        return self.env.state_matrix()
+        return self.env.observed_matrix()
 
 
 class _PedalSteeringAction(ActionType):
@@ -134,6 +134,10 @@ class CrashImminentEnv(AbstractEnv):
         self._prev_velocity = {v.role: v.velocity.copy() for v in self.road.vehicles}
         self._accel = {v.role: np.zeros(2) for v in self.road.vehicles}
         self._last_position = {v.role: v.position.copy() for v in self.road.vehicles}
+        # the sensor's own generator, seeded from the episode's: noise never shifts a scene draw
+        # (and with no noise, nothing is drawn: noise-free episodes are as before)
+        noisy = sc.sensor_noise_pos_m > 0 or sc.sensor_noise_vel_mps > 0
+        self._sensor_rng = np.random.default_rng(int(rng.integers(2**63))) if noisy else None
 
     def _create_road(self) -> Road:
         w = self.scenario.lane_width_m
@@ -242,6 +246,17 @@ class CrashImminentEnv(AbstractEnv):
             out[i, 2:4] = self._prev_velocity[v.role]
             out[i, 4:6] = self._accel[v.role]
         out[0, 6:9] = self.controls.as_tuple()
+        return out
+
+    def observed_matrix(self) -> np.ndarray:
+        """`state_matrix` as the CAV's sensors report it: N(0, `sensor_noise_pos_m`) on each HDV's
+        x, y and N(0, `sensor_noise_vel_mps`) on its vx, vy, drawn anew every step; the CAV's
+        own row is exact. The simulation and the success check use the truth."""
+        out = self.state_matrix()
+        if self._sensor_rng is not None:
+            sc, n = self.scenario, len(out) - 1
+            out[1:, 0:2] += self._sensor_rng.normal(0.0, sc.sensor_noise_pos_m, size=(n, 2))
+            out[1:, 2:4] += self._sensor_rng.normal(0.0, sc.sensor_noise_vel_mps, size=(n, 2))
         return out
 
     @property

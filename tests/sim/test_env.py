@@ -132,3 +132,31 @@ def test_render_rgb_array_offscreen_with_role_colours():
     for colour in [(220, 30, 30), (240, 200, 20), (140, 140, 140), (40, 90, 220)]:
         assert np.any(np.all(np.abs(pixels.astype(int) - colour) < 12, axis=1)), colour
     env.close()
+
+
+def test_sensor_noise_statistics_and_the_truth_is_untouched():
+    """Gaussian noise of the configured std on HDV x, y (m) and vx, vy (m/s), mean ~0, fresh
+    every step; the CAV's row is exact; the simulated (true) states are those of a noise-free
+    run, so success and collisions do not depend on the noise."""
+    noisy = CrashImminentEnv(config={"family": "side_left", "sensor_noise_pos_m": 0.2, "sensor_noise_vel_mps": 0.5})
+    clean = CrashImminentEnv(config={"family": "side_left"})
+    errors = []
+    for seed in range(20):
+        obs, _ = noisy.reset(seed=seed)
+        clean.reset(seed=seed)
+        for _ in range(30):
+            np.testing.assert_array_equal(noisy.state_matrix(), clean.state_matrix())
+            errors.append(obs - noisy.state_matrix())
+            obs, _, terminated, _, info = noisy.step(KEEP)
+            _, _, _, _, info_clean = clean.step(KEEP)
+            assert info["collision"] == info_clean["collision"]
+            if terminated:
+                break
+    e = np.array(errors)  # (N, 4, 9)
+    assert np.all(e[:, 0] == 0) and np.all(e[:, :, 4:] == 0)
+    pos, vel = e[:, 1:, 0:2].ravel(), e[:, 1:, 2:4].ravel()
+    assert len(pos) > 2000
+    assert abs(pos.mean()) < 0.02 and pos.std() == pytest.approx(0.2, rel=0.08)
+    assert abs(vel.mean()) < 0.05 and vel.std() == pytest.approx(0.5, rel=0.08)
+    with pytest.raises(ConfigError, match="^sensor_noise_pos_m must be a non-negative"):
+        CrashImminentEnv(config={"sensor_noise_pos_m": -0.1})
