@@ -45,7 +45,7 @@ def cell(family: str, speed: float, n_seeds: int, n_escape_seeds: int | None = N
     seeds = list(range(n_seeds))
     escape_seeds = seeds[: n_escape_seeds if n_escape_seeds is not None else n_seeds]
     start = time.perf_counter()
-    escape, failed = escape_rate(family, speed, escape_seeds)
+    escape, failed = escape_rate(family, speed, escape_seeds) if escape_seeds else (float("nan"), [])
     return {
         "family": family,
         "speed": speed,
@@ -56,6 +56,10 @@ def cell(family: str, speed: float, n_seeds: int, n_escape_seeds: int | None = N
         "escape_failed_seeds": failed,
         "seconds": time.perf_counter() - start,
     }
+
+
+def _percent(rate: float) -> str:
+    return "not run" if rate != rate else f"{100 * rate:.0f}%"
 
 
 def main() -> None:
@@ -75,7 +79,7 @@ def main() -> None:
     for r in rows:
         print(
             f"| {r['family']} | {r['speed']} | {100 * r['keep_crash_rate']:.0f}% ({r['seeds']}) "
-            f"| {100 * r['escape_rate']:.0f}% ({r['escape_seeds']}) | {r['escape_failed_seeds']} |"
+            f"| {_percent(r['escape_rate'])} ({r['escape_seeds']}) | {r['escape_failed_seeds']} |"
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2))

@@ -45,7 +45,7 @@ def test_aeb_brakes_without_delay_and_not_beyond_its_profile():
     agent, log = drive(AEBAgent(SEARCH_COST, 1.5, 0.85, 25.0), family="cut_in", seed=1)
     assert agent.triggered_at is not None
     first_brake_s = DT_S * next(i for i, (brake, _) in enumerate(log) if brake)
-    assert first_brake_s <= agent.triggered_at + DT_S
+    assert first_brake_s <= agent.triggered_at + DT_S + 1e-9  # both sums of 0.05 s steps: float rounding
     decel = np.array([d for _, d in log])
     assert decel.max() <= 0.85 * G_MPS2 * 1.15  # bang-bang overshoot of one actuator step at most
 
