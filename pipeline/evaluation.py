@@ -36,8 +36,17 @@ class MinTTC:
             self._current = np.inf
 
 
-def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
-    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames)."""
+def evaluate(
+    app: AppConfig,
+    *,
+    models_dir: str | None = None,
+    record: bool = False,
+    progress: bool | None = None,
+    outcomes: list | None = None,
+):
+    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames).
+    `outcomes`, if given, receives one (seed, success) per episode, in seed order (for paired
+    comparisons of planners on the same seeds)."""
     rng = np.random.default_rng(app.seed)
     def load_models():
         folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
@@ -66,6 +75,8 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         render_mode=render_mode,
     )
     table = results_frame(results)
+    if outcomes is not None:
+        outcomes.extend(zip(table["seed"].astype(int), table["success"].astype(bool)))
     decision_ms = np.asarray(policy.decision_ms)
     median_min_ttc = float(np.median(min_ttc.per_episode))
     successes = int(table["success"].sum())

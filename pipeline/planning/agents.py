@@ -83,6 +83,7 @@ class MPCAgent(TimedPolicy):
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: members x particles x sequences x steps
+        self._evaluations = 0
 
     @classmethod
     def check_params(cls, params: dict) -> None:
@@ -114,7 +115,7 @@ class MPCAgent(TimedPolicy):
             actions = with_tail(actions, self.tail_steps)
             out = self.dynamics.rollout(actions, self.particles, self.propagation)  # states (P, B, H', V, 6)
             members = getattr(self.dynamics, "members", 1)
-            self.model_evaluations[-1] += members * out.states.shape[0] * actions.shape[0] * actions.shape[1]
+            self._evaluations += members * out.states.shape[0] * actions.shape[0] * actions.shape[1]
             step_costs = np.where(out.valid, self.cost.of_states(out.states, scene.edges_y), 0.0)  # (P, B, H')
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
             if out.crashed.any():
@@ -129,11 +130,12 @@ class MPCAgent(TimedPolicy):
         self._first = False
         scene = Scene.observe(env, self.history.array())
         self.dynamics.prepare(scene)
-        self.model_evaluations.append(0)
+        self._evaluations = 0
         x0 = None
         if self.warm_start and self._plan is not None:
             x0 = np.concatenate([self._plan[1:], [KEEP]])
         plan = np.asarray(self.optimizer.optimize(self.objective(scene), x0))
+        self.model_evaluations.append(self._evaluations)
         self._plan = plan
         return int(plan[0])
 

@@ -1,0 +1,189 @@
+"""Planners compared at equal footing: success with Wilson 95% intervals on the same seeds, the
+exact McNemar test against the paper's planner, model evaluations per decision, decision time.
+
+    python benchmarks/planners.py [--episodes 300] [--speeds 15 20 25] [--predictors linreg fcn lstm ensemble]
+                                  [--configs paper cem icem mppi ...] [--preset hard] [--models-root DIR]
+
+Each planner configuration (below, `CONFIGS`) runs with each predictor on the same seeds of the
+preset (`+experiment=<preset>` when conf/experiment/<preset>.yaml exists, else family `mixed`),
+plus the model-free references (`cc_driver`, `aeb`, `brake`, `idm`) once per speed. Printed per
+cell: success and its interval, McNemar p against `paper` (random shooting n=30, h=3, linreg)
+on the same seeds, model evaluations per decision (members x particles x sequences x steps, as
+counted by the agent), decision p50/p99 on one core. Writes a JSON of every cell and a plot of
+success against evaluations per decision (the Pareto front) next to it.
+
+Without `--models-root`, trains each predictor kind on 50 warm-up episodes of the preset first
+(`stages.warmup_collect`, `stages.train_predictors`; tracking off) in a temporary folder.
+Targets of issue 13 (printed at the end): at 25 m/s the best configuration beats `paper` by
+>= 10 points with p < 0.01 and decision p99 <= 20 ms; iCEM reaches random shooting's success
+with <= 1/3 of its model evaluations; the learned MPC beats cc_driver and aeb on every family.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core, as the targets say
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from pipeline.stats import mcnemar_exact, paired_counts  # noqa: E402
+
+CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
+    "paper": ["planner=mpc", "n=30", "h=3"],
+    "cem": ["planner=cem", "n=30", "h=3"],
+    "icem": ["planner=icem", "n=30", "h=3"],
+    "mppi": ["planner=mppi", "n=30", "h=3"],
+    "long_horizon": ["+experiment=long_horizon", "n=30"],
+    "icem_long": ["planner=icem", "n=30", "h=10", "planner.tail_steps=10"],
+    "icem_long_small": ["planner=icem", "n=10", "h=10", "planner.tail_steps=10"],
+    "paper_cvar": ["planner=mpc", "n=30", "h=3", "planner.particles=5", "planner.propagation=ts1", "planner.risk=cvar"],
+}
+REFERENCES = ("cc_driver", "aeb", "brake", "idm")
+PREDICTOR_OVERRIDES = {"ensemble": ["predictor=ensemble"]}  # others: predictor=<kind>
+
+
+def preset_overrides(preset: str) -> list[str]:
+    if preset and (REPO / "conf" / "experiment" / f"{preset}.yaml").exists():
+        return [f"+experiment={preset}"]
+    return ["scenario=mixed"]
+
+
+def train(kind: str, root: Path, preset: list[str]) -> Path:
+    common = [f"paths.data_dir={root}/data", f"paths.output_dir={root}/outputs", "tracking.enabled=false", *preset]
+    if not (root / "data" / "warmup.parquet").exists():
+        cmd = [sys.executable, "-m", "stages.warmup_collect", *common, f"hydra.run.dir={root}/runs/warmup"]
+        subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    predictor = PREDICTOR_OVERRIDES.get(kind, [f"predictor={kind}"])
+    cmd = [sys.executable, "-m", "stages.train_predictors", *common, *predictor, f"hydra.run.dir={root}/runs/train-{kind}"]
+    subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    return root / "outputs" / "models" / kind
+
+
+def cell(overrides: list[str], speed: float, episodes: int, models: Path | None) -> dict:
+    from hydra import compose, initialize_config_dir
+
+    from pipeline.config import validate
+    from pipeline.evaluation import evaluate
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("plan_eval", [*overrides, f"speed={speed}", f"episodes={episodes}", "seed=0",
+                                    "tracking.enabled=false", "paths.run_dir=/tmp/unused"])  # fmt: skip
+    outcomes: list = []
+    metrics, _, _ = evaluate(validate(cfg), models_dir=str(models) if models else None, progress=False, outcomes=outcomes)
+    metrics["outcomes"] = [bool(ok) for _, ok in outcomes]
+    metrics["seeds"] = [int(seed) for seed, _ in outcomes]
+    return metrics
+
+
+def pareto_plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = sorted({r["speed"] for r in rows})
+    fig, axes = plt.subplots(1, len(speeds), figsize=(5 * len(speeds), 4), squeeze=False)
+    for ax, speed in zip(axes[0], speeds):
+        for r in (r for r in rows if r["speed"] == speed and r.get("model_evaluations_per_decision")):
+            lo, hi = r["success_ci_low"], r["success_ci_high"]
+            ax.errorbar(r["model_evaluations_per_decision"], r["success_rate"], yerr=[[r["success_rate"] - lo], [hi - r["success_rate"]]],
+                        fmt="o", capsize=2)  # fmt: skip
+            ax.annotate(f"{r['config']}/{r['predictor']}", (r["model_evaluations_per_decision"], r["success_rate"]), fontsize=6)
+        ax.set_xscale("log")
+        ax.set_xlabel("model evaluations per decision")
+        ax.set_ylabel("success rate (Wilson 95%)")
+        ax.set_title(f"{speed:g} m/s")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--speeds", type=float, nargs="+", default=[15.0, 20.0, 25.0])
+    parser.add_argument("--predictors", nargs="+", default=["linreg", "fcn", "lstm", "ensemble"])
+    parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    parser.add_argument("--references", nargs="*", default=list(REFERENCES))
+    parser.add_argument("--preset", default="hard")
+    parser.add_argument("--models-root", type=Path, default=None, help="folder with a models/<kind> pair per predictor")
+    parser.add_argument("--out", type=Path, default=REPO / "outputs" / "planners_benchmark.json")
+    args = parser.parse_args()
+    preset = preset_overrides(args.preset)
+    print(f"preset: {' '.join(preset)}; {args.episodes} episodes a cell, seeds 0..{args.episodes - 1}")
+    root = args.models_root or Path(tempfile.mkdtemp(prefix="planners-bench-"))
+    models = {}
+    for kind in args.predictors:
+        folder = root / "outputs" / "models" / kind
+        models[kind] = folder if (folder / "manifest.json").exists() else train(kind, root, preset)
+
+    rows = []
+    for speed in args.speeds:
+        for name in args.configs:
+            for kind in args.predictors:
+                predictor = PREDICTOR_OVERRIDES.get(kind, [f"predictor={kind}"])
+                m = cell([*preset, *CONFIGS[name], *predictor], speed, args.episodes, models[kind])
+                rows.append({"config": name, "predictor": kind, "speed": speed, **m})
+                print(f"  {speed:g} m/s {name}/{kind}: {100 * m['success_rate']:.1f}%", flush=True)
+        for ref in args.references:
+            m = cell([*preset, f"planner={ref}"], speed, args.episodes, None)
+            rows.append({"config": ref, "predictor": "-", "speed": speed, **m})
+            print(f"  {speed:g} m/s {ref}: {100 * m['success_rate']:.1f}%", flush=True)
+
+    print("\n| speed | planner | predictor | success (95% CI) | McNemar p vs paper/linreg | evals/decision | p50 (ms) | p99 (ms) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        base = next((b for b in rows if b["speed"] == r["speed"] and b["config"] == "paper" and b["predictor"] == "linreg"), None)
+        p = mcnemar_exact(*paired_counts(r["outcomes"], base["outcomes"])) if base and r is not base else float("nan")
+        evals = r.get("model_evaluations_per_decision", float("nan"))
+        print(f"| {r['speed']:g} | {r['config']} | {r['predictor']} | {100 * r['success_rate']:.1f}% "
+              f"({100 * r['success_ci_low']:.1f}-{100 * r['success_ci_high']:.1f}) | {p:.2g} | {evals:.0f} | "
+              f"{r['decision_ms_p50']:.2f} | {r['decision_ms_p99']:.2f} |")  # fmt: skip
+
+    print()
+    for speed in args.speeds:
+        at = [r for r in rows if r["speed"] == speed]
+        base = next((r for r in at if r["config"] == "paper" and r["predictor"] == "linreg"), None)
+        learned = [r for r in at if r["predictor"] != "-"]
+        if base is None or not learned:
+            continue
+        best = max(learned, key=lambda r: r["success_rate"])
+        gain = best["success_rate"] - base["success_rate"]
+        p = mcnemar_exact(*paired_counts(best["outcomes"], base["outcomes"]))
+        print(f"{speed:g} m/s: best {best['config']}/{best['predictor']} {100 * best['success_rate']:.1f}% vs paper "
+              f"{100 * base['success_rate']:.1f}%: {100 * gain:+.1f} points (target >= +10: {'yes' if gain >= 0.10 else 'NO'}), "
+              f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {best['decision_ms_p99']:.1f} ms "
+              f"(target <= 20: {'yes' if best['decision_ms_p99'] <= 20 else 'NO'})")  # fmt: skip
+        for kind in args.predictors:
+            rs = next((r for r in at if r["config"] == "paper" and r["predictor"] == kind), None)
+            icem = [r for r in at if r["config"].startswith("icem") and r["predictor"] == kind]
+            if rs and icem:
+                cheap = [r for r in icem if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
+                print(f"  {kind}: iCEM at >= random shooting's {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
+                      f"{rs['model_evaluations_per_decision']:.0f} evaluations: {'yes (' + cheap[0]['config'] + ')' if cheap else 'NO'}")  # fmt: skip
+        for ref in ("cc_driver", "aeb"):
+            r = next((r for r in at if r["config"] == ref), None)
+            if r:
+                fams = [k for k in best if k.startswith("success_rate_")]
+                worse = [k[len("success_rate_"):] for k in fams if best[k] <= r.get(k, 0.0)]
+                print(f"  best learned vs {ref} per family: {'beats it on every family' if not worse else 'NOT better on ' + ', '.join(worse)}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rows, indent=1, default=str))
+    plot = args.out.with_suffix(".png")
+    pareto_plot(rows, plot)
+    print(f"written {args.out} and {plot}")
+
+
+if __name__ == "__main__":
+    main()
