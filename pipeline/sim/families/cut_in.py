@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 from pipeline.sim.checks import non_negative
-from pipeline.sim.families import register_family
+from pipeline.sim.families.registry import register_family
 from pipeline.sim.families.base import Scene
 from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_change
 
