@@ -3,7 +3,8 @@
     python benchmarks/success.py [--episodes 100] [--oracle-episodes 50] [--jobs 2] [--models DIR]
 
 Family `mixed`, n=30, h=3, linreg, for speeds 15/20/25: `mpc` (random shooting on the learned
-predictors, our cost), `mpc_paper` (the same with the authors' single-circle cost), `oracle`
+predictors, our cost), `mpc_paper` (the same with the authors' single-circle cost), `cem` (the
+cross-entropy method on the learned predictors, same n, h and cost), `oracle`
 (random shooting on copies of the true simulator, same n, h and cost: the ceiling), and the
 baselines `noop`, `brake`, `idm`. All planners see the same seeds (the oracle the first
 `--oracle-episodes` of them). Without --models, trains linreg on 50 warm-up episodes first.
@@ -62,7 +63,7 @@ def main() -> None:
     args = parser.parse_args()
     models = args.models or train_models(Path(tempfile.mkdtemp(prefix="success-bench-")))
 
-    planners = {"mpc": args.episodes, "mpc_paper": args.episodes, "oracle": args.oracle_episodes,
+    planners = {"mpc": args.episodes, "mpc_paper": args.episodes, "cem": args.episodes, "oracle": args.oracle_episodes,
                 "noop": args.episodes, "brake": args.episodes, "idm": args.episodes}  # fmt: skip
     jobs = [(p, s, e) for p, e in planners.items() for s in SPEEDS]
     jobs.sort(key=lambda j: j[0] != "oracle")  # the slow ones first
