@@ -96,7 +96,7 @@ def pareto_plot(rows: list[dict], path: Path) -> None:
     for ax, speed in zip(axes[0], speeds):
         for r in (r for r in rows if r["speed"] == speed and r.get("model_evaluations_per_decision")):
             lo, hi = r["success_ci_low"], r["success_ci_high"]
-            ax.errorbar(r["model_evaluations_per_decision"], r["success_rate"], yerr=[[r["success_rate"] - lo], [hi - r["success_rate"]]],
+            ax.errorbar(r["model_evaluations_per_decision"], r["success_rate"], yerr=[[max(0.0, r["success_rate"] - lo)], [max(0.0, hi - r["success_rate"])]],
                         fmt="o", capsize=2)  # fmt: skip
             ax.annotate(f"{r['config']}/{r['predictor']}", (r["model_evaluations_per_decision"], r["success_rate"]), fontsize=6)
         ax.set_xscale("log")
