@@ -33,7 +33,7 @@ from typing import Any
 from pipeline.errors import ConfigError
 
 TARGET = "_target_"
-RUNTIME = ("rng", "window", "scenario", "f_cav", "f_hdv", "in_features")
+RUNTIME = ("rng", "window", "scenario", "f_cav", "f_hdv", "in_features", "out_features")
 """Argument names that are supplied at run time, never from a config file."""
 
 

@@ -17,7 +17,7 @@ import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 import re
-from typing import Any, Optional
+from typing import Any, Dict, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
@@ -43,6 +43,30 @@ def _hydra_output_dir() -> str:
     return f"{hc.sweep.dir}/{hc.sweep.subdir}" if hc.mode == RunMode.MULTIRUN else str(hc.run.dir)
 
 
+PREDICTOR_CONF = REPO_ROOT / "conf" / "predictor"
+
+
+def network_options() -> list[str]:
+    """The predictor options an ensemble can be made of: conf/predictor/*.yaml, ensembles
+    (options with a `base` key) excepted."""
+    return sorted(p.stem for p in PREDICTOR_CONF.glob("*.yaml") if "base" not in OmegaConf.load(p))
+
+
+def predictor_option(option: str, key: str) -> Any:
+    """`${predictor_option:<option>,<key>}`: the value of `key` in conf/predictor/<option>.yaml.
+    An ensemble (conf/predictor/ensemble.yaml) takes its members' `net` node and training
+    defaults from its `predictor.base` option this way, so the resolved config that is recorded
+    shows the network that ran, written once."""
+    options = network_options()
+    if option not in options:
+        raise ConfigError(f"predictor.base: must be one of {options} (conf/predictor/<base>.yaml), got {option!r}")
+    node = OmegaConf.load(PREDICTOR_CONF / f"{option}.yaml")
+    if key not in node:
+        raise ConfigError(f"predictor.base: conf/predictor/{option}.yaml has no `{key}` key")
+    value = node[key]
+    return OmegaConf.to_container(value) if isinstance(value, DictConfig) else value
+
+
 def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("repo"):
         OmegaConf.register_new_resolver("repo", lambda: str(REPO_ROOT))
@@ -51,6 +75,8 @@ def _register_resolvers() -> None:
     if not OmegaConf.has_resolver("env_or"):
         # like oc.env with a default, but an empty variable counts as unset
         OmegaConf.register_new_resolver("env_or", lambda name, default: os.environ.get(name) or default)
+    if not OmegaConf.has_resolver("predictor_option"):
+        OmegaConf.register_new_resolver("predictor_option", predictor_option)
     if not OmegaConf.has_resolver("run_tag"):
         # a random tag, drawn once per run (cached like Hydra's `now`, and copied to sweep jobs):
         # two runs started in the same second never share a run or sweep folder
@@ -85,7 +111,7 @@ class PredictorConfig:
     """A state predictor and how it is trained (the same for f_CAV and f_HDV)."""
 
     kind: str = "linreg"  # the pair's name: its folder and registered model (conf/predictor/<kind>.yaml)
-    net: Any = None  # the network, a `_target_` node (pipeline.predictors.models); required
+    net: Optional[Dict[str, Any]] = None  # the network, a `_target_` node (pipeline.predictors.models); required
     epochs: int = 30
     batch_size: int = 256
     lr: float = 3e-3
@@ -93,6 +119,10 @@ class PredictorConfig:
     val_fraction: float = 0.2  # share of episodes held out for validation
     artifact: str = "${paths.models_dir}/${predictor.kind}"  # folder holding cav.pt and hdv.pt
     source: Optional[str] = None  # load from tracking instead: a run id, runs:/<id>/model, models:/<name>/<version> or @<alias>
+    # ensembles only (predictor=ensemble); a plain predictor keeps base None, members 1
+    base: Optional[str] = None  # the members' network option (its `net` and training keys): linreg, fcn, lstm
+    members: int = 1  # networks, each fitted on its own bootstrap of the training windows
+    probabilistic: bool = False  # each member a Gaussian head (mean, bounded log-variance; NLL loss, as PETS)
 
     def __post_init__(self) -> None:
         _check(bool(_NAME.fullmatch(self.kind)), "predictor.kind", f"must be a plain name ([A-Za-z0-9_.-]), got {self.kind!r}")
@@ -101,6 +131,14 @@ class PredictorConfig:
         _check(self.lr > 0 and math.isfinite(self.lr), "predictor.lr", f"must be positive, got {self.lr}")
         _check(self.weight_decay >= 0, "predictor.weight_decay", f"must be >= 0, got {self.weight_decay}")
         _check(0 < self.val_fraction < 1, "predictor.val_fraction", f"must lie in (0, 1), got {self.val_fraction}")
+        _check(self.members >= 1, "predictor.members", f"must be >= 1, got {self.members}")
+        if self.base is None:
+            plain = "only an ensemble has it: use predictor=ensemble (with predictor.base=<network>)"
+            _check(self.members == 1, "predictor.members", plain)
+            _check(not self.probabilistic, "predictor.probabilistic", plain)
+        else:
+            options = network_options()
+            _check(self.base in options, "predictor.base", f"must be one of {options}, got {self.base!r}")
 
 
 @dataclass
@@ -236,6 +274,8 @@ def validate(cfg: DictConfig) -> AppConfig:
     except ConfigError:
         raise
     except OmegaConfBaseException as e:  # wrong type, missing value, unknown key
+        if isinstance(e.__context__, ConfigError):  # raised by a resolver of ours, naming its key
+            raise e.__context__ from None
         key = getattr(e, "full_key", None) or "config"
         message = getattr(e, "msg", None) or str(e).splitlines()[0]
         raise ConfigError(f"{key}: {message}") from None
@@ -287,6 +327,11 @@ def _check_components(app: AppConfig) -> None:
     if app.predictor.net is None:
         raise ConfigError("predictor.net: missing (the network's `_target_` node, see conf/predictor/)")
     components.check(app.predictor.net, "predictor.net")
+    if app.predictor.probabilistic and not components.wants(app.predictor.net, "out_features"):
+        raise ConfigError(
+            f"predictor.probabilistic: {app.predictor.net[components.TARGET]} takes no `out_features` argument, "
+            "so its members cannot have a Gaussian head (mean and log-variance)"
+        )
 
 
 def portable_path(path: str | Path) -> str:
@@ -306,5 +351,8 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
     for key in ("paths", "tracking", "report", "record"):
         values.pop(key, None)
     values["predictor"].pop("artifact", None)
+    if app.predictor.base is None:  # a plain predictor records as before ensembles existed
+        for key in ("base", "members", "probabilistic"):
+            values["predictor"].pop(key)
     values["retrain"].pop("artifact", None)
     return {**values, "stage": stage}

@@ -11,7 +11,7 @@ from pipeline.config import AppConfig
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner, needs_models
 from pipeline.planning.cost import TTCCost
-from pipeline.predictors.artifact import load_pair
+from pipeline.predictors.artifact import ensemble_expected, load_pair
 from pipeline.predictors.source import models_folder
 from pipeline.sim.motion import cav_acceleration_metrics
 
@@ -40,7 +40,7 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
     rng = np.random.default_rng(app.seed)
     def load_models():
         folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
-        return load_pair(folder, window=app.window, kind=app.predictor.kind)
+        return load_pair(folder, window=app.window, kind=app.predictor.kind, ensemble=ensemble_expected(app.predictor))
 
     policy = build_planner(app.planner, rng=rng, window=app.window, scenario=app.scenario, load_models=load_models)
     recorder = EpisodeRecorder()

@@ -15,10 +15,11 @@ from pipeline.config import AppConfig
 from pipeline.errors import NonFiniteError
 from pipeline.data.windows import Windows, build_windows, split_by_episode
 from pipeline.predictors.artifact import MANIFEST, save_pair
-from pipeline.predictors.evaluate import position_rmse_1step_m, rollout_position_error_m
+from pipeline.predictors.ensemble import new_predictor
+from pipeline.predictors.evaluate import calibration, has_spread, position_rmse_1step_m, rollout_position_error_m
 from pipeline.predictors.mlflow_model import log_pair_model, registered_name
 from pipeline.predictors.predictor import Predictor
-from pipeline.predictors.trainer import History, normalised_mse, train_predictor
+from pipeline.predictors.trainer import History, normalised_mse, trainer_for
 from pipeline.reporting.plots import prediction_examples, training_curves
 from pipeline.stage import StageRun, non_finite_metrics
 
@@ -52,12 +53,12 @@ def fit_agents(
     for agent in AGENTS:
         w = samples[agent]
         train, val = w.subset(np.isin(w.episode, train_eps)), w.subset(np.isin(w.episode, val_eps))
-        pred = init[agent] if init else Predictor(p.kind, agent, app.window, p.net)
+        pred = init[agent] if init else new_predictor(p, agent, app.window)
 
         def log_epoch(epoch, tr, va, agent=agent):
             sr.tracker.log_metrics({f"{metric_prefix}{agent}_train_loss": tr, f"{metric_prefix}{agent}_val_loss": va}, step=epoch)
 
-        histories[agent] = train_predictor(
+        histories[agent] = trainer_for(pred)(
             pred,
             train,
             val,
@@ -79,15 +80,19 @@ def fit_agents(
 
 
 def evaluate_agent(pred: Predictor, frame: pd.DataFrame, window: int, agent: str, prefix: str = "") -> dict:
-    """Validation metrics of one agent's predictor on the episodes in `frame`."""
+    """Validation metrics of one agent's predictor on the episodes in `frame`; an ensemble's
+    also its calibration (`<agent>_val_coverage_1sigma`, `_2sigma`, `<agent>_val_nll`)."""
     one = build_windows(frame, window, agent)
     ten = build_windows(frame, window, agent, horizon=ROLLOUT_STEPS)
-    return {
+    metrics = {
         f"{prefix}{agent}_val_mse": normalised_mse(pred, one),
         f"{prefix}{agent}_pos_rmse_1step_m": position_rmse_1step_m(pred, one),
         # None: no validation episode is long enough for a 10-step rollout
         f"{prefix}{agent}_pos_err_{ROLLOUT_STEPS}step_m": rollout_position_error_m(pred, ten) if len(ten) else None,
     }
+    if has_spread(pred):
+        metrics.update({f"{prefix}{agent}_val_{k}": v for k, v in calibration(pred, one).items()})
+    return metrics
 
 
 def save_figures(sr: StageRun, preds, histories, val_windows, tag: str = "") -> None:

@@ -9,7 +9,9 @@ The pair f_CAV / f_HDV is one unit: a folder holding `cav.pt`, `hdv.pt` and `man
 (the pair's id and each file's SHA-256), published in one step (`pipeline.io.publish`), so a
 reader sees the old pair or the new pair, never a mix. `load_pair` refuses a folder whose files
 do not match its manifest, naming both files. Weights or normalisation that are not finite are
-never saved, and refused on load.
+never saved, and refused on load. An ensemble (`EnsemblePredictor`) is saved the same way, its
+members' weights in one state dict, plus an `ensemble` record (members, probabilistic) in the
+file and the manifest, checked against the config like the kind.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import torch
 
 from pipeline.errors import ConfigError
 from pipeline.io import publish
+from pipeline.predictors.ensemble import EnsemblePredictor
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim import CONTROL_FEATURES, STATE_FEATURES
 
@@ -43,11 +46,25 @@ def _non_finite(state_dict: dict) -> list[str]:
     return [k for k, v in state_dict.items() if torch.is_tensor(v) and v.is_floating_point() and not torch.isfinite(v).all()]
 
 
+def ensemble_of(pred: Predictor) -> dict | None:
+    """An ensemble's record (members, probabilistic); None for a plain predictor."""
+    return pred.spec if isinstance(pred, EnsemblePredictor) else None
+
+
+def ensemble_expected(predictor_cfg) -> dict | None:
+    """The ensemble record a `predictor` config (`PredictorConfig`) asks for."""
+    if predictor_cfg.base is None:
+        return None
+    return {"members": predictor_cfg.members, "probabilistic": predictor_cfg.probabilistic}
+
+
 def _payload(pred: Predictor, meta: dict | None) -> dict:
     bad = _non_finite(pred.state_dict())
     if bad:
         raise ArtifactError(f"{pred.agent} predictor: non-finite (NaN or inf) values in {bad}; refusing to save it")
+    ensemble = {"ensemble": ensemble_of(pred)} if ensemble_of(pred) else {}  # plain files as before
     return {
+        **ensemble,
         "format": FORMAT,
         "kind": pred.kind,
         "agent": pred.agent,
@@ -94,6 +111,8 @@ def save_pair(preds: dict[str, Predictor], folder: Path | str, meta: dict | None
             torch.save(payload, out.tmp / f"{agent}.pt")
             files[f"{agent}.pt"] = _sha256(out.tmp / f"{agent}.pt")
         manifest = {"format": PAIR_FORMAT, "pair_id": pair_id, "kind": preds["cav"].kind, "window": preds["cav"].window, "files": files}
+        if ensemble_of(preds["cav"]):
+            manifest["ensemble"] = ensemble_of(preds["cav"])
         (out.tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True))
     return out.path
 
@@ -104,9 +123,11 @@ def load_predictor(
     agent: str,
     window: int | None = None,
     kind: str | None = None,
+    ensemble: dict | None | bool = False,
     made_by: str = "train_predictors",
 ) -> Predictor:
-    """Rebuild a predictor; refuse it if it is not the expected agent/window/kind/features."""
+    """Rebuild a predictor; refuse it if it is not the expected agent/window/kind/features, or
+    (`ensemble` given: a record, or None for a plain predictor) not the expected ensemble."""
     path = Path(path)
     if not path.is_file():
         raise ArtifactError(f"{path}: no such model artifact (it is written by the `{made_by}` stage)")
@@ -121,6 +142,8 @@ def load_predictor(
         expected["window"] = window
     if kind is not None:
         expected["kind"] = kind
+    if ensemble is not False:
+        expected["ensemble"] = ensemble
     for key, value in expected.items():
         if payload.get(key) != value:
             raise ArtifactError(
@@ -131,8 +154,9 @@ def load_predictor(
     if bad:
         raise ArtifactError(f"{path}: non-finite (NaN or inf) values in {bad}; retrain (stage `{made_by}`)")
     try:
-        pred = Predictor(payload["kind"], payload["agent"], payload["window"], payload["net"])
-    except (KeyError, ValueError, ConfigError) as e:
+        args = (payload["kind"], payload["agent"], payload["window"], payload["net"])
+        pred = EnsemblePredictor(*args, **payload["ensemble"]) if payload.get("ensemble") else Predictor(*args)
+    except (KeyError, TypeError, ValueError, ConfigError) as e:
         raise ArtifactError(f"{path}: the recorded network cannot be rebuilt ({e}); retrain (stage `{made_by}`)") from None
     try:
         pred.load_state_dict(payload["state_dict"])
@@ -162,10 +186,12 @@ def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict
     return manifest
 
 
-def check_pair(folder: Path | str, *, kind: str, window: int, made_by: str = "train_predictors") -> dict:
-    """Before any work: the folder is a published pair of the configured kind and window."""
+def check_pair(folder: Path | str, *, kind: str, window: int, ensemble: dict | None = None, made_by: str = "train_predictors") -> dict:
+    """Before any work: the folder is a published pair of the configured kind and window (and
+    ensemble record: members, probabilistic; None for a plain pair)."""
     manifest = read_manifest(folder, made_by)
-    for key, expected, config_key in (("kind", kind, "predictor.kind"), ("window", window, "window")):
+    checks = (("kind", kind, "predictor.kind"), ("window", window, "window"), ("ensemble", ensemble, "predictor.members/probabilistic"))
+    for key, expected, config_key in checks:
         if manifest.get(key) != expected:
             raise ArtifactError(
                 f"{Path(folder) / MANIFEST}: the pair's {key} is {manifest.get(key)!r} but {config_key}={expected!r}; "
@@ -174,13 +200,14 @@ def check_pair(folder: Path | str, *, kind: str, window: int, made_by: str = "tr
     return manifest
 
 
-def load_pair(folder: Path | str, *, window: int, kind: str | None = None) -> tuple[Predictor, Predictor]:
-    """(f_CAV, f_HDV) from a published pair folder; refuses files that are not its pair."""
+def load_pair(folder: Path | str, *, window: int, kind: str | None = None, ensemble: dict | None | bool = False) -> tuple[Predictor, Predictor]:
+    """(f_CAV, f_HDV) from a published pair folder; refuses files that are not its pair (or,
+    `ensemble` given, not that ensemble: see `load_predictor`)."""
     folder = Path(folder)
     manifest = read_manifest(folder)
     files = [folder / f"{agent}.pt" for agent in AGENTS]
     changed = [p.name for p in files if p.is_file() and _sha256(p) != manifest["files"].get(p.name)]
-    preds = tuple(load_predictor(p, agent=agent, window=window, kind=kind) for p, agent in zip(files, AGENTS))
+    preds = tuple(load_predictor(p, agent=agent, window=window, kind=kind, ensemble=ensemble) for p, agent in zip(files, AGENTS))
     ids = [pred.meta.get("pair_id") for pred in preds]
     if changed or ids[0] != ids[1] or ids[0] != manifest.get("pair_id"):
         raise ArtifactError(

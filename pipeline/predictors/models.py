@@ -3,9 +3,11 @@
 Each maps a normalised window (B, w, F) to a normalised next-state delta (B, 6). They never
 see raw units: `pipeline.predictors.predictor.Predictor` owns the normalisation. Each is built
 from the `predictor.net` node (`conf/predictor/<kind>.yaml`, `_target_` + its own arguments;
-`window` and `in_features` are given at run time). A new network is a module with an
-`nn.Module` of this shape plus one YAML file; `LINEAR_CHAIN = True` (flatten, then Linear and
-ReLU layers only) lets the planner run it as plain numpy matrix products.
+`window`, `in_features` and `out_features` are given at run time). A new network is a module
+with an `nn.Module` of this shape plus one YAML file; `LINEAR_CHAIN = True` (flatten, then
+Linear and ReLU layers only) lets the planner run it as plain numpy matrix products. A network
+that takes `out_features` (6 by default) can also be the trunk of an ensemble member's Gaussian
+head (`predictor.probabilistic=true`: 12 outputs, the mean and log-variance of the delta).
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ class LinReg(nn.Module):
 
     LINEAR_CHAIN = True
 
-    def __init__(self, window: int, in_features: int):
+    def __init__(self, window: int, in_features: int, out_features: int = N_OUT):
         super().__init__()
-        self.linear = nn.Linear(window * in_features, N_OUT)
+        self.linear = nn.Linear(window * in_features, out_features)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.linear(x.flatten(1))
@@ -34,7 +36,7 @@ class FCN(nn.Module):
 
     LINEAR_CHAIN = True
 
-    def __init__(self, window: int, in_features: int, hidden: int):
+    def __init__(self, window: int, in_features: int, hidden: int, out_features: int = N_OUT):
         super().__init__()
         _check_hidden(hidden)
         self.net = nn.Sequential(
@@ -42,7 +44,7 @@ class FCN(nn.Module):
             nn.ReLU(),
             nn.Linear(hidden, hidden),
             nn.ReLU(),
-            nn.Linear(hidden, N_OUT),
+            nn.Linear(hidden, out_features),
         )
 
     @staticmethod
@@ -56,11 +58,11 @@ class FCN(nn.Module):
 class LSTM(nn.Module):
     """One LSTM layer over the window; a linear head on its last output."""
 
-    def __init__(self, window: int, in_features: int, hidden: int):
+    def __init__(self, window: int, in_features: int, hidden: int, out_features: int = N_OUT):
         super().__init__()
         _check_hidden(hidden)
         self.lstm = nn.LSTM(in_features, hidden, num_layers=1, batch_first=True)
-        self.head = nn.Linear(hidden, N_OUT)
+        self.head = nn.Linear(hidden, out_features)
 
     @staticmethod
     def check_params(params: dict) -> None:

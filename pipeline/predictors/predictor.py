@@ -33,12 +33,22 @@ class Predictor(nn.Module):
             raise ValueError(f"agent must be 'cav' or 'hdv', got {agent!r}")
         self.kind, self.agent, self.window, self.net_config = kind, agent, window, dict(net)
         self.in_features = N_STATE + (N_CONTROL if agent == "cav" else 0)
-        provide = {"window": lambda: window, "in_features": lambda: self.in_features}
-        self.net = components.build(self.net_config, "predictor.net", provide)
+        self.net = self._make_net()
         self.register_buffer("in_mean", torch.zeros(self.in_features, dtype=torch.float64))
         self.register_buffer("in_std", torch.ones(self.in_features, dtype=torch.float64))
         self.register_buffer("out_mean", torch.zeros(N_STATE, dtype=torch.float64))
         self.register_buffer("out_std", torch.ones(N_STATE, dtype=torch.float64))
+
+    def build_net(self, out_features: int = N_STATE) -> nn.Module:
+        """A network of `net_config`, given its run-time arguments (`window`, `in_features`,
+        and `out_features` for the networks that take it)."""
+        provide = {"window": lambda: self.window, "in_features": lambda: self.in_features, "out_features": lambda: out_features}
+        return components.build(self.net_config, "predictor.net", provide)
+
+    def _make_net(self) -> nn.Module:
+        """`self.net`: (B, w, F) normalised windows -> (B, 6) normalised deltas (an ensemble
+        builds its members here)."""
+        return self.build_net()
 
     @property
     def uses_controls(self) -> bool:
@@ -86,26 +96,33 @@ class Predictor(nn.Module):
         """A one-step function for the planner's hot loop, equal to `predict` without checks:
         (B, w, 6) states [, (B, w, 3) commands] -> (B, 6) numpy. linreg and fcn run as plain
         numpy matrix products (float64); other networks go through torch."""
-        in_mean, in_std = self.in_mean.numpy().copy(), self.in_std.numpy().copy()
-        out_mean, out_std = self.out_mean.numpy().copy(), self.out_std.numpy().copy()
-        linears = [m for m in self.net.modules() if isinstance(m, nn.Linear)]
-        if not getattr(self.net, "LINEAR_CHAIN", False):
+        layers = numpy_layers(self.net)
+        if layers is None:
             return lambda states, controls=None: self.predict(states, controls)
-        layers = [(m.weight.double().numpy().T.copy(), m.bias.double().numpy().copy()) for m in linears]
+        inputs, next_states = self.numpy_normalisation()
 
         def step(states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+            return next_states(states, run_layers(layers, inputs(states, controls)))
+
+        return step
+
+    def numpy_normalisation(self):
+        """(inputs, next_states) in numpy float64: windows (B, w, 6) [+ (B, w, 3)] -> the
+        flattened normalised input (B, w F); (windows, normalised deltas (B, 6)) -> next states."""
+        in_mean, in_std = self.in_mean.numpy().copy(), self.in_std.numpy().copy()
+        out_mean, out_std = self.out_mean.numpy().copy(), self.out_std.numpy().copy()
+
+        def inputs(states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
             feats = states.copy()
             feats[..., 0:2] -= states[:, -1:, 0:2]
             if controls is not None:
                 feats = np.concatenate([feats, controls], axis=-1)
-            z = ((feats - in_mean) / in_std).reshape(len(states), -1)
-            for i, (w, b) in enumerate(layers):
-                z = z @ w + b
-                if i < len(layers) - 1:
-                    np.maximum(z, 0.0, out=z)
+            return ((feats - in_mean) / in_std).reshape(len(states), -1)
+
+        def next_states(states: np.ndarray, z: np.ndarray) -> np.ndarray:
             return states[:, -1] + z * out_std + out_mean
 
-        return step
+        return inputs, next_states
 
     def rollout(
         self,
@@ -162,6 +179,22 @@ class Predictor(nn.Module):
         if self.uses_controls and (controls is None or controls.shape[1:] != (self.window, N_CONTROL)):
             got = None if controls is None else controls.shape
             raise ValueError(f"cav predictor expects controls (B, {self.window}, {N_CONTROL}), got {got}")
+
+
+def numpy_layers(net: nn.Module) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """(W^T, b) float64 of a `LINEAR_CHAIN` network's Linear layers in order; None otherwise."""
+    if not getattr(net, "LINEAR_CHAIN", False):
+        return None
+    return [(m.weight.double().numpy().T.copy(), m.bias.double().numpy().copy()) for m in net.modules() if isinstance(m, nn.Linear)]
+
+
+def run_layers(layers: list[tuple[np.ndarray, np.ndarray]], z: np.ndarray) -> np.ndarray:
+    """The chain on (B, in) inputs: Linear, ReLU, ..., Linear."""
+    for i, (w, b) in enumerate(layers):
+        z = z @ w + b
+        if i < len(layers) - 1:
+            np.maximum(z, 0.0, out=z)
+    return z
 
 
 def _safe_std(x: torch.Tensor) -> torch.Tensor:

@@ -14,7 +14,7 @@ import re
 from pathlib import Path
 
 from pipeline.io import publish
-from pipeline.predictors.artifact import ArtifactError, check_pair
+from pipeline.predictors.artifact import ArtifactError, check_pair, ensemble_expected
 
 _RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
@@ -70,5 +70,5 @@ def describe_models(predictor_cfg, paths_cfg, tracking_cfg, window: int) -> dict
     is a param of the run that trained it) and the tracking source if any. Refuses, before any
     work, a pair that is not of the configured kind and window."""
     folder = models_folder(predictor_cfg, paths_cfg, tracking_cfg)
-    manifest = check_pair(folder, kind=predictor_cfg.kind, window=window)
+    manifest = check_pair(folder, kind=predictor_cfg.kind, window=window, ensemble=ensemble_expected(predictor_cfg))
     return {"folder": str(folder), "pair_id": manifest["pair_id"], "source": predictor_cfg.source or ""}

@@ -1,4 +1,6 @@
-"""Training loop for a `Predictor`: MSE on normalised next-state deltas (eq. 2), Adam."""
+"""Training loops: a `Predictor` by MSE on normalised next-state deltas (eq. 2), Adam; an
+`EnsemblePredictor` member by member on bootstraps (MSE, or Gaussian NLL for probabilistic
+members)."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ import torch
 from tqdm.auto import tqdm
 
 from pipeline.data.windows import Windows
+from pipeline.predictors.ensemble import EnsemblePredictor, GaussianHead, LOGVAR_BOUND_WEIGHT
 from pipeline.predictors.predictor import Predictor
 
 
@@ -80,3 +83,68 @@ def train_predictor(
         if on_epoch is not None:
             on_epoch(epoch, history.train_loss[-1], history.val_loss[-1])
     return history
+
+
+def member_loss(member, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """MSE of a deterministic member; for a Gaussian head the NLL (up to constants, per element)
+    plus mbrl-lib's small penalty keeping the log-variance bounds tight."""
+    if not isinstance(member, GaussianHead):
+        return torch.mean((member(x) - y) ** 2)
+    mean, logvar = member(x)
+    nll = 0.5 * torch.mean((mean - y) ** 2 * torch.exp(-logvar) + logvar)
+    return nll + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
+
+
+def train_ensemble(
+    pred: EnsemblePredictor,
+    train: Windows,
+    val: Windows,
+    *,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    weight_decay: float = 0.0,
+    generator: torch.Generator,
+    refit_normaliser: bool = True,
+    on_epoch: Callable[[int, float, float], None] | None = None,
+    progress: bool | None = None,
+    desc: str = "train",
+) -> History:
+    """Fit every member on its own bootstrap of `train` (N windows drawn with replacement by
+    `generator`), in lockstep: each epoch is one pass of every member over its bootstrap, each
+    with its own Adam and cosine schedule. One normalisation (fitted on all of `train`) serves
+    all members. The history is the expectation's normalised MSE, as for a plain predictor."""
+    if len(train) == 0 or len(val) == 0:
+        raise ValueError(f"empty training ({len(train)}) or validation ({len(val)}) set")
+    if refit_normaliser:
+        pred.fit_normaliser(train.states, train.controls, train.target)
+    x_tr, y_tr = _tensors(pred, train)
+    members = list(pred.net.members)
+    boots = [torch.randint(0, len(x_tr), (len(x_tr),), generator=generator) for _ in members]
+    opts = [torch.optim.Adam(m.parameters(), lr=lr, weight_decay=weight_decay) for m in members]
+    scheds = [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs) for opt in opts]
+    history = History()
+    bar = tqdm(range(epochs), desc=desc, disable=(not progress) if progress is not None else None, leave=False)
+    for epoch in bar:
+        pred.net.train()
+        for member, boot, opt, sched in zip(members, boots, opts, scheds):
+            perm = boot[torch.randperm(len(boot), generator=generator)]
+            for start in range(0, len(perm), batch_size):
+                idx = perm[start : start + batch_size]
+                loss = member_loss(member, x_tr[idx], y_tr[idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            sched.step()
+        pred.net.eval()
+        history.train_loss.append(normalised_mse(pred, train))
+        history.val_loss.append(normalised_mse(pred, val))
+        bar.set_postfix(train=f"{history.train_loss[-1]:.2e}", val=f"{history.val_loss[-1]:.2e}")
+        if on_epoch is not None:
+            on_epoch(epoch, history.train_loss[-1], history.val_loss[-1])
+    return history
+
+
+def trainer_for(pred: Predictor) -> Callable[..., History]:
+    """The training loop of a predictor (same arguments for both)."""
+    return train_ensemble if isinstance(pred, EnsemblePredictor) else train_predictor
