@@ -18,7 +18,8 @@ hydra:
         planner=mpc|cem|mpc_paper|oracle|oracle_cem|noop|brake|idm
         predictor=linreg|fcn|lstm   (predictor.source=<run id> to load from a tracking run)
         speed=20 n=30 h=3 episodes=20 seed=0
-        scenario=mixed|side_left|side_right|cut_in
+        scenario=mixed|<family>     the families: "scenario" under Configuration groups below
+        scenario.cut_in.brake_mps2=4   a family's own keys: scenario.<family>.<key>
         planner/optimizer=random_shooting|cem   planner/cost=ttc|paper
         planner.cost.t_safe_s=5 planner.cost.d_s_m=0.5 planner.cost.lam=1 planner.cost.circles=3
         record=true                 an animated GIF of the first episode

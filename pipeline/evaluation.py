@@ -14,6 +14,7 @@ from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import ensemble_expected, load_pair
 from pipeline.predictors.source import models_folder
 from pipeline.sim.motion import cav_acceleration_metrics
+from pipeline.stats import wilson_interval
 
 COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
 
@@ -35,8 +36,17 @@ class MinTTC:
             self._current = np.inf
 
 
-def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
-    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames)."""
+def evaluate(
+    app: AppConfig,
+    *,
+    models_dir: str | None = None,
+    record: bool = False,
+    progress: bool | None = None,
+    outcomes: list | None = None,
+):
+    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames).
+    `outcomes`, if given, receives one (seed, success) per episode, in seed order (for paired
+    comparisons of planners on the same seeds)."""
     rng = np.random.default_rng(app.seed)
     def load_models():
         folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
@@ -65,18 +75,27 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         render_mode=render_mode,
     )
     table = results_frame(results)
+    if outcomes is not None:
+        outcomes.extend(zip(table["seed"].astype(int), table["success"].astype(bool)))
     decision_ms = np.asarray(policy.decision_ms)
     median_min_ttc = float(np.median(min_ttc.per_episode))
+    successes = int(table["success"].sum())
+    ci_low, ci_high = wilson_interval(successes, len(table))
     metrics = {
         "success_rate": float(table["success"].mean()),
+        "success_ci_low": ci_low,  # Wilson 95% interval of the success rate
+        "success_ci_high": ci_high,
         "episodes": len(table),
-        "successes": int(table["success"].sum()),
+        "successes": successes,
         **{f"crashes_{kind}": int((table["collision"] == kind).sum()) for kind in COLLISION_KINDS},
         "min_ttc_s": median_min_ttc if np.isfinite(median_min_ttc) else None,  # None: most never closed in
         "decision_ms_p50": float(np.percentile(decision_ms, 50)),
         "decision_ms_p99": float(np.percentile(decision_ms, 99)),
         "decisions": len(decision_ms),
     }
+    evaluations = getattr(policy, "model_evaluations", None)
+    if evaluations:  # an MPC planner: members x particles x sequences x steps, per decision
+        metrics["model_evaluations_per_decision"] = float(np.mean(evaluations))
     metrics.update(cav_acceleration_metrics(recorder.frame(), app.scenario.friction_coefficient))
     for family, group in table.groupby("family"):
         metrics[f"success_rate_{family}"] = float(group["success"].mean())
