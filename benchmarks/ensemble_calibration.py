@@ -5,7 +5,7 @@
 Collects a warm-up buffer (`stages.warmup_collect`, random actions) into a temp folder, then
 trains `predictor=ensemble` over linreg and fcn, deterministic (sigma = the members' spread) and
 probabilistic (Gaussian heads), each with its base option's training defaults, through
-`stages.train_predictors` as a user runs it. Prints, per agent, the fraction of validation
+`stages.train_predictors` as a user runs it, each with one torch thread. Prints, per agent, the fraction of validation
 1-step targets (all six normalised delta features) within 1 and 2 predicted sigma of the
 predicted mean (a calibrated Gaussian: 0.683 and 0.954), the Gaussian NLL per feature value,
 and the validation MSE of the ensemble's mean.
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -33,8 +34,9 @@ def stage(name: str, workdir: Path, run: str, *overrides: str) -> tuple[dict, fl
         f"paths.data_dir={workdir}/data", f"paths.output_dir={workdir}/outputs",
         f"hydra.run.dir={workdir}/runs/{run}", "tracking.enabled=false", *overrides,
     ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}  # one core: no thread oversubscription
     start = time.perf_counter()
-    subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL)
     return json.loads((workdir / "runs" / run / "metrics.json").read_text()), time.perf_counter() - start
 
 

@@ -15,6 +15,7 @@ hydra:
 
       Main keys:
         predictor=linreg|fcn|lstm   the network (group; predictor.epochs, predictor.lr, predictor.net.hidden...)
+        predictor=ensemble          predictor.base=linreg|fcn|lstm, predictor.members=5, predictor.probabilistic=false
         window=5                    history window [steps]
         seed=0
         paths.warmup_buffer=...     the buffer to read (written by warmup_collect)
