@@ -65,7 +65,7 @@ def main() -> None:
                 ok = TARGET[0] <= c2 <= TARGET[1]
                 if not ok:
                     gap = TARGET[0] - c2 if c2 < TARGET[0] else c2 - TARGET[1]
-                    misses.append(f"{base} {heads} {agent}: 2-sigma coverage {c2:.3f}, {gap:.3f} outside [{TARGET[0]}, {TARGET[1]}]")
+                    misses.append(f"{base} {heads} {agent}: 2-sigma coverage {c2:.4f}, {gap:.4f} outside [{TARGET[0]}, {TARGET[1]}]")
                 print(f"{base:<7}{heads:<14}{agent:<6}{c1:>11.3f}{c2:>11.3f}{nll:>9.2f}{m[f'{agent}_val_mse']:>9.4f}"
                       f"{'yes' if ok else 'NO':>11}{seconds:>9.0f}")  # fmt: skip
     print(f"\ntarget: 2-sigma coverage of validation targets in [{TARGET[0]}, {TARGET[1]}] (a calibrated Gaussian: 0.954)")
