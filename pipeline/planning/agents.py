@@ -82,7 +82,7 @@ class MPCAgent(TimedPolicy):
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
         self.history = ObservationWindow(window)
-        self.model_evaluations: list[int] = []  # per decision: members x particles x sequences x steps
+        self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
         self._evaluations = 0
 
     @classmethod
@@ -114,8 +114,11 @@ class MPCAgent(TimedPolicy):
         def cost_of(actions: np.ndarray) -> np.ndarray:
             actions = with_tail(actions, self.tail_steps)
             out = self.dynamics.rollout(actions, self.particles, self.propagation)  # states (P, B, H', V, 6)
-            members = getattr(self.dynamics, "members", 1)
-            self._evaluations += members * out.states.shape[0] * actions.shape[0] * actions.shape[1]
+            # network evaluations: with sampled particles (ts1, tsinf) each particle runs one
+            # member; one expected future (P = 1) runs every member
+            particles = out.states.shape[0]
+            nets = particles if particles > 1 else getattr(self.dynamics, "members", 1)
+            self._evaluations += nets * actions.shape[0] * actions.shape[1]
             step_costs = np.where(out.valid, self.cost.of_states(out.states, scene.edges_y), 0.0)  # (P, B, H')
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
             if out.crashed.any():
