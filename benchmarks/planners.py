@@ -47,9 +47,13 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "icem_long": ["planner=icem", "n=30", "h=10", "planner.tail_steps=10"],
     "icem_long_small": ["planner=icem", "n=10", "h=10", "planner.tail_steps=10"],
     "paper_cvar": ["planner=mpc", "n=30", "h=3", "planner.particles=5", "planner.propagation=ts1", "planner.risk=cvar"],
+    "long_horizon_cem": ["+experiment=long_horizon_cem", "n=30"],
+    "long_horizon_cvar": ["+experiment=long_horizon", "n=30", "planner.particles=5", "planner.propagation=ts1",
+                          "planner.risk=cvar", "planner.risk_alpha=0.4"],  # fmt: skip
 }
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {"ensemble": ["predictor=ensemble"]}  # others: predictor=<kind>
+FOLDERS = {"ensemble": "ensemble-linreg"}  # the pair's folder (predictor.kind) when not the kind's name
 
 
 def preset_overrides(preset: str) -> list[str]:
@@ -66,7 +70,7 @@ def train(kind: str, root: Path, preset: list[str]) -> Path:
     predictor = PREDICTOR_OVERRIDES.get(kind, [f"predictor={kind}"])
     cmd = [sys.executable, "-m", "stages.train_predictors", *common, *predictor, f"hydra.run.dir={root}/runs/train-{kind}"]
     subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
-    return root / "outputs" / "models" / kind
+    return root / "outputs" / "models" / FOLDERS.get(kind, kind)
 
 
 def cell(overrides: list[str], speed: float, episodes: int, models: Path | None) -> dict:
@@ -125,7 +129,7 @@ def main() -> None:
     root = args.models_root or Path(tempfile.mkdtemp(prefix="planners-bench-"))
     models = {}
     for kind in args.predictors:
-        folder = root / "outputs" / "models" / kind
+        folder = root / "outputs" / "models" / FOLDERS.get(kind, kind)
         models[kind] = folder if (folder / "manifest.json").exists() else train(kind, root, preset)
 
     rows = []
