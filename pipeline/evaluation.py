@@ -11,7 +11,7 @@ from pipeline.config import AppConfig
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner, needs_models
 from pipeline.planning.cost import TTCCost
-from pipeline.predictors.artifact import load_pair
+from pipeline.predictors.artifact import ensemble_expected, load_pair
 from pipeline.predictors.source import models_folder
 from pipeline.sim.motion import cav_acceleration_metrics
 from pipeline.stats import wilson_interval
@@ -36,12 +36,21 @@ class MinTTC:
             self._current = np.inf
 
 
-def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = False, progress: bool | None = None):
-    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames)."""
+def evaluate(
+    app: AppConfig,
+    *,
+    models_dir: str | None = None,
+    record: bool = False,
+    progress: bool | None = None,
+    outcomes: list | None = None,
+):
+    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames).
+    `outcomes`, if given, receives one (seed, success) per episode, in seed order (for paired
+    comparisons of planners on the same seeds)."""
     rng = np.random.default_rng(app.seed)
     def load_models():
         folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
-        return load_pair(folder, window=app.window, kind=app.predictor.kind)
+        return load_pair(folder, window=app.window, kind=app.predictor.kind, ensemble=ensemble_expected(app.predictor))
 
     policy = build_planner(app.planner, rng=rng, window=app.window, scenario=app.scenario, load_models=load_models)
     recorder = EpisodeRecorder()
@@ -66,6 +75,8 @@ def evaluate(app: AppConfig, *, models_dir: str | None = None, record: bool = Fa
         render_mode=render_mode,
     )
     table = results_frame(results)
+    if outcomes is not None:
+        outcomes.extend(zip(table["seed"].astype(int), table["success"].astype(bool)))
     decision_ms = np.asarray(policy.decision_ms)
     median_min_ttc = float(np.median(min_ttc.per_episode))
     successes = int(table["success"].sum())

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 from pipeline.sim.checks import at_least, finite, non_negative, positive
-from pipeline.sim.families import register_family
+from pipeline.sim.families.registry import register_family
 from pipeline.sim.families.base import FamilyParams, Ranged, Scene, between
 
 if TYPE_CHECKING:
