@@ -283,8 +283,12 @@ def learned(env, window=5):
     return LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
 
 
-def env_after(steps, family="side_left", seed=0, actions=None):
-    env = CrashImminentEnv(config={"family": family})
+# the scripted lane change of the paper's scenario, fixed (the defaults draw it per episode)
+SCRIPTED = {"side_left": {"lane_change_start_s": 0.2, "lane_change_duration_s": 2.0, "at_fault_ahead_m": 1.0}}
+
+
+def env_after(steps, family="side_left", seed=0, actions=None, scripted=False):
+    env = CrashImminentEnv(config={"family": family, **({family: SCRIPTED[family]} if scripted else {})})
     obs, _ = env.reset(seed=seed)
     hist = ObservationWindow(5)
     hist.reset(obs)
@@ -547,7 +551,7 @@ def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed):
     """side_left: the at-fault car comes from the left (low y). After 12 keep steps, keep/keep
     and every left-steering constant sequence crash within the horizon; the planner must steer
     right (away), and the plan it picked does not crash."""
-    env, hist = env_after(12, seed=seed)
+    env, hist = env_after(12, seed=seed, scripted=True)
     obs = env.state_matrix()
     assert obs[1, 1] < obs[0, 1]  # at-fault on the CAV's left, closing laterally
     assert obs[1, 3] > 0
