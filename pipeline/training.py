@@ -19,7 +19,7 @@ from pipeline.predictors.ensemble import new_predictor
 from pipeline.predictors.evaluate import calibration, has_spread, position_rmse_1step_m, rollout_position_error_m
 from pipeline.predictors.mlflow_model import log_pair_model, registered_name
 from pipeline.predictors.predictor import Predictor
-from pipeline.predictors.trainer import History, normalised_mse, trainer_for
+from pipeline.predictors.trainer import History, normalised_mse, train_predictor
 from pipeline.reporting.plots import prediction_examples, training_curves
 from pipeline.stage import StageRun, non_finite_metrics
 
@@ -58,7 +58,7 @@ def fit_agents(
         def log_epoch(epoch, tr, va, agent=agent):
             sr.tracker.log_metrics({f"{metric_prefix}{agent}_train_loss": tr, f"{metric_prefix}{agent}_val_loss": va}, step=epoch)
 
-        histories[agent] = trainer_for(pred)(
+        histories[agent] = train_predictor(
             pred,
             train,
             val,

@@ -1,7 +1,7 @@
 """Ensembles of predictors, as PETS (Chua et al. 2018; mbrl-lib's `GaussianMLP` and
 `ModelEnv`): `members` networks of one architecture (`predictor.net`, the base option's
 node) behind one normalisation, each fitted on its own bootstrap of the training windows
-(`pipeline.predictors.trainer.train_ensemble`).
+(`pipeline.predictors.trainer.train_predictor`).
 
 - Deterministic members predict a normalised delta; probabilistic members
   (`predictor.probabilistic=true`) a Gaussian over it: the network is built with

@@ -37,6 +37,16 @@ def normalised_mse(pred: Predictor, w: Windows) -> float:
     return float(torch.mean((pred.net(x) - y) ** 2))
 
 
+def member_loss(member, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """MSE of a deterministic network; for a Gaussian head the NLL (up to constants, per element)
+    plus mbrl-lib's small penalty keeping the log-variance bounds tight."""
+    if not isinstance(member, GaussianHead):
+        return torch.mean((member(x) - y) ** 2)
+    mean, logvar = member(x)
+    nll = 0.5 * torch.mean((mean - y) ** 2 * torch.exp(-logvar) + logvar)
+    return nll + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
+
+
 def train_predictor(
     pred: Predictor,
     train: Windows,
@@ -54,81 +64,33 @@ def train_predictor(
 ) -> History:
     """Fit `pred` on `train`, evaluating on `val` after every epoch.
 
-    `refit_normaliser=False` keeps the normalisation of an already trained predictor (for
-    fine-tuning from previous weights). `progress=None` shows a bar only on a terminal.
+    A plain predictor's network is fitted on every training window; an `EnsemblePredictor`'s
+    members each on their own bootstrap of them (N windows drawn with replacement by
+    `generator`), in lockstep: each epoch is one pass of every member, each with its own Adam
+    and cosine schedule, and one normalisation (fitted on all of `train`) serves all members.
+    The history is the (expectation's) normalised MSE. `refit_normaliser=False` keeps the
+    normalisation of an already trained predictor (for fine-tuning from previous weights).
+    `progress=None` shows a bar only on a terminal.
     """
     if len(train) == 0 or len(val) == 0:
         raise ValueError(f"empty training ({len(train)}) or validation ({len(val)}) set")
     if refit_normaliser:
         pred.fit_normaliser(train.states, train.controls, train.target)
     x_tr, y_tr = _tensors(pred, train)
-    opt = torch.optim.Adam(pred.net.parameters(), lr=lr, weight_decay=weight_decay)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs)
-    history = History()
-    bar = tqdm(range(epochs), desc=desc, disable=(not progress) if progress is not None else None, leave=False)
-    for epoch in bar:
-        pred.net.train()
-        perm = torch.randperm(len(x_tr), generator=generator)
-        for start in range(0, len(perm), batch_size):
-            idx = perm[start : start + batch_size]
-            loss = torch.mean((pred.net(x_tr[idx]) - y_tr[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-        sched.step()
-        pred.net.eval()
-        history.train_loss.append(normalised_mse(pred, train))
-        history.val_loss.append(normalised_mse(pred, val))
-        bar.set_postfix(train=f"{history.train_loss[-1]:.2e}", val=f"{history.val_loss[-1]:.2e}")
-        if on_epoch is not None:
-            on_epoch(epoch, history.train_loss[-1], history.val_loss[-1])
-    return history
-
-
-def member_loss(member, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """MSE of a deterministic member; for a Gaussian head the NLL (up to constants, per element)
-    plus mbrl-lib's small penalty keeping the log-variance bounds tight."""
-    if not isinstance(member, GaussianHead):
-        return torch.mean((member(x) - y) ** 2)
-    mean, logvar = member(x)
-    nll = 0.5 * torch.mean((mean - y) ** 2 * torch.exp(-logvar) + logvar)
-    return nll + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
-
-
-def train_ensemble(
-    pred: EnsemblePredictor,
-    train: Windows,
-    val: Windows,
-    *,
-    epochs: int,
-    batch_size: int,
-    lr: float,
-    weight_decay: float = 0.0,
-    generator: torch.Generator,
-    refit_normaliser: bool = True,
-    on_epoch: Callable[[int, float, float], None] | None = None,
-    progress: bool | None = None,
-    desc: str = "train",
-) -> History:
-    """Fit every member on its own bootstrap of `train` (N windows drawn with replacement by
-    `generator`), in lockstep: each epoch is one pass of every member over its bootstrap, each
-    with its own Adam and cosine schedule. One normalisation (fitted on all of `train`) serves
-    all members. The history is the expectation's normalised MSE, as for a plain predictor."""
-    if len(train) == 0 or len(val) == 0:
-        raise ValueError(f"empty training ({len(train)}) or validation ({len(val)}) set")
-    if refit_normaliser:
-        pred.fit_normaliser(train.states, train.controls, train.target)
-    x_tr, y_tr = _tensors(pred, train)
-    members = list(pred.net.members)
-    boots = [torch.randint(0, len(x_tr), (len(x_tr),), generator=generator) for _ in members]
+    if isinstance(pred, EnsemblePredictor):
+        members = list(pred.net.members)
+        samples = [torch.randint(0, len(x_tr), (len(x_tr),), generator=generator) for _ in members]
+    else:
+        members, samples = [pred.net], [None]  # None: every window once per epoch
     opts = [torch.optim.Adam(m.parameters(), lr=lr, weight_decay=weight_decay) for m in members]
     scheds = [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs) for opt in opts]
     history = History()
     bar = tqdm(range(epochs), desc=desc, disable=(not progress) if progress is not None else None, leave=False)
     for epoch in bar:
         pred.net.train()
-        for member, boot, opt, sched in zip(members, boots, opts, scheds):
-            perm = boot[torch.randperm(len(boot), generator=generator)]
+        for member, sample, opt, sched in zip(members, samples, opts, scheds):
+            order = torch.randperm(len(x_tr) if sample is None else len(sample), generator=generator)
+            perm = order if sample is None else sample[order]
             for start in range(0, len(perm), batch_size):
                 idx = perm[start : start + batch_size]
                 loss = member_loss(member, x_tr[idx], y_tr[idx])
@@ -145,6 +107,3 @@ def train_ensemble(
     return history
 
 
-def trainer_for(pred: Predictor) -> Callable[..., History]:
-    """The training loop of a predictor (same arguments for both)."""
-    return train_ensemble if isinstance(pred, EnsemblePredictor) else train_predictor

@@ -15,7 +15,7 @@ from pipeline.predictors import ArtifactError, load_pair, save_pair
 from pipeline.predictors.artifact import check_pair
 from pipeline.predictors.ensemble import EnsemblePredictor
 from pipeline.predictors.evaluate import calibration
-from pipeline.predictors.trainer import train_ensemble
+from pipeline.predictors.trainer import train_predictor
 from tests.predictors.test_predictors import linear_system
 
 W = 5
@@ -37,7 +37,7 @@ def trained(base: str, agent: str, *, members: int = 3, probabilistic: bool = Fa
     torch.manual_seed(seed)  # the members' initial weights (as `pipeline.training.fit_agents`)
     pred = EnsemblePredictor("ensemble", agent, W, NETS[base], members=members, probabilistic=probabilistic)
     train, val = noisy_system(400, rng, agent), noisy_system(100, rng, agent)
-    train_ensemble(pred, train, val, epochs=epochs, batch_size=64, lr=1e-2, generator=torch.Generator().manual_seed(seed), progress=False)
+    train_predictor(pred, train, val, epochs=epochs, batch_size=64, lr=1e-2, generator=torch.Generator().manual_seed(seed), progress=False)
     return pred.eval(), val
 
 
@@ -55,7 +55,7 @@ def test_members_differ_through_their_bootstraps():
     for member in pred.net.members[1:]:  # the same initial weights: only the bootstrap differs
         member.load_state_dict(pred.net.members[0].state_dict())
     train, val = noisy_system(300, rng, "hdv", noise=0.2), noisy_system(50, rng, "hdv")
-    train_ensemble(pred, train, val, epochs=20, batch_size=64, lr=1e-2, generator=torch.Generator().manual_seed(0), progress=False)
+    train_predictor(pred, train, val, epochs=20, batch_size=64, lr=1e-2, generator=torch.Generator().manual_seed(0), progress=False)
     weights = [m.linear.weight.detach().clone() for m in pred.net.members]
     for a in range(3):
         for b in range(a + 1, 3):
