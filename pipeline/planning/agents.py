@@ -18,12 +18,11 @@ import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
 from pipeline import components
+from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, NON_NEGATIVE, POSITIVE, require
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
-from pipeline.sim.features import OBS_FEATURES, span
-
-POSITION, VELOCITY = span(OBS_FEATURES, "x", "y"), span(OBS_FEATURES, "vx", "vy")
+from pipeline.sim.features import POSITION, VELOCITY  # the observation's columns start with the state's
 
 
 class TimedPolicy:
@@ -87,20 +86,14 @@ class MPCAgent(TimedPolicy):
 
     @classmethod
     def check_params(cls, params: dict) -> None:
-        if "particles" in params and not params["particles"] >= 1:
-            raise ValueError(f"particles: must be >= 1, got {params['particles']}")
+        require(params, AT_LEAST_ONE, "particles")
         if "propagation" in params and params["propagation"] not in PROPAGATIONS:
             raise ValueError(f"propagation: must be one of {PROPAGATIONS}, got {params['propagation']!r}")
         if "risk" in params and params["risk"] not in cls.RISKS:
             raise ValueError(f"risk: must be one of {cls.RISKS}, got {params['risk']!r}")
-        if "risk_alpha" in params and not 0 < params["risk_alpha"] <= 1:
-            raise ValueError(f"risk_alpha: must lie in (0, 1], got {params['risk_alpha']}")
-        if "discount" in params and not 0 < params["discount"] <= 1:
-            raise ValueError(f"discount: must lie in (0, 1], got {params['discount']}")
-        if "tail_steps" in params and not params["tail_steps"] >= 0:
-            raise ValueError(f"tail_steps: must be >= 0, got {params['tail_steps']}")
-        if "crash_cost" in params and not params["crash_cost"] > 0:
-            raise ValueError(f"crash_cost: must be positive, got {params['crash_cost']}")
+        require(params, FRACTION_ABOVE_ZERO, "risk_alpha", "discount")
+        require(params, NON_NEGATIVE, "tail_steps")
+        require(params, POSITIVE, "crash_cost")
 
     def reset(self, env, obs) -> None:
         self.history.reset(obs)
@@ -172,8 +165,7 @@ class BrakeAgent(TimedPolicy):
 
     @staticmethod
     def check_params(params: dict) -> None:
-        if "ttc_threshold_s" in params and not params["ttc_threshold_s"] > 0:
-            raise ValueError(f"ttc_threshold_s: must be positive, got {params['ttc_threshold_s']}")
+        require(params, POSITIVE, "ttc_threshold_s")
 
     def _act(self, env, obs) -> int:
         ttc = self.cost.vehicle_ttc(obs[0, POSITION], obs[0, VELOCITY], obs[1:, POSITION], obs[1:, VELOCITY])
@@ -189,9 +181,12 @@ class IDMAgent(TimedPolicy):
 
     def __init__(self, accel_deadband_mps2: float):
         super().__init__()
-        if not accel_deadband_mps2 >= 0:
-            raise ValueError(f"accel_deadband_mps2: must be >= 0, got {accel_deadband_mps2}")
+        self.check_params({"accel_deadband_mps2": accel_deadband_mps2})
         self.deadband = accel_deadband_mps2
+
+    @staticmethod
+    def check_params(params: dict) -> None:
+        require(params, NON_NEGATIVE, "accel_deadband_mps2")
 
     def reset(self, env, obs) -> None:
         cav = env.vehicle

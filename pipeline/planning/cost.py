@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.planning.checks import NON_NEGATIVE, POSITIVE, require
 from pipeline.sim.features import POSITION, VELOCITY
 
 
@@ -48,12 +49,8 @@ class TTCCost:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        for name in ("t_safe_s", "edge_margin_m"):
-            if name in params and not params[name] > 0:
-                raise ValueError(f"{name}: must be positive, got {params[name]}")
-        for name in ("d_s_m", "lam"):
-            if name in params and not params[name] >= 0:
-                raise ValueError(f"{name}: must be >= 0, got {params[name]}")
+        require(params, POSITIVE, "t_safe_s", "edge_margin_m")
+        require(params, NON_NEGATIVE, "d_s_m", "lam")
         if "circles" in params and not (int(params["circles"]) == params["circles"] and params["circles"] >= 1):
             raise ValueError(f"circles: must be an integer >= 1, got {params['circles']}")
 

@@ -23,19 +23,13 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.planning.agents import TimedPolicy
+from pipeline.planning.checks import NON_NEGATIVE, POSITIVE, require
 from pipeline.planning.cost import TTCCost
 from pipeline.sim.actions import BRAKE, HOLD, STRAIGHT
 from pipeline.sim.env import DT_S
-from pipeline.sim.features import OBS_FEATURES, span
+from pipeline.sim.features import ACCELERATION, POSITION, VELOCITY  # the observation's columns start with the state's
 
 G_MPS2 = 9.81
-POSITION, VELOCITY, ACCELERATION = (span(OBS_FEATURES, a, b) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
-
-
-def _positive(params: dict, *names: str) -> None:
-    for name in names:
-        if name in params and not params[name] > 0:
-            raise ValueError(f"{name}: must be positive, got {params[name]}")
 
 
 class ProfileBraking(TimedPolicy):
@@ -89,10 +83,8 @@ class CCDriverAgent(ProfileBraking):
 
     @staticmethod
     def check_params(params: dict) -> None:
-        _positive(params, "lateral_threshold_m", "max_decel_g", "jerk_mps3", "lane_width_m")
-        for name in ("perception_s", "reaction_s"):
-            if name in params and not params[name] >= 0:
-                raise ValueError(f"{name}: must be >= 0, got {params[name]}")
+        require(params, POSITIVE, "lateral_threshold_m", "max_decel_g", "jerk_mps3", "lane_width_m")
+        require(params, NON_NEGATIVE, "perception_s", "reaction_s")
 
     def triggered(self, env, obs) -> bool:
         """Another vehicle within a lane of the CAV has moved `lateral_threshold_m` towards it."""
@@ -113,7 +105,7 @@ class AEBAgent(ProfileBraking):
 
     @staticmethod
     def check_params(params: dict) -> None:
-        _positive(params, "ttc_threshold_s", "max_decel_g", "jerk_mps3")
+        require(params, POSITIVE, "ttc_threshold_s", "max_decel_g", "jerk_mps3")
 
     def triggered(self, env, obs) -> bool:
         ttc = self.cost.vehicle_ttc(obs[0, POSITION], obs[0, VELOCITY], obs[1:, POSITION], obs[1:, VELOCITY])

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, FRACTION_BELOW_ONE, POSITIVE, require
 from pipeline.planning.optimizers import ObjFun, _with_extras, frequencies, sample_sequences, shifted
 from pipeline.sim.actions import KEEP, N_ACTIONS
 
@@ -47,17 +48,10 @@ class ICEM:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        for name in ("n", "horizon", "iterations"):
-            if name in params and not params[name] > 0:
-                raise ValueError(f"{name}: must be positive, got {params[name]}")
-        for name in ("elites", "keep_elites"):
-            if name in params and not 0 < params[name] <= 1:
-                raise ValueError(f"{name}: must lie in (0, 1], got {params[name]}")
-        if "population_decay" in params and not params["population_decay"] >= 1:
-            raise ValueError(f"population_decay: must be >= 1, got {params['population_decay']}")
-        for name in ("correlation", "alpha"):
-            if name in params and not 0 <= params[name] < 1:
-                raise ValueError(f"{name}: must lie in [0, 1), got {params[name]}")
+        require(params, POSITIVE, "n", "horizon", "iterations")
+        require(params, FRACTION_ABOVE_ZERO, "elites", "keep_elites")
+        require(params, AT_LEAST_ONE, "population_decay")
+        require(params, FRACTION_BELOW_ONE, "correlation", "alpha")
 
     def reset(self) -> None:
         self._probs: np.ndarray | None = None

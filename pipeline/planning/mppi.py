@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.planning.checks import FRACTION_BELOW_ONE, POSITIVE, require
 from pipeline.planning.optimizers import ObjFun, _with_extras, frequencies, sample_sequences, shifted
 from pipeline.sim.actions import N_ACTIONS
 
@@ -40,12 +41,8 @@ class MPPI:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        for name in ("n", "horizon", "iterations", "temperature"):
-            if name in params and not params[name] > 0:
-                raise ValueError(f"{name}: must be positive, got {params[name]}")
-        for name in ("correlation", "alpha"):
-            if name in params and not 0 <= params[name] < 1:
-                raise ValueError(f"{name}: must lie in [0, 1), got {params[name]}")
+        require(params, POSITIVE, "n", "horizon", "iterations", "temperature")
+        require(params, FRACTION_BELOW_ONE, "correlation", "alpha")
 
     def reset(self) -> None:
         self._probs: np.ndarray | None = None

@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pipeline.planning.checks import FRACTION_BELOW_ONE, POSITIVE, require
 from pipeline.sim.actions import N_ACTIONS
 
 ObjFun = Callable[[np.ndarray], np.ndarray]
@@ -69,12 +70,6 @@ def _with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarr
     return np.concatenate(parts) if len(parts) > 1 else actions
 
 
-def _positive(params: dict, *names: str) -> None:
-    for name in names:
-        if name in params and not params[name] > 0:
-            raise ValueError(f"{name}: must be positive, got {params[name]}")
-
-
 class RandomShooting:
     """The paper's planner: sample `n` uniformly random sequences, keep the cheapest.
 
@@ -87,7 +82,7 @@ class RandomShooting:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        _positive(params, "n", "horizon")
+        require(params, POSITIVE, "n", "horizon")
 
     def reset(self) -> None:
         """Nothing carries over between episodes."""
@@ -114,9 +109,8 @@ class CEM:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        _positive(params, "n", "horizon", "iterations")
-        if "alpha" in params and not 0 <= params["alpha"] < 1:
-            raise ValueError(f"alpha: must lie in [0, 1), got {params['alpha']}")
+        require(params, POSITIVE, "n", "horizon", "iterations")
+        require(params, FRACTION_BELOW_ONE, "alpha")
 
     def reset(self) -> None:
         """Each decision starts from uniform distributions: nothing carries over."""

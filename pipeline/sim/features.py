@@ -23,6 +23,7 @@ def span(features: tuple[str, ...], first: str, last: str | None = None) -> slic
 
 POSITION = span(STATE_FEATURES, "x", "y")
 VELOCITY = span(STATE_FEATURES, "vx", "vy")
+ACCELERATION = span(STATE_FEATURES, "ax", "ay")
 STATE = span(OBS_FEATURES, "x", "ay")
 CONTROLS = span(OBS_FEATURES, "throttle", "brake")
 STEERING = OBS_FEATURES.index("steering")
