@@ -15,29 +15,17 @@ Target (issue 13): 2-sigma coverage between 0.90 and 0.98.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from benchmarks.stage_runs import run_stage  # noqa: E402
+
 BASES = ("linreg", "fcn")
 TARGET = (0.90, 0.98)  # 2-sigma coverage of validation targets
-
-
-def stage(name: str, workdir: Path, run: str, *overrides: str) -> tuple[dict, float]:
-    cmd = [
-        sys.executable, "-m", f"stages.{name}",
-        f"paths.data_dir={workdir}/data", f"paths.output_dir={workdir}/outputs",
-        f"hydra.run.dir={workdir}/runs/{run}", "tracking.enabled=false", *overrides,
-    ]  # fmt: skip
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}  # one core: no thread oversubscription
-    start = time.perf_counter()
-    subprocess.run(cmd, cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL)
-    return json.loads((workdir / "runs" / run / "metrics.json").read_text()), time.perf_counter() - start
 
 
 def main() -> None:
@@ -48,7 +36,7 @@ def main() -> None:
     args = parser.parse_args()
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="ensemble-calibration-"))
 
-    warm, t_warm = stage("warmup_collect", workdir, "warmup", f"episodes={args.episodes}")
+    warm, t_warm = run_stage("warmup_collect", workdir, "warmup", f"episodes={args.episodes}", one_thread=True)
     print(f"buffer: {args.episodes} warm-up episodes ({warm['rows']} rows, {t_warm:.0f} s), {workdir}/data/warmup.parquet")
     print(f"predictor=ensemble predictor.members={args.members}, each base with its own training defaults (conf/predictor/<base>.yaml)\n")
     header = f"{'base':<7}{'heads':<14}{'agent':<6}{'cover 1sig':>11}{'cover 2sig':>11}{'NLL':>9}{'val MSE':>9}{'in target':>11}{'train s':>9}"
@@ -59,7 +47,7 @@ def main() -> None:
             heads = "Gaussian" if probabilistic else "deterministic"
             overrides = ("predictor=ensemble", f"predictor.base={base}", f"predictor.members={args.members}",
                          f"predictor.probabilistic={str(probabilistic).lower()}", f"predictor.kind=ensemble-{base}-{heads}")  # fmt: skip
-            m, seconds = stage("train_predictors", workdir, f"{base}-{heads}", *overrides)
+            m, seconds = run_stage("train_predictors", workdir, f"{base}-{heads}", *overrides, one_thread=True)
             for agent in ("cav", "hdv"):
                 c1, c2, nll = (m[f"{agent}_val_{k}"] for k in ("coverage_1sigma", "coverage_2sigma", "nll"))
                 ok = TARGET[0] <= c2 <= TARGET[1]

@@ -12,27 +12,16 @@ within 2x of linreg's (the ratio column).
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from benchmarks.stage_runs import run_stage  # noqa: E402
+
 KEYS = ("cav_val_mse", "hdv_val_mse", "cav_pos_rmse_1step_m", "hdv_pos_rmse_1step_m", "cav_pos_err_10step_m", "hdv_pos_err_10step_m")
-
-
-def stage(name: str, workdir: Path, run: str, *overrides: str) -> tuple[dict, float]:
-    cmd = [
-        sys.executable, "-m", f"stages.{name}",
-        f"paths.data_dir={workdir}/data", f"paths.output_dir={workdir}/outputs",
-        f"hydra.run.dir={workdir}/runs/{run}", "tracking.enabled=false", *overrides,
-    ]  # fmt: skip
-    start = time.perf_counter()
-    subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
-    elapsed = time.perf_counter() - start
-    return json.loads((workdir / "runs" / run / "metrics.json").read_text()), elapsed
 
 
 def main() -> None:
@@ -42,10 +31,10 @@ def main() -> None:
     args = parser.parse_args()
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="predictor-bench-"))
 
-    _, t_warm = stage("warmup_collect", workdir, "warmup", f"episodes={args.episodes}")
+    _, t_warm = run_stage("warmup_collect", workdir, "warmup", f"episodes={args.episodes}")
     results, times = {}, {}
     for kind in ("linreg", "fcn", "lstm"):
-        results[kind], times[kind] = stage("train_predictors", workdir, kind, f"predictor={kind}")
+        results[kind], times[kind] = run_stage("train_predictors", workdir, kind, f"predictor={kind}")
     base = results["linreg"]
     print(f"buffer: {args.episodes} warm-up episodes, {workdir}/data/warmup.parquet")
     header = f"{'predictor':<9}" + "".join(f"{k:>22}" for k in KEYS) + f"{'cav mse/linreg':>16}{'hdv mse/linreg':>16}{'train s':>9}"
