@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, FRACTION_BELOW_ONE, POSITIVE, require
-from pipeline.planning.optimizers import ObjFun, _with_extras, frequencies, sample_sequences, shifted
+from pipeline.planning.optimizers import ObjFun, with_extras, frequencies, sample_sequences, shifted
 from pipeline.sim.actions import KEEP, N_ACTIONS
 
 
@@ -68,7 +68,7 @@ class ICEM:
             size = max(int(self.n / self.decay**it), 2 * self.n_elite)
             actions = sample_sequences(probs, size, self.rng, self.correlation)
             if it == 0:
-                actions = _with_extras(actions, h, self.constant_candidates, x0)
+                actions = with_extras(actions, h, self.constant_candidates, x0)
             if carried is not None:
                 actions = np.concatenate([actions, carried])
             if it == self.iterations - 1:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.planning.checks import FRACTION_BELOW_ONE, POSITIVE, require
-from pipeline.planning.optimizers import ObjFun, _with_extras, frequencies, sample_sequences, shifted
+from pipeline.planning.optimizers import ObjFun, with_extras, frequencies, sample_sequences, shifted
 from pipeline.sim.actions import N_ACTIONS
 
 
@@ -61,7 +61,7 @@ class MPPI:
         for it in range(self.iterations):
             actions = sample_sequences(probs, self.n, self.rng, self.correlation)
             if it == 0:
-                actions = _with_extras(actions, h, self.constant_candidates, x0)
+                actions = with_extras(actions, h, self.constant_candidates, x0)
             if it == self.iterations - 1:
                 actions = np.concatenate([actions, probs.argmax(axis=1)[None]])
             costs = obj_fun(actions)

@@ -60,7 +60,7 @@ def shifted(probs: np.ndarray) -> np.ndarray:
     return np.concatenate([probs[1:], np.full((1, N_ACTIONS), 1.0 / N_ACTIONS)])
 
 
-def _with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarray | None) -> np.ndarray:
+def with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarray | None) -> np.ndarray:
     """Samples (B, H), then the 9 hold-one-action sequences, then the warm start."""
     parts = [actions]
     if constant:
@@ -89,7 +89,7 @@ class RandomShooting:
 
     def optimize(self, obj_fun: ObjFun, x0: np.ndarray | None = None) -> np.ndarray:
         actions = self.rng.integers(N_ACTIONS, size=(self.n, self.horizon))
-        actions = _with_extras(actions, self.horizon, self.constant_candidates, x0)
+        actions = with_extras(actions, self.horizon, self.constant_candidates, x0)
         return actions[int(np.argmin(obj_fun(actions)))]
 
 
@@ -124,7 +124,7 @@ class CEM:
         for it in range(self.iterations):
             actions = self._sample(probs)
             if it == 0:
-                actions = _with_extras(actions, self.horizon, self.constant_candidates, x0)
+                actions = with_extras(actions, self.horizon, self.constant_candidates, x0)
             costs = obj_fun(actions)
             order = np.argsort(costs, kind="stable")
             if costs[order[0]] < best_cost:
