@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pipeline.planning.checks import FRACTION_BELOW_ONE, POSITIVE, require
 from pipeline.sim.actions import N_ACTIONS
 
 ObjFun = Callable[[np.ndarray], np.ndarray]
@@ -59,7 +60,7 @@ def shifted(probs: np.ndarray) -> np.ndarray:
     return np.concatenate([probs[1:], np.full((1, N_ACTIONS), 1.0 / N_ACTIONS)])
 
 
-def _with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarray | None) -> np.ndarray:
+def with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarray | None) -> np.ndarray:
     """Samples (B, H), then the 9 hold-one-action sequences, then the warm start."""
     parts = [actions]
     if constant:
@@ -67,12 +68,6 @@ def _with_extras(actions: np.ndarray, horizon: int, constant: bool, x0: np.ndarr
     if x0 is not None:
         parts.append(np.asarray(x0, dtype=actions.dtype).reshape(1, horizon))
     return np.concatenate(parts) if len(parts) > 1 else actions
-
-
-def _positive(params: dict, *names: str) -> None:
-    for name in names:
-        if name in params and not params[name] > 0:
-            raise ValueError(f"{name}: must be positive, got {params[name]}")
 
 
 class RandomShooting:
@@ -87,14 +82,14 @@ class RandomShooting:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        _positive(params, "n", "horizon")
+        require(params, POSITIVE, "n", "horizon")
 
     def reset(self) -> None:
         """Nothing carries over between episodes."""
 
     def optimize(self, obj_fun: ObjFun, x0: np.ndarray | None = None) -> np.ndarray:
         actions = self.rng.integers(N_ACTIONS, size=(self.n, self.horizon))
-        actions = _with_extras(actions, self.horizon, self.constant_candidates, x0)
+        actions = with_extras(actions, self.horizon, self.constant_candidates, x0)
         return actions[int(np.argmin(obj_fun(actions)))]
 
 
@@ -114,9 +109,8 @@ class CEM:
 
     @staticmethod
     def check_params(params: dict) -> None:
-        _positive(params, "n", "horizon", "iterations")
-        if "alpha" in params and not 0 <= params["alpha"] < 1:
-            raise ValueError(f"alpha: must lie in [0, 1), got {params['alpha']}")
+        require(params, POSITIVE, "n", "horizon", "iterations")
+        require(params, FRACTION_BELOW_ONE, "alpha")
 
     def reset(self) -> None:
         """Each decision starts from uniform distributions: nothing carries over."""
@@ -130,7 +124,7 @@ class CEM:
         for it in range(self.iterations):
             actions = self._sample(probs)
             if it == 0:
-                actions = _with_extras(actions, self.horizon, self.constant_candidates, x0)
+                actions = with_extras(actions, self.horizon, self.constant_candidates, x0)
             costs = obj_fun(actions)
             order = np.argsort(costs, kind="stable")
             if costs[order[0]] < best_cost:
