@@ -9,7 +9,10 @@ from pipeline.planning.search import escape_rate, find_escape, replay
 
 @pytest.mark.parametrize("family", list(FAMILIES))
 def test_search_finds_an_escape_that_replays(family):
-    env = CrashImminentEnv(config={"family": family, "speed": 20})
+    # the family's nominal episode (every range at its midpoint): whether the drawn episodes are
+    # solvable is the slow test's statistic (>= 95 of 100 seeds), not a one-seed check
+    nominal = FAMILIES[family].params().nominal()
+    env = CrashImminentEnv(config={"family": family, "speed": 20, family: nominal})
     env.reset(seed=4)
     found = find_escape(env)
     assert found.actions is not None

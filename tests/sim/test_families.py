@@ -273,3 +273,17 @@ def test_a_new_family_is_a_module_and_a_yaml_file(tmp_path):
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
+
+
+@pytest.mark.parametrize("family", list(FAMILIES))
+def test_nominal_params_fix_every_range_at_its_midpoint(family):
+    params = FAMILIES[family].params()
+    nominal = params.nominal()
+    for name, value in nominal.items():
+        default = getattr(params, name)
+        if isinstance(default, list):
+            assert value == pytest.approx((default[0] + default[1]) / 2), name
+        else:
+            assert value == default, name
+    rng = np.random.default_rng(0)
+    assert FAMILIES[family].params(**nominal).drawn(rng).nominal() == nominal  # nothing left to draw

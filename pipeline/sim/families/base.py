@@ -68,6 +68,16 @@ class FamilyParams:
         }
         return dataclasses.replace(self, **values)
 
+    def nominal(self) -> dict[str, Any]:
+        """Every field fixed: a range at its midpoint, a fixed value as it is. The family's
+        nominal episode, for tests and demonstrations of one scripted error
+        (`config={family: params.nominal()}`)."""
+        from pipeline.sim.checks import is_range
+
+        return {
+            f.name: (sum(v) / 2 if is_range(v := getattr(self, f.name)) else v) for f in dataclasses.fields(self)
+        }
+
     def flat(self) -> dict[str, Any]:
         """`{"<family>.<field>": value}` of every field (for `info["scenario_params"]`)."""
         return {f"{self.FAMILY}.{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)}
