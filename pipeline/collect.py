@@ -80,13 +80,19 @@ def run_episodes(
         policy.reset(env, obs)
         if recorder is not None:
             recorder.start(
-                obs, seed=int(seed), family=info["family"], speed=speed, scenario_params=info["scenario_params"]
+                obs,
+                seed=int(seed),
+                family=info["family"],
+                speed=speed,
+                scenario_params=info["scenario_params"],
+                ids=info["vehicle_ids"],
+                roles=info["roles"],
             )
         while True:
             action = policy.act(env, obs)
             obs, _, terminated, truncated, info = env.step(action)
             if recorder is not None:
-                recorder.step(action, obs)
+                recorder.step(action, obs, ids=info["vehicle_ids"], roles=info["roles"])
             if on_step is not None:
                 on_step(env, obs, action)
             if terminated or truncated:

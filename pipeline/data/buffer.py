@@ -9,8 +9,8 @@ Schema (`SCHEMA`, checked on every write and read):
 | family | string | scenario family the episode drew |
 | speed | float64 | nominal initial speed of the episode [m/s] |
 | step | int32 | step within the episode (0 = after reset) |
-| vehicle_id | int32 | id of the vehicle within the episode (row of the observation) |
-| role | string | cav, at_fault, lead or follower |
+| vehicle_id | int32 | id of the vehicle within the episode (0-3: the roles below; 4...: background traffic); a step has a row for the CAV and for each HDV the CAV observed |
+| role | string | cav, at_fault, lead, follower or traffic |
 | x, y | float64 | position [m] |
 | vx, vy | float64 | velocity [m/s] |
 | ax, ay | float64 | acceleration [m/s^2] |

@@ -1,5 +1,8 @@
 """Training and evaluation samples from a buffer: R_CAV (X_t, A_t, X_t+1), R_HDV (X_t, X_t+1).
 
+Samples come from consecutive steps of one (episode, vehicle_id): a vehicle that leaves sensor
+range and comes back is two runs of steps, never one sample across the gap.
+
 A sample at step t of one vehicle holds its states X[t-w+1..t] (w x 6), for the CAV the
 commands C[t-w+1..t] (w x 3; C[t] belongs to the action taken at t), and the targets
 X[t+1..t+H] (H = 1 for training). Windows that start before step 0 repeat the first state
@@ -58,7 +61,8 @@ def build_windows(df: pd.DataFrame, window: int, agent: str, horizon: int = 1) -
     vehicle_all = rows["vehicle_id"].to_numpy(copy=True)
     step_all = rows["step"].to_numpy(copy=True)
 
-    key_change = np.r_[True, (np.diff(episode_all) != 0) | (np.diff(vehicle_all) != 0)]
+    # a sample never spans a gap: a vehicle out of sensor range for some steps starts anew
+    key_change = np.r_[True, (np.diff(episode_all) != 0) | (np.diff(vehicle_all) != 0) | (np.diff(step_all) != 1)]
     starts = np.flatnonzero(key_change)
     ends = np.r_[starts[1:], len(rows)]
     past = np.arange(-window + 1, 1)

@@ -96,7 +96,7 @@ class MPCAgent(TimedPolicy):
         require(params, POSITIVE, "crash_cost")
 
     def reset(self, env, obs) -> None:
-        self.history.reset(obs)
+        self.history.reset(obs, getattr(env, "observed_ids", None))
         self._first = True
         self._plan = None
         self.optimizer.reset()
@@ -122,7 +122,7 @@ class MPCAgent(TimedPolicy):
 
     def _act(self, env, obs) -> int:
         if not self._first:
-            self.history.push(obs)
+            self.history.push(obs, getattr(env, "observed_ids", None))
         self._first = False
         scene = Scene.observe(env, self.history.array())
         self.dynamics.prepare(scene)

@@ -31,26 +31,42 @@ from pipeline.sim.features import CONTROLS, STATE, STEERING
 
 
 class ObservationWindow:
-    """The last `window` observations (V, 9), padded at the start like the training windows:
-    the first state repeated with zero commands."""
+    """The last `window` observations, vehicle by vehicle, padded at the start like the training
+    windows: a vehicle's first observed state repeated with zero commands.
+
+    Rows are matched across steps by vehicle id (the env's `observed_ids`), so a scene whose
+    HDVs come into and leave sensor range, or change order, stacks each vehicle's own past.
+    `array()` is (w, V, 9) for the vehicles of the latest observation, in its row order (the
+    CAV first). Without ids, row k is vehicle k at every step."""
 
     def __init__(self, window: int):
         self.window = window
-        self._obs: deque = deque(maxlen=window)
+        self._past: dict[int, deque] = {}
+        self._ids: tuple[int, ...] = ()
 
-    def reset(self, obs: np.ndarray) -> None:
-        first = np.asarray(obs, dtype=np.float64).copy()
-        padded = first.copy()
-        padded[:, CONTROLS] = 0.0
-        self._obs.clear()
-        self._obs.extend([padded] * (self.window - 1) + [first])
+    def reset(self, obs: np.ndarray, ids=None) -> None:
+        self._past.clear()
+        self.push(obs, ids)
 
-    def push(self, obs: np.ndarray) -> None:
-        self._obs.append(np.asarray(obs, dtype=np.float64).copy())
+    def push(self, obs: np.ndarray, ids=None) -> None:
+        obs = np.asarray(obs, dtype=np.float64)
+        ids = tuple(range(len(obs))) if ids is None else tuple(int(i) for i in ids)
+        if len(ids) != len(obs):
+            raise ValueError(f"{len(obs)} observation rows but {len(ids)} vehicle ids")
+        for vehicle_id, row in zip(ids, obs):
+            past = self._past.get(vehicle_id)
+            if past is None:  # first seen: its padded past
+                padded = row.copy()
+                padded[CONTROLS] = 0.0
+                past = self._past[vehicle_id] = deque([padded] * (self.window - 1), maxlen=self.window)
+            past.append(row.copy())
+        for gone in set(self._past) - set(ids):  # out of range: seen anew if it comes back
+            del self._past[gone]
+        self._ids = ids
 
     def array(self) -> np.ndarray:
         """(w, V, 9), oldest first."""
-        return np.stack(self._obs)
+        return np.stack([np.stack(self._past[i]) for i in self._ids], axis=1)
 
 
 @dataclass

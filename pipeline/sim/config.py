@@ -20,7 +20,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 from pipeline.errors import ConfigError
-from pipeline.sim.checks import at_least, draw, fraction, non_negative, positive, ranged
+import numpy as np
+
+from pipeline.sim.checks import at_least, draw, finite, fraction, is_range, non_negative, positive, ranged
 from pipeline.sim.dynamics import DRY_ASPHALT_MU, VehicleParams
 from pipeline.sim.families import FAMILIES, MIXED, family_choices
 from pipeline.sim.families.base import Ranged, between
@@ -55,6 +57,9 @@ def moved_key_message(key: str, prefix: str = "") -> str | None:
     return f"{prefix}{key} is a family parameter now: set {where} (see README, Scenario)"
 
 
+TRAFFIC_KEYS = ("traffic_speed_delta_mps", "traffic_time_headway_s", "traffic_politeness", "traffic_delta")
+"""The per-vehicle draws of a background vehicle (after its lane and x), in draw order."""
+
 FOLLOWER_KEYS = ("follower_behind_m", "reaction_delay_s", "follower_time_headway_s", "follower_min_gap_m")
 """The shared keys that may be ranges (drawn per episode), like every family parameter."""
 
@@ -77,7 +82,20 @@ class CommonScenarioConfig:
     duration: float = 5.0  # [s] episode length; success = reaching it without a collision
     lane_width_m: float = 4.0  # [m] width of each of the 3 lanes
 
-    # --- sensing: Gaussian noise on the observed HDV states (the truth drives the simulation) ---
+    # --- background traffic: IDM/MOBIL drivers in all three lanes, ahead of and behind the CAV ---
+    # (per vehicle at reset: a lane, a start x in the span, clear of every vehicle in that lane by
+    # one length plus `traffic_gap_s` at its speed, and one draw of each range below)
+    traffic_vehicles: int = 0  # extra HDVs (role `traffic`); the hard preset uses 8
+    traffic_span_m: list = between(-100.0, 120.0)  # [m] where they start along x, relative to the CAV
+    traffic_gap_s: float = 0.6  # [s] least time gap at reset to any vehicle in the same lane
+    traffic_speed_delta_mps: Ranged = between(-3.0, 3.0)  # [m/s] speed (and desired speed) vs the nominal
+    traffic_time_headway_s: Ranged = between(1.0, 2.0)  # [s] IDM desired time headway
+    traffic_politeness: Ranged = between(0.0, 0.5)  # [-] MOBIL politeness (0: selfish)
+    traffic_delta: Ranged = between(3.5, 4.5)  # [-] IDM acceleration exponent (highway-env's DELTA_RANGE)
+
+    # --- sensing: the vehicles within range, nearest first; Gaussian noise on the observed HDV
+    # states (the truth drives the simulation and the success check) ---
+    sensor_range_m: float = 150.0  # [m] HDVs farther than this (centre to centre) are not observed
     sensor_noise_pos_m: float = 0.0  # [m] std of the noise on each HDV's observed x and y
     sensor_noise_vel_mps: float = 0.0  # [m/s] std of the noise on each HDV's observed vx and vy
 
@@ -119,6 +137,7 @@ class CommonScenarioConfig:
             "steering_step",
             "max_steering_rad",
             "friction_coefficient",
+            "sensor_range_m",
             "steering_rate_radps",
             "brake_build_up_s",
             "throttle_build_up_s",
@@ -127,8 +146,9 @@ class CommonScenarioConfig:
             "screen_height",
         ):
             positive(name, getattr(self, name))
-        for name in ("speed_noise", "sensor_noise_pos_m", "sensor_noise_vel_mps"):
+        for name in ("speed_noise", "sensor_noise_pos_m", "sensor_noise_vel_mps", "traffic_gap_s"):
             non_negative(name, getattr(self, name))
+        self._check_traffic()
         ranged(positive, "follower_time_headway_s", self.follower_time_headway_s)
         for name in ("reaction_delay_s", "follower_min_gap_m"):
             ranged(non_negative, name, getattr(self, name))
@@ -140,6 +160,34 @@ class CommonScenarioConfig:
         for name, family in FAMILIES.items():
             if not isinstance(getattr(self, name, None), family.params):
                 raise ConfigError(f"{name} must be a {family.params.__name__}, got {getattr(self, name, None)!r}")
+
+    def _check_traffic(self) -> None:
+        n = self.traffic_vehicles
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ConfigError(f"traffic_vehicles must be a non-negative integer, got {n!r}")
+        if not is_range(self.traffic_span_m):
+            raise ConfigError(f"traffic_span_m must be a range [low, high] of x [m], got {self.traffic_span_m!r}")
+        ranged(finite, "traffic_span_m", self.traffic_span_m)
+        ranged(finite, "traffic_speed_delta_mps", self.traffic_speed_delta_mps)
+        ranged(positive, "traffic_time_headway_s", self.traffic_time_headway_s)
+        ranged(fraction, "traffic_politeness", self.traffic_politeness)
+        ranged(positive, "traffic_delta", self.traffic_delta)
+        # random placement fills about 3/4 of a lane's slots (sequential adsorption); ask for at
+        # most half of them, less the scenario's 4 vehicles, or reset could not place them
+        fastest = self.speed + 3 * self.speed_noise + max(np.atleast_1d(self.traffic_speed_delta_mps))
+        slot = 5.0 + self.traffic_gap_s * max(fastest, 0.0)
+        span = self.traffic_span_m[1] - self.traffic_span_m[0]
+        room = int(3 * span / slot / 2) - 4
+        if n > max(room, 0):
+            raise ConfigError(
+                f"traffic_vehicles={n} do not fit in traffic_span_m={list(self.traffic_span_m)} at "
+                f"traffic_gap_s={self.traffic_gap_s} and speed {self.speed} m/s (room for {max(room, 0)}): "
+                "widen the span, shorten the gap or place fewer"
+            )
+
+    def drawn_traffic_vehicle(self, rng) -> dict[str, float]:
+        """One background vehicle's behaviour (`TRAFFIC_KEYS`): one `rng.uniform` each, in order."""
+        return {name: draw(getattr(self, name), rng) for name in TRAFFIC_KEYS}
 
     def vehicle_params(self) -> VehicleParams:
         """The physics every vehicle of the scenario shares."""

@@ -26,7 +26,7 @@ from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
-from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge
+from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, TRAFFIC, FollowerVehicle, RoadEdge, TrafficVehicle
 
 
 SIMULATION_HZ = 20  # the paper's 0.05 s step, for both simulation and policy
@@ -38,7 +38,9 @@ ROAD_LENGTH_M = 2000.0
 
 
 class _StateObservation(ObservationType):
-    """(4, 9) float64: one row per role (ROLES order), columns OBS_FEATURES.
+    """(1 + K, 9) float64, columns OBS_FEATURES: the CAV's row, then the K HDVs within
+    `sensor_range_m` of it, nearest first (a gymnasium `Sequence` of rows: K varies as vehicles
+    come into and leave range). `info["roles"]` and `info["vehicle_ids"]` name the rows.
 
     HDV rows have zeros in the control columns. Velocities and accelerations are finite
     differences of the recorded positions over the last step; at reset velocity is the
@@ -46,7 +48,8 @@ class _StateObservation(ObservationType):
     """
 
     def space(self) -> spaces.Space:
-        return spaces.Box(-np.inf, np.inf, shape=(len(ROLES), len(OBS_FEATURES)), dtype=np.float64)
+        row = spaces.Box(-np.inf, np.inf, shape=(len(OBS_FEATURES),), dtype=np.float64)
+        return spaces.Sequence(row, stack=True)
 
     def observe(self) -> np.ndarray:
         return self.env.observed_matrix()
@@ -72,9 +75,11 @@ class CrashImminentEnv(AbstractEnv):
     Config keys: those of `ScenarioConfig` (validated, unknown keys rejected; a family's own
     keys under its name, `{"cut_in": {"brake_mps2": 4.0}}`). Reward is
     -1 on the step the CAV crashes and 0 otherwise; `info` carries `crashed`, `collision`
-    (None or one of 'at_fault', 'lead', 'follower', 'road_edge'), `family`, `success`
-    (only meaningful at the end of an episode) and `roles`; at reset also `scenario_params`,
-    a flat dict of everything the episode drew (family, speeds, each behaviour parameter).
+    (None or one of 'at_fault', 'lead', 'follower', 'traffic', 'road_edge'), `family`,
+    `success` (only meaningful at the end of an episode), and `roles` and `vehicle_ids` of the
+    observation's rows (ids: 0-3 the scenario's ROLES, 4... the background traffic; stable
+    over the episode); at reset also `scenario_params`, a flat dict of everything the episode
+    drew (family, speeds, each behaviour parameter, each background vehicle).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": SIMULATION_HZ}
@@ -131,9 +136,9 @@ class CrashImminentEnv(AbstractEnv):
         self.road = self._create_road()
         self._create_vehicles(rng)
         self.controls = ControlState()
-        self._prev_velocity = {v.role: v.velocity.copy() for v in self.road.vehicles}
-        self._accel = {v.role: np.zeros(2) for v in self.road.vehicles}
-        self._last_position = {v.role: v.position.copy() for v in self.road.vehicles}
+        self._prev_velocity = np.array([v.velocity for v in self.road.vehicles])  # (V, 2), by vehicle id
+        self._accel = np.zeros_like(self._prev_velocity)
+        self._last_position = np.array([v.position for v in self.road.vehicles])
         # the sensor's own generator, seeded from the episode's: noise never shifts a scene draw
         # (and with no noise, nothing is drawn: noise-free episodes are as before)
         noisy = sc.sensor_noise_pos_m > 0 or sc.sensor_noise_vel_mps > 0
@@ -205,6 +210,52 @@ class CrashImminentEnv(AbstractEnv):
         road.vehicles = [by_role[role] for role in ROLES]  # ROLES order; the CAV first
         self.controlled_vehicles = [cav]
         self.vehicles_by_role = dict(zip(ROLES, road.vehicles))
+        road.vehicles += self._create_traffic(rng, speeds)
+        for vehicle_id, v in enumerate(road.vehicles):
+            v.vehicle_id = vehicle_id
+
+    def _create_traffic(self, rng: np.random.Generator, speeds: dict) -> list:
+        """`traffic_vehicles` background drivers, drawn after everything else (no traffic: no
+        draw, so the scene is as without the keys). Per vehicle: a lane, a start x in
+        `traffic_span_m`, then `TRAFFIC_KEYS`; a draw whose lane is not clear of every vehicle
+        in it by one length plus `traffic_gap_s` at the faster speed is drawn again."""
+        sc = self.scenario
+        w = sc.lane_width_m
+        placed = list(self.road.vehicles)
+        traffic = []
+        for k in range(sc.traffic_vehicles):
+            for _ in range(200):
+                lane = int(rng.integers(N_LANES))
+                x = float(rng.uniform(*sc.traffic_span_m))
+                drawn = sc.drawn_traffic_vehicle(rng)
+                speed = max(sc.speed + drawn["traffic_speed_delta_mps"], 1.0)
+                if all(
+                    abs(v.position[0] - x) >= v.LENGTH + sc.traffic_gap_s * max(speed, v.speed)
+                    for v in placed
+                    if abs(v.position[1] - lane * w) < w / 2
+                ):
+                    break
+            else:
+                raise ConfigError(
+                    f"could not place background vehicle {k + 1} of traffic_vehicles={sc.traffic_vehicles} "
+                    f"in traffic_span_m={list(sc.traffic_span_m)}: widen the span or place fewer"
+                )
+            vehicle = TrafficVehicle(
+                self.road,
+                [x, lane * w],
+                0.0,
+                speed,
+                params=sc.vehicle_params(),
+                time_headway_s=drawn["traffic_time_headway_s"],
+                politeness=drawn["traffic_politeness"],
+                delta=drawn["traffic_delta"],
+            )
+            placed.append(vehicle)
+            traffic.append(vehicle)
+            self.scenario_params.update(
+                {f"traffic.{k}.lane": lane, f"traffic.{k}.x_m": x, **{f"traffic.{k}.{n}": v for n, v in drawn.items()}}
+            )
+        return traffic
 
     # --- dynamics ------------------------------------------------------------------------
     def apply_cav_action(self, action: int) -> None:
@@ -225,38 +276,52 @@ class CrashImminentEnv(AbstractEnv):
         self.road.act()
         self.road.step(DT_S)
         self.steps += 1
-        for v in self.road.vehicles:
-            velocity = (v.position - self._last_position[v.role]) / DT_S
-            self._accel[v.role] = (velocity - self._prev_velocity[v.role]) / DT_S
-            self._prev_velocity[v.role] = velocity
+        velocity = (self._positions() - self._last_position) / DT_S
+        self._accel = (velocity - self._prev_velocity) / DT_S
+        self._prev_velocity = velocity
         self._automatic_rendering()
         self.enable_auto_render = False
 
     def step(self, action):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
-        self._last_position = {v.role: v.position.copy() for v in self.road.vehicles}
+        self._last_position = self._positions()
         return super().step(action)
 
+    def _positions(self) -> np.ndarray:
+        return np.array([v.position for v in self.road.vehicles])
+
     def state_matrix(self) -> np.ndarray:
-        """(4, 9) array: rows ROLES, columns OBS_FEATURES (see `_StateObservation`)."""
-        out = np.zeros((len(ROLES), len(OBS_FEATURES)))
-        for i, v in enumerate(self.road.vehicles):
-            out[i, 0:2] = v.position
-            out[i, 2:4] = self._prev_velocity[v.role]
-            out[i, 4:6] = self._accel[v.role]
+        """(V, 9) array of every vehicle, the truth: rows by vehicle id (ROLES, then the
+        background traffic), columns OBS_FEATURES (see `_StateObservation`)."""
+        out = np.zeros((len(self.road.vehicles), len(OBS_FEATURES)))
+        out[:, 0:2] = self._positions()
+        out[:, 2:4] = self._prev_velocity
+        out[:, 4:6] = self._accel
         out[0, 6:9] = self.controls.as_tuple()
         return out
 
+    @property
+    def vehicle_roles(self) -> tuple[str, ...]:
+        """The role of each vehicle id (the rows of `state_matrix`)."""
+        return tuple(v.role for v in self.road.vehicles)
+
     def observed_matrix(self) -> np.ndarray:
-        """`state_matrix` as the CAV's sensors report it: N(0, `sensor_noise_pos_m`) on each HDV's
-        x, y and N(0, `sensor_noise_vel_mps`) on its vx, vy, drawn anew every step; the CAV's
-        own row is exact. The simulation and the success check use the truth."""
-        out = self.state_matrix()
+        """`state_matrix` as the CAV's sensors report it: the CAV's row (exact), then the HDVs
+        within `sensor_range_m` of it (centre to centre, true positions), nearest first, with
+        N(0, `sensor_noise_pos_m`) on each one's x, y and N(0, `sensor_noise_vel_mps`) on its vx,
+        vy, drawn anew every step. `observed_ids` holds the rows' vehicle ids. The simulation and
+        the success check use the truth."""
+        truth = self.state_matrix()
+        distance = np.hypot(*(truth[1:, 0:2] - truth[0, 0:2]).T)
+        order = np.argsort(distance, kind="stable")
+        ids = np.concatenate([[0], 1 + order[distance[order] <= self.scenario.sensor_range_m]])
+        out = truth[ids]
         if self._sensor_rng is not None:
             sc, n = self.scenario, len(out) - 1
             out[1:, 0:2] += self._sensor_rng.normal(0.0, sc.sensor_noise_pos_m, size=(n, 2))
             out[1:, 2:4] += self._sensor_rng.normal(0.0, sc.sensor_noise_vel_mps, size=(n, 2))
+        self.observed_ids = tuple(int(i) for i in ids)
         return out
 
     @property
@@ -298,7 +363,8 @@ class CrashImminentEnv(AbstractEnv):
             "success": collision is None and self.steps >= self.max_steps,
             "family": self.family,
             "time_s": self.steps * DT_S,
-            "roles": ROLES,
+            "roles": tuple(self.road.vehicles[i].role for i in self.observed_ids),
+            "vehicle_ids": self.observed_ids,
         }
 
     # --- rendering -----------------------------------------------------------------------

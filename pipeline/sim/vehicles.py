@@ -10,6 +10,7 @@ highway-env's separating-axis test (`RoadObject.handle_collisions`). Behaviours:
 - `AtFaultVehicle`: the HDV that makes a scripted aggressive lane change into the CAV's lane.
 - `LeadVehicle`: the slower HDV the at-fault one overtakes (IDM, no lane changes).
 - `FollowerVehicle`: a tailgating IDM driver whose reaction is delayed.
+- `TrafficVehicle`: background traffic, highway-env's IDM with MOBIL lane changes.
 - `RoadEdge`: a static, solid object along each outer lane line.
 """
 
@@ -28,13 +29,17 @@ from highway_env.vehicle.objects import Landmark
 from pipeline.sim.dynamics import SingleTrack, VehicleParams
 
 ROLES = ("cav", "at_fault", "lead", "follower")
-"""Vehicle roles, in the row order of the observation."""
+"""The scenario's vehicles, in their id order (`vehicle_id` 0-3); background traffic follows."""
+
+TRAFFIC = "traffic"
+"""The role of every background vehicle (`scenario.traffic_vehicles`, ids 4, 5, ...)."""
 
 COLORS = {  # RGB, as in the paper's Figure 2
     "cav": (220, 30, 30),
     "at_fault": (240, 200, 20),
     "lead": (140, 140, 140),
     "follower": (40, 90, 220),
+    TRAFFIC: (60, 170, 90),
 }
 
 ROAD_EDGE = "road_edge"
@@ -246,3 +251,27 @@ class FollowerVehicle(_ScenarioVehicle, IDMVehicle):
             return
         self._pending.append(self.action["acceleration"])
         self.action["acceleration"] = self._pending.popleft()
+
+
+class TrafficVehicle(_ScenarioVehicle, IDMVehicle):
+    """A background driver: highway-env's IDM car following with MOBIL lane changes, at its own
+    desired speed, time headway, IDM exponent and politeness (drawn per vehicle by the env). It
+    follows, brakes for and changes lanes around every vehicle, the CAV included."""
+
+    def __init__(
+        self,
+        road,
+        position,
+        heading: float,
+        speed: float,
+        *,
+        params: VehicleParams,
+        time_headway_s: float,
+        politeness: float,
+        delta: float,
+    ):
+        super().__init__(road, position, heading, speed, target_speed=speed, enable_lane_change=True)
+        self._init_scenario(TRAFFIC, params)
+        self.TIME_WANTED = time_headway_s
+        self.POLITENESS = politeness
+        self.DELTA = delta

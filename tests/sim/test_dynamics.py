@@ -32,17 +32,18 @@ def _pattern(name: str, rng: np.random.Generator):
 
 def _velocity_changes(env: CrashImminentEnv, policy, seed: int) -> np.ndarray:
     """|v_k - v_(k-1)| [m/s] per step and vehicle, from the observation's velocities (finite
-    differences of recorded positions), up to the step before any collision (a collision
-    displaces vehicles by highway-env's impact response, not by their tyres)."""
-    obs, _ = env.reset(seed=seed)
-    velocities = [obs[:, 2:4].copy()]
+    differences of recorded positions; the true state, rows by vehicle id), up to the step before
+    any collision (a collision displaces vehicles by highway-env's impact response, not by their
+    tyres)."""
+    env.reset(seed=seed)
+    velocities = [env.state_matrix()[:, 2:4]]
     t = 0
     while True:
-        obs, _, terminated, truncated, _ = env.step(policy(t))
+        _, _, terminated, truncated, _ = env.step(policy(t))
         t += 1
         if any(v.crashed for v in env.road.vehicles):
             break
-        velocities.append(obs[:, 2:4].copy())
+        velocities.append(env.state_matrix()[:, 2:4])
         if terminated or truncated:
             break
     velocities = np.array(velocities)  # (T, 4, 2)

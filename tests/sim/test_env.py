@@ -20,7 +20,9 @@ def run(env, actions_fn, seed):
 def test_registered_and_checker_passes():
     env = gymnasium.make(ENV_ID, config={"family": "side_left"})
     check_env(env.unwrapped, skip_render_check=True)
-    assert env.observation_space.shape == (len(ROLES), len(OBS_FEATURES))
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs) and obs.shape == (len(ROLES), len(OBS_FEATURES))
+    assert sorted(info["vehicle_ids"]) == [0, 1, 2, 3] and info["vehicle_ids"][0] == 0
     assert env.action_space.n == 9
 
 
@@ -66,29 +68,37 @@ def test_initial_layout_matches_the_paper_figure():
     paper = {"lead_speed_delta_mps": -2.0, "at_fault_ahead_m": 1.0}  # fixed, not the default ranges
     env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "speed": 20, "side_left": paper})
     obs, info = env.reset(seed=0)
-    cav, at_fault, lead, follower = obs
+    truth = env.state_matrix()  # rows by vehicle id: ROLES
+    cav, at_fault, lead, follower = truth
     w = env.scenario.lane_width_m
     assert cav[1] == pytest.approx(w) and follower[1] == pytest.approx(w)  # CAV and follower: middle lane
     assert at_fault[1] == pytest.approx(0.0) and lead[1] == pytest.approx(0.0)  # left lane
     assert follower[0] < cav[0] < at_fault[0] < lead[0]
     assert lead[2] < at_fault[2]  # the slower lead is why it overtakes
-    assert np.allclose(obs[:, 2], [20, 20, 18, 20])
-    assert info["roles"] == ROLES
+    assert np.allclose(truth[:, 2], [20, 20, 18, 20])
+    # the observation: the CAV, then every HDV in sensor range nearest first, named in info
+    assert info["roles"] == ("cav", "at_fault", "follower", "lead") and info["vehicle_ids"] == (0, 1, 3, 2)
+    np.testing.assert_array_equal(obs, truth[list(info["vehicle_ids"])])
 
 
 def test_side_right_and_cut_in_sides():
     w = CrashImminentEnv().scenario.lane_width_m
-    obs, _ = CrashImminentEnv(config={"family": "side_right"}).reset(seed=0)
-    assert obs[1, 1] == pytest.approx(2 * w)
-    sides = {CrashImminentEnv(config={"family": "cut_in"}).reset(seed=s)[0][1, 1] for s in range(20)}
-    assert sides == {0.0, 2 * w}
+    def at_fault_y(family, seed):
+        env = CrashImminentEnv(config={"family": family})
+        env.reset(seed=seed)
+        return float(env.state_matrix()[ROLES.index("at_fault"), 1])
+
+    assert at_fault_y("side_right", 0) == pytest.approx(2 * w)
+    assert {at_fault_y("cut_in", s) for s in range(20)} == {0.0, 2 * w}
 
 
 def test_observation_is_finite_differences():
     env = CrashImminentEnv(config={"family": "cut_in"})
-    obs0, _ = env.reset(seed=0)
-    obs1, *_ = env.step(KEEP)
-    obs2, *_ = env.step(KEEP)
+    env.reset(seed=0)
+    env.step(KEEP)
+    obs1 = env.state_matrix()
+    env.step(KEEP)
+    obs2 = env.state_matrix()
     dt = 0.05
     np.testing.assert_allclose(obs2[:, 2:4], (obs2[:, 0:2] - obs1[:, 0:2]) / dt)
     np.testing.assert_allclose(obs2[:, 4:6], (obs2[:, 2:4] - obs1[:, 2:4]) / dt)
@@ -146,7 +156,7 @@ def test_sensor_noise_statistics_and_the_truth_is_untouched():
         clean.reset(seed=seed)
         for _ in range(30):
             np.testing.assert_array_equal(noisy.state_matrix(), clean.state_matrix())
-            errors.append(obs - noisy.state_matrix())
+            errors.append(obs - noisy.state_matrix()[list(noisy.observed_ids)])
             obs, _, terminated, _, info = noisy.step(KEEP)
             _, _, _, _, info_clean = clean.step(KEEP)
             assert info["collision"] == info_clean["collision"]

@@ -144,10 +144,11 @@ def test_scene_and_checker(name):
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0)
     assert obs.shape == (len(ROLES), len(OBS_FEATURES)) and np.isfinite(obs).all()
-    assert info["family"] == name and info["roles"] == ROLES
+    assert info["family"] == name and sorted(info["roles"]) == sorted(ROLES) and info["roles"][0] == "cav"
+    truth = env.unwrapped.state_matrix()  # rows by vehicle id: ROLES
     w = env.unwrapped.scenario.lane_width_m
-    assert obs[0, 0:2] == pytest.approx([0.0, w])  # the CAV, middle lane
-    assert obs[3, 1] == pytest.approx(w) and obs[3, 0] < obs[0, 0]  # the follower behind it
+    assert truth[0, 0:2] == pytest.approx([0.0, w])  # the CAV, middle lane
+    assert truth[3, 1] == pytest.approx(w) and truth[3, 0] < truth[0, 0]  # the follower behind it
 
 
 @pytest.mark.parametrize("name", NAMES)

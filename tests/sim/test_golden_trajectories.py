@@ -5,8 +5,9 @@ random actions, 70% of them keep; brake throughout, which lets the follower clos
 seed 3, the escape `pipeline.sim.search.find_escape` found, a full 100-step episode), stopping
 when the episode ends, are run through
 `gymnasium.make("CrashImminent-v0", config={"family": ..., "speed": ...})`; the SHA-256 of every
-observation's bytes plus `info["family"]` and `info["collision"]` per step is compared with the
-digest recorded below. Recorded on main at fd8e046, before the scenario-family registry;
+step's true state (`state_matrix()`, rows by vehicle id: what the physics did, whatever the sensor
+reports or in which order) plus `info["family"]` and `info["collision"]` is compared with the
+digest recorded below (recorded when the observation was that matrix). Recorded on main at fd8e046, before the scenario-family registry;
 re-recorded for issue 12 (behaviour parameters drawn per episode, three more families in `mixed`).
 
 A deliberate behaviour change (e.g. new vehicle physics in `pipeline/sim/dynamics.py`) changes
@@ -62,16 +63,16 @@ def actions_of(family: str, speed: float, seed: int, policy: str) -> np.ndarray:
 
 
 def trajectory_digest(family: str, speed: float, seed: int, policy: str) -> str:
-    """SHA-256 of (obs bytes, family, collision) per step of one episode."""
+    """SHA-256 of (true state bytes, family, collision) per step of one episode."""
     env = gymnasium.make("CrashImminent-v0", config={"family": family, "speed": speed})
     actions = actions_of(family, speed, seed, policy)
-    obs, info = env.reset(seed=seed)
+    _, info = env.reset(seed=seed)
     h = hashlib.sha256()
-    h.update(np.ascontiguousarray(obs, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(env.unwrapped.state_matrix(), dtype=np.float64).tobytes())
     h.update(repr(info["family"]).encode())
     for action in actions:
-        obs, _, terminated, truncated, info = env.step(int(action))
-        h.update(np.ascontiguousarray(obs, dtype=np.float64).tobytes())
+        _, _, terminated, truncated, info = env.step(int(action))
+        h.update(np.ascontiguousarray(env.unwrapped.state_matrix(), dtype=np.float64).tobytes())
         h.update(repr((info["family"], info["collision"])).encode())
         if terminated or truncated:
             break
