@@ -26,6 +26,7 @@ _LAZY = {
     "DT_S": "pipeline.sim.env",
     "CrashImminentEnv": "pipeline.sim.env",
     "ROLES": "pipeline.sim.vehicles",
+    "TRAFFIC": "pipeline.sim.vehicles",
 }
 
 __all__ = ["ENV_ID", *_LAZY]

@@ -26,7 +26,7 @@ from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
-from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, TRAFFIC, FollowerVehicle, RoadEdge, TrafficVehicle
+from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge, TrafficVehicle
 
 
 SIMULATION_HZ = 20  # the paper's 0.05 s step, for both simulation and policy
