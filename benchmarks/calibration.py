@@ -2,6 +2,7 @@
 (a search on copies of the true simulator finds an escape).
 
     python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
+                                     [--preset hard] [--baselines N]
 
 For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
@@ -9,6 +10,11 @@ of seeds 0..N-1 that crash under keep/keep, and the share for which `find_escape
 action sequence that, replayed on a fresh reset, reaches the end with no collision.
 Targets: 100% and >= 95%. `--escape-seeds` runs the (much slower) escape search on the first N
 seeds only (default: all of `--seeds`).
+
+`--preset hard` calibrates the hard preset instead (`conf/experiment/hard.yaml`: its scenario
+keys, `mixed` over every family, 8 background vehicles, sensor noise) at each speed.
+`--baselines N` adds the success of the `brake` and `idm` baselines (`planner=brake|idm`, N
+plan_eval episodes per cell, plan_eval's own seeds), so a reader sees what each family demands.
 """
 
 from __future__ import annotations
@@ -20,16 +26,27 @@ import time
 from pathlib import Path
 
 from joblib import Parallel, delayed
+from omegaconf import OmegaConf
 
+from pipeline.io import write_text_atomic
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES
 from pipeline.planning.search import escape_rate
 
+REPO = Path(__file__).resolve().parents[1]
+PRESETS = ("hard",)
 
-def keep_crash_rate(family: str, speed: float, seeds) -> float:
-    env = CrashImminentEnv(config={"family": family, "speed": speed})
+
+def preset_scenario(name: str) -> dict:
+    """The scenario keys of `conf/experiment/<name>.yaml` (family included)."""
+    node = OmegaConf.load(REPO / "conf" / "experiment" / f"{name}.yaml")
+    return OmegaConf.to_container(node["scenario"])
+
+
+def keep_crash_rate(family: str, speed: float, seeds, scenario: dict | None = None) -> float:
+    env = CrashImminentEnv(config={**(scenario or {}), "family": family, "speed": speed})
     crashes = 0
     for seed in seeds:
         env.reset(seed=int(seed))
@@ -41,21 +58,51 @@ def keep_crash_rate(family: str, speed: float, seeds) -> float:
     return crashes / len(seeds)
 
 
-def cell(family: str, speed: float, n_seeds: int, n_escape_seeds: int | None = None) -> dict:
+def baseline_success(planner: str, family: str, speed: float, episodes: int, overrides: list[str]) -> float:
+    """Success rate of a model-free `planner` over `episodes` plan_eval episodes."""
+    from hydra import compose, initialize_config_dir
+
+    from pipeline.config import validate
+    from pipeline.evaluation import evaluate
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose(
+            "plan_eval",
+            [f"planner={planner}", f"scenario={family}", f"speed={speed}", f"episodes={episodes}", *overrides,
+             "tracking.enabled=false", "paths.run_dir=/tmp/unused"],
+        )  # fmt: skip
+    metrics, _, _ = evaluate(validate(cfg), progress=False)
+    return float(metrics["success_rate"])
+
+
+def cell(
+    family: str,
+    speed: float,
+    n_seeds: int,
+    n_escape_seeds: int | None = None,
+    preset: str | None = None,
+    baseline_episodes: int = 0,
+) -> dict:
     seeds = list(range(n_seeds))
     escape_seeds = seeds[: n_escape_seeds if n_escape_seeds is not None else n_seeds]
+    scenario = preset_scenario(preset) if preset else {}
     start = time.perf_counter()
-    escape, failed = escape_rate(family, speed, escape_seeds) if escape_seeds else (float("nan"), [])
-    return {
-        "family": family,
+    escape, failed = escape_rate(family, speed, escape_seeds, scenario) if escape_seeds else (float("nan"), [])
+    row = {
+        "family": f"{preset} ({family})" if preset else family,
         "speed": speed,
         "seeds": n_seeds,
         "escape_seeds": len(escape_seeds),
-        "keep_crash_rate": keep_crash_rate(family, speed, seeds),
+        "keep_crash_rate": keep_crash_rate(family, speed, seeds, scenario),
         "escape_rate": escape,
         "escape_failed_seeds": failed,
-        "seconds": time.perf_counter() - start,
     }
+    if baseline_episodes:
+        overrides = [f"+experiment={preset}"] if preset else []
+        for planner in ("brake", "idm"):
+            row[f"{planner}_success_rate"] = baseline_success(planner, family, speed, baseline_episodes, overrides)
+    row["seconds"] = time.perf_counter() - start
+    return row
 
 
 def _percent(rate: float) -> str:
@@ -69,20 +116,25 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("outputs/calibration.json"))
     parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
+    parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
+    parser.add_argument("--baselines", type=int, default=0, metavar="N", help="brake and idm success over N episodes")
     args = parser.parse_args()
 
+    families = [preset_scenario(args.preset)["family"]] if args.preset else args.families
     rows = Parallel(n_jobs=args.jobs)(
-        delayed(cell)(family, int(speed), args.seeds, args.escape_seeds) for family, speed in itertools.product(args.families, SPEEDS_MPS)
+        delayed(cell)(family, int(speed), args.seeds, args.escape_seeds, args.preset, args.baselines)
+        for family, speed in itertools.product(families, SPEEDS_MPS)
     )
-    print("| family | speed (m/s) | keep/keep crash (seeds) | escape found, true-sim search (seeds) | failed seeds |")
-    print("|---|---|---|---|---|")
+    baselines = " brake | idm |" if args.baselines else ""
+    print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, true-sim search (seeds) | failed seeds |{baselines}")
+    print("|---|---|---|---|---|" + ("---|---|" if args.baselines else ""))
     for r in rows:
+        extra = "".join(f" {_percent(r[f'{p}_success_rate'])} |" for p in ("brake", "idm")) if args.baselines else ""
         print(
             f"| {r['family']} | {r['speed']} | {100 * r['keep_crash_rate']:.0f}% ({r['seeds']}) "
-            f"| {_percent(r['escape_rate'])} ({r['escape_seeds']}) | {r['escape_failed_seeds']} |"
+            f"| {_percent(r['escape_rate'])} ({r['escape_seeds']}) | {r['escape_failed_seeds']} |{extra}"
         )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rows, indent=2))
+    write_text_atomic(args.out, json.dumps(rows, indent=2))
     print(f"written {args.out}")
 
 

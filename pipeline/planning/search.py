@@ -114,10 +114,11 @@ def replay(env: CrashImminentEnv, actions: list[int]) -> dict:
     return info
 
 
-def escape_rate(family: str, speed: float, seeds, **search_kwargs) -> tuple[float, list[int]]:
+def escape_rate(family: str, speed: float, seeds, scenario: dict | None = None, **search_kwargs) -> tuple[float, list[int]]:
     """Fraction of `seeds` for which `find_escape` finds a collision-free sequence (each found
-    sequence is replayed on a fresh reset to confirm it). Returns (rate, failed seeds)."""
-    env = CrashImminentEnv(config={"family": family, "speed": speed})
+    sequence is replayed on a fresh reset to confirm it), with `scenario` keys on top of the
+    family and speed (e.g. the hard preset's traffic). Returns (rate, failed seeds)."""
+    env = CrashImminentEnv(config={**(scenario or {}), "family": family, "speed": speed})
     failed = []
     for seed in seeds:
         env.reset(seed=int(seed))
