@@ -1,10 +1,12 @@
 """Env steps per second: CrashImminent-v0 against stock highway-v0 configured alike.
 
-    python benchmarks/env_speed.py [--steps 4000]
+    python benchmarks/env_speed.py [--steps 4000] [--traffic 8]
 
 Both get 4 vehicles at 20 Hz (simulation and policy), a fixed action and resets when an
 episode ends; measured in the same run, one after the other. Target: >= 2,000 steps/s
-for ours and >= 5x highway-v0.
+for ours and >= 5x highway-v0. Then both again with `--traffic` more vehicles (ours: the hard
+preset's background traffic, `scenario.traffic_vehicles`; highway-v0: `vehicles_count`).
+Target (issue 12): >= 1,000 steps/s with 8 background vehicles.
 """
 
 from __future__ import annotations
@@ -34,26 +36,26 @@ def steps_per_second(env, action, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
+
+    parser.add_argument("--traffic", type=int, default=8)
     args = parser.parse_args()
 
-    ours = gymnasium.make(ENV_ID)
-    stock = gymnasium.make(
-        "highway-v0",
-        config={
-            "vehicles_count": 3,  # + the ego vehicle = 4
-            "lanes_count": 3,
-            "simulation_frequency": 20,
-            "policy_frequency": 20,
-            "duration": 100,
-        },
-    )
-    # highway-v0's DiscreteMetaAction: 1 is IDLE; ours: 4 is keep/keep
-    ours_sps = steps_per_second(ours, KEEP, args.steps)
-    stock_sps = steps_per_second(stock, 1, args.steps)
-    print(f"{'env':<22}{'steps/s':>10}{'ms/step':>10}")
-    print(f"{ENV_ID:<22}{ours_sps:>10.0f}{1e3 / ours_sps:>10.3f}")
-    print(f"{'highway-v0 (stock)':<22}{stock_sps:>10.0f}{1e3 / stock_sps:>10.3f}")
-    print(f"ratio ours/stock: {ours_sps / stock_sps:.1f}x   (targets: >= 2000 steps/s, >= 5x)")
+    def stock(vehicles: int):
+        config = {"vehicles_count": vehicles - 1, "lanes_count": 3, "simulation_frequency": 20, "policy_frequency": 20, "duration": 100}
+        return gymnasium.make("highway-v0", config=config)
+
+    print(f"{'env':<34}{'vehicles':>9}{'steps/s':>10}{'ms/step':>10}")
+    rates = {}
+    for extra in (0, args.traffic):
+        # highway-v0's DiscreteMetaAction: 1 is IDLE; ours: 4 is keep/keep
+        ours = steps_per_second(gymnasium.make(ENV_ID, config={"traffic_vehicles": extra}), KEEP, args.steps)
+        theirs = steps_per_second(stock(4 + extra), 1, args.steps)
+        rates[extra] = ours
+        print(f"{ENV_ID + f' (traffic_vehicles={extra})':<34}{4 + extra:>9}{ours:>10.0f}{1e3 / ours:>10.3f}")
+        print(f"{'highway-v0 (stock)':<34}{4 + extra:>9}{theirs:>10.0f}{1e3 / theirs:>10.3f}")
+        print(f"{'':<34}ratio ours/stock: {ours / theirs:.1f}x")
+    print(f"targets: >= 2000 steps/s with 4 vehicles (measured {rates[0]:.0f}), >= 5x stock; "
+          f">= 1000 steps/s with {args.traffic} background vehicles (measured {rates[args.traffic]:.0f})")
 
 
 if __name__ == "__main__":

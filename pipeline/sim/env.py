@@ -26,6 +26,7 @@ from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
+from pipeline.sim.road import ScenarioRoad
 from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge, TrafficVehicle
 
 
@@ -165,7 +166,7 @@ class CrashImminentEnv(AbstractEnv):
             RoadEdge(None, -w / 2, -1, ROAD_LENGTH_M, ROAD_START_X_M),
             RoadEdge(None, (N_LANES - 0.5) * w, +1, ROAD_LENGTH_M, ROAD_START_X_M),
         ]
-        road = Road(network=net, np_random=self.np_random, record_history=False, road_objects=edges)
+        road = ScenarioRoad(network=net, np_random=self.np_random, record_history=False, road_objects=edges)
         for edge in edges:
             edge.road = road
         return road

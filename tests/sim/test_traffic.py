@@ -200,3 +200,34 @@ def test_the_learned_mpc_runs_unchanged_on_3_and_11_hdvs(traffic):
         if terminated or truncated:
             break
     assert sizes == {1 + 3 + traffic}
+
+
+def test_the_array_road_gives_highway_envs_answers_with_traffic(monkeypatch):
+    """`ScenarioRoad` (array searches) against highway-env's own loops: the same episodes,
+    byte for byte, with 8 background drivers changing lanes and random CAV actions."""
+    from highway_env.road.road import Road
+
+    from pipeline.sim.road import ScenarioRoad
+
+    def episodes():
+        env = CrashImminentEnv(config=TRAFFIC_8)
+        rng = np.random.default_rng(0)
+        out = []
+        for seed in range(20):
+            env.reset(seed=seed)
+            for _ in range(100):
+                action = KEEP if rng.random() < 0.7 else int(rng.integers(9))
+                _, _, terminated, truncated, info = env.step(action)
+                out.append((env.state_matrix(), info["collision"]))
+                if terminated or truncated:
+                    break
+        return out
+
+    fast = episodes()
+    for name in ("step", "act", "neighbour_vehicles"):
+        monkeypatch.setattr(ScenarioRoad, name, getattr(Road, name))
+    slow = episodes()
+    assert len(fast) == len(slow) > 300
+    for (a, ca), (b, cb) in zip(fast, slow):
+        np.testing.assert_array_equal(a, b)
+        assert ca == cb
