@@ -62,8 +62,17 @@ def preset_overrides(preset: str) -> list[str]:
     return ["scenario=mixed"]
 
 
+def with_experiments(overrides: list[str]) -> list[str]:
+    """The overrides with every `+experiment=X` merged into one `+experiment=[X,Y]` (Hydra takes
+    one selection per group: the preset's and a configuration's experiment together)."""
+    chosen = [o.split("=", 1)[1] for o in overrides if o.startswith("+experiment=")]
+    rest = [o for o in overrides if not o.startswith("+experiment=")]
+    return [*rest, f"+experiment=[{','.join(chosen)}]"] if chosen else rest
+
+
 def train(kind: str, root: Path, preset: list[str]) -> Path:
-    common = [f"paths.data_dir={root}/data", f"paths.output_dir={root}/outputs", "tracking.enabled=false", *preset]
+    common = [f"paths.data_dir={root}/data", f"paths.output_dir={root}/outputs", f"paths.models_dir={root}/outputs/models",
+              "tracking.enabled=false", *preset]  # fmt: skip
     if not (root / "data" / "warmup.parquet").exists():
         cmd = [sys.executable, "-m", "stages.warmup_collect", *common, f"hydra.run.dir={root}/runs/warmup"]
         subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
@@ -80,7 +89,7 @@ def cell(overrides: list[str], speed: float, episodes: int, models: Path | None)
     from pipeline.evaluation import evaluate
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("plan_eval", [*overrides, f"speed={speed}", f"episodes={episodes}", "seed=0",
+        cfg = compose("plan_eval", [*with_experiments(overrides), f"speed={speed}", f"episodes={episodes}", "seed=0",
                                     "tracking.enabled=false", "paths.run_dir=/tmp/unused"])  # fmt: skip
     outcomes: list = []
     metrics, _, _ = evaluate(validate(cfg), models_dir=str(models) if models else None, progress=False, outcomes=outcomes)

@@ -16,7 +16,7 @@ from pipeline.predictors.source import models_folder
 from pipeline.sim.motion import cav_acceleration_metrics
 from pipeline.stats import wilson_interval
 
-COLLISION_KINDS = ("at_fault", "lead", "follower", "road_edge")
+COLLISION_KINDS = ("at_fault", "lead", "follower", "traffic", "road_edge")
 
 
 class MinTTC:

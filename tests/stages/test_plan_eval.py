@@ -17,6 +17,7 @@ EVAL_KEYS = {
     "crashes_at_fault",
     "crashes_lead",
     "crashes_follower",
+    "crashes_traffic",
     "crashes_road_edge",
     "min_ttc_s",
     "decision_ms_p50",
@@ -24,7 +25,7 @@ EVAL_KEYS = {
     "cav_peak_accel_mps2",
     "cav_accel_over_limit_steps",
 }
-CRASH_KEYS = ("crashes_at_fault", "crashes_lead", "crashes_follower", "crashes_road_edge")
+CRASH_KEYS = ("crashes_at_fault", "crashes_lead", "crashes_follower", "crashes_traffic", "crashes_road_edge")
 
 
 @pytest.fixture(scope="module")
