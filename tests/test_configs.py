@@ -165,3 +165,24 @@ def test_long_horizon_sets_the_planner_it_documents(tmp_path):
         app = validate(compose("plan_eval", ["+experiment=long_horizon", f"paths.run_dir={tmp_path}"]))
     planner = app.planner
     assert (app.h, planner["optimizer"]["horizon"], planner["tail_steps"], planner["optimizer"]["constant_candidates"]) == (10, 10, 10, True)
+
+
+def test_the_hard_preset_sets_its_scenario_and_its_own_folders_and_combines_with_a_planner_experiment(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        plain = validate(compose("plan_eval", [f"paths.run_dir={tmp_path}"]))
+        hard = validate(compose("plan_eval", ["+experiment=hard", f"paths.run_dir={tmp_path}"]))
+        both = validate(compose("plan_eval", ["+experiment=[hard,long_horizon]", f"paths.run_dir={tmp_path}"]))
+    sc = hard.scenario
+    assert (sc.family, sc.traffic_vehicles, sc.sensor_noise_pos_m, sc.sensor_noise_vel_mps) == ("mixed", 8, 0.2, 0.2)
+    assert hard.paths.warmup_buffer != plain.paths.warmup_buffer and "hard" in hard.paths.warmup_buffer
+    assert hard.paths.models_dir != plain.paths.models_dir and hard.predictor.artifact.startswith(hard.paths.models_dir)
+    assert both.scenario.traffic_vehicles == 8 and both.h == 10 and both.planner["tail_steps"] == 10
+
+
+def test_the_planners_benchmark_merges_experiments_into_one_selection():
+    from benchmarks.planners import with_experiments
+
+    assert with_experiments(["+experiment=hard", "+experiment=long_horizon", "n=30"]) == ["n=30", "+experiment=[hard,long_horizon]"]
+    assert with_experiments(["scenario=mixed", "n=30"]) == ["scenario=mixed", "n=30"]
