@@ -3,6 +3,7 @@ statistics, the draws, and the recorder / windows / planner on scenes with a var
 HDVs (3 and 11)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -155,7 +156,7 @@ def test_observation_window_follows_vehicles_by_id():
     np.testing.assert_array_equal(w.array()[:, 1, 0], [32, 32, 32])
 
 
-def test_recorded_buffer_has_a_row_per_observed_vehicle_and_windows_never_span_a_gap():
+def test_recorded_buffer_has_a_row_per_observed_vehicle_and_windows_never_span_a_gap(tmp_path):
     scenario = ScenarioConfig.from_dict({**TRAFFIC_8, "sensor_range_m": 40.0, "duration": 2.0})
     recorder = EpisodeRecorder()
 
@@ -174,6 +175,10 @@ def test_recorded_buffer_has_a_row_per_observed_vehicle_and_windows_never_span_a
     cav = df[df["role"] == "cav"]
     assert len(cav) == len(per_step) and (cav["vehicle_id"] == 0).all()
     assert (cav.groupby("episode")["action"].apply(lambda a: (a.iloc[:-1] == KEEP).all())).all()
+    from pipeline.data.buffer import read_buffer, write_buffer
+
+    path = write_buffer(df, tmp_path / "traffic.parquet")
+    pd.testing.assert_frame_equal(read_buffer(path).reset_index(drop=True), df.reset_index(drop=True), check_dtype=False)
     hdv = build_windows(df, window=5, agent="hdv")
     key = df.set_index(["episode", "vehicle_id", "step"]).sort_index()
     # every sample's target is the same vehicle's next step (no sample across a range gap)
