@@ -1,6 +1,7 @@
 """Success rate of the learned-model planner against the oracle and the baselines.
 
     python benchmarks/success.py [--episodes 100] [--oracle-episodes 50] [--jobs 2] [--models DIR]
+                                 [--scenarios mixed side_left ... hard] [--planners mpc cem ...]
 
 Family `mixed`, n=30, h=3, linreg, for speeds 15/20/25: `mpc` (random shooting on the learned
 predictors, our cost), `mpc_paper` (the same with the authors' single-circle cost), `cem` (the
@@ -9,6 +10,10 @@ cross-entropy method on the learned predictors, same n, h and cost), `oracle`
 baselines `noop`, `brake`, `idm`. All planners see the same seeds (the oracle the first
 `--oracle-episodes` of them). Without --models, trains linreg on 50 warm-up episodes first.
 Targets: mpc >= 95% at every speed and within 5 points of the oracle.
+
+`--scenarios` gives one table each: a family (`scenario=<family>`), `mixed`, or `hard` (the hard
+preset, `+experiment=hard`; its models must be trained on it: pass `--models`). Each rate is
+printed with its Wilson 95% interval.
 """
 
 from __future__ import annotations
@@ -36,7 +41,14 @@ def train_models(workdir: Path) -> Path:
     return workdir / "outputs" / "models" / "linreg"
 
 
-def cell(planner: str, speed: float, episodes: int, models: Path) -> dict:
+PLANNERS = ("mpc", "mpc_paper", "cem", "oracle", "noop", "brake", "idm")
+
+
+def scenario_overrides(scenario: str) -> list[str]:
+    return ["+experiment=hard"] if scenario == "hard" else [f"scenario={scenario}"]
+
+
+def cell(planner: str, speed: float, episodes: int, models: Path, scenario: str = "mixed") -> dict:
     from hydra import compose, initialize_config_dir
 
     from pipeline.config import validate
@@ -45,12 +57,17 @@ def cell(planner: str, speed: float, episodes: int, models: Path) -> dict:
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose(
             "plan_eval",
-            [f"planner={planner}", f"speed={speed}", f"episodes={episodes}", "n=30", "h=3", "scenario=mixed",
+            [f"planner={planner}", f"speed={speed}", f"episodes={episodes}", "n=30", "h=3", *scenario_overrides(scenario),
              "tracking.enabled=false", "paths.run_dir=/tmp/unused"],
         )  # fmt: skip
     start = time.perf_counter()
     metrics, _, _ = evaluate(validate(cfg), models_dir=str(models), progress=False)
-    return {"planner": planner, "speed": speed, "seconds": time.perf_counter() - start, **metrics}
+    return {"planner": planner, "speed": speed, "scenario": scenario, "seconds": time.perf_counter() - start, **metrics}
+
+
+def rate(row: dict) -> str:
+    """`97% [92, 99]`: the success rate and its Wilson 95% interval, in percent."""
+    return f"{100 * row['success_rate']:.0f}% [{100 * row['success_ci_low']:.0f}, {100 * row['success_ci_high']:.0f}]"
 
 
 def main() -> None:
@@ -60,35 +77,41 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--models", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=REPO / "outputs" / "success_benchmark.json")
+    parser.add_argument("--scenarios", nargs="+", default=["mixed"], help="families, mixed, or hard (the preset)")
+    parser.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS)
     args = parser.parse_args()
     models = args.models or train_models(Path(tempfile.mkdtemp(prefix="success-bench-")))
 
-    planners = {"mpc": args.episodes, "mpc_paper": args.episodes, "cem": args.episodes, "oracle": args.oracle_episodes,
-                "noop": args.episodes, "brake": args.episodes, "idm": args.episodes}  # fmt: skip
-    jobs = [(p, s, e) for p, e in planners.items() for s in SPEEDS]
+    planners = {p: args.oracle_episodes if p == "oracle" else args.episodes for p in args.planners}
+    jobs = [(p, s, e, sc) for sc in args.scenarios for p, e in planners.items() for s in SPEEDS]
     jobs.sort(key=lambda j: j[0] != "oracle")  # the slow ones first
-    rows = Parallel(n_jobs=args.jobs)(delayed(cell)(p, s, e, models) for p, s, e in jobs)
-    table = {(r["planner"], r["speed"]): r for r in rows}
+    rows = Parallel(n_jobs=args.jobs)(delayed(cell)(p, s, e, models, sc) for p, s, e, sc in jobs)
+    table = {(r["scenario"], r["planner"], r["speed"]): r for r in rows}
 
-    print(f"success rate, family mixed, n=30, h=3, linreg ({models})")
-    print("| planner | episodes | " + " | ".join(f"{s} m/s" for s in SPEEDS)
-          + " | decision p50 (ms) | CAV peak accel (m/s^2) | steps > mu g |")
-    print("|---|---|" + "---|" * len(SPEEDS) + "---|---|---|")
-    for p, e in planners.items():
-        cells = " | ".join(f"{100 * table[(p, s)]['success_rate']:.0f}%" for s in SPEEDS)
-        p50 = max(table[(p, s)]["decision_ms_p50"] for s in SPEEDS)
-        peak = max(table[(p, s)]["cav_peak_accel_mps2"] for s in SPEEDS)  # from recorded motion
-        over = sum(table[(p, s)]["cav_accel_over_limit_steps"] for s in SPEEDS)
-        print(f"| {p} | {e} | {cells} | {p50:.2f} | {peak:.2f} | {over} |")
-    print()
-    for s in SPEEDS:
-        mpc, oracle = table[("mpc", s)]["success_rate"], table[("oracle", s)]["success_rate"]
-        print(
-            f"{s} m/s: mpc {100 * mpc:.0f}% (target >= 95%: {'yes' if mpc >= 0.95 else 'NO'}), "
-            f"oracle {100 * oracle:.0f}%, gap {100 * (oracle - mpc):+.0f} points (target <= 5: {'yes' if oracle - mpc <= 0.05 else 'NO'})"
-        )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rows, indent=2, default=str))
+    for sc in args.scenarios:
+        print(f"success rate [Wilson 95%], scenario {sc}, n=30, h=3, linreg ({models})")
+        print("| planner | episodes | " + " | ".join(f"{s} m/s" for s in SPEEDS)
+              + " | decision p50 (ms) | CAV peak accel (m/s^2) | steps > mu g |")  # fmt: skip
+        print("|---|---|" + "---|" * len(SPEEDS) + "---|---|---|")
+        for p, e in planners.items():
+            cells = " | ".join(rate(table[(sc, p, s)]) for s in SPEEDS)
+            p50 = max(table[(sc, p, s)]["decision_ms_p50"] for s in SPEEDS)
+            peak = max(table[(sc, p, s)]["cav_peak_accel_mps2"] for s in SPEEDS)  # from recorded motion
+            over = sum(table[(sc, p, s)]["cav_accel_over_limit_steps"] for s in SPEEDS)
+            print(f"| {p} | {e} | {cells} | {p50:.2f} | {peak:.2f} | {over} |")
+        print()
+        if "mpc" not in planners or "oracle" not in planners:
+            continue
+        for s in SPEEDS:
+            mpc, oracle = table[(sc, "mpc", s)]["success_rate"], table[(sc, "oracle", s)]["success_rate"]
+            print(
+                f"{sc} {s} m/s: mpc {100 * mpc:.0f}% (target >= 95%: {'yes' if mpc >= 0.95 else 'NO'}), "
+                f"oracle {100 * oracle:.0f}%, gap {100 * (oracle - mpc):+.0f} points (target <= 5: {'yes' if oracle - mpc <= 0.05 else 'NO'})"
+            )
+        print()
+    from pipeline.io import write_text_atomic
+
+    write_text_atomic(args.out, json.dumps(rows, indent=2, default=str))
     print(f"written {args.out}")
 
 
