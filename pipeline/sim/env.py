@@ -26,7 +26,8 @@ from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
-from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge
+from pipeline.sim.road import ScenarioRoad
+from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge, TrafficVehicle
 
 
 SIMULATION_HZ = 20  # the paper's 0.05 s step, for both simulation and policy
@@ -38,7 +39,9 @@ ROAD_LENGTH_M = 2000.0
 
 
 class _StateObservation(ObservationType):
-    """(4, 9) float64: one row per role (ROLES order), columns OBS_FEATURES.
+    """(1 + K, 9) float64, columns OBS_FEATURES: the CAV's row, then the K HDVs within
+    `sensor_range_m` of it, nearest first (a gymnasium `Sequence` of rows: K varies as vehicles
+    come into and leave range). `info["roles"]` and `info["vehicle_ids"]` name the rows.
 
     HDV rows have zeros in the control columns. Velocities and accelerations are finite
     differences of the recorded positions over the last step; at reset velocity is the
@@ -46,10 +49,11 @@ class _StateObservation(ObservationType):
     """
 
     def space(self) -> spaces.Space:
-        return spaces.Box(-np.inf, np.inf, shape=(len(ROLES), len(OBS_FEATURES)), dtype=np.float64)
+        row = spaces.Box(-np.inf, np.inf, shape=(len(OBS_FEATURES),), dtype=np.float64)
+        return spaces.Sequence(row, stack=True)
 
     def observe(self) -> np.ndarray:
-        return self.env.state_matrix()
+        return self.env.observed_matrix()
 
 
 class _PedalSteeringAction(ActionType):
@@ -72,8 +76,11 @@ class CrashImminentEnv(AbstractEnv):
     Config keys: those of `ScenarioConfig` (validated, unknown keys rejected; a family's own
     keys under its name, `{"cut_in": {"brake_mps2": 4.0}}`). Reward is
     -1 on the step the CAV crashes and 0 otherwise; `info` carries `crashed`, `collision`
-    (None or one of 'at_fault', 'lead', 'follower', 'road_edge'), `family`, `success`
-    (only meaningful at the end of an episode) and `roles`.
+    (None or one of 'at_fault', 'lead', 'follower', 'traffic', 'road_edge'), `family`,
+    `success` (only meaningful at the end of an episode), and `roles` and `vehicle_ids` of the
+    observation's rows (ids: 0-3 the scenario's ROLES, 4... the background traffic; stable
+    over the episode); at reset also `scenario_params`, a flat dict of everything the episode
+    drew (family, speeds, each behaviour parameter, each background vehicle).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": SIMULATION_HZ}
@@ -113,11 +120,14 @@ class CrashImminentEnv(AbstractEnv):
         self.action_space = self.action_type.space()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """highway-env's reset; `info["scenario_params"]` holds what the episode drew (flat)."""
         if options:
             unknown = set(options) - {"config"}
             if unknown:
                 raise ConfigError(f"unknown reset option(s) {sorted(unknown)}; only 'config' is accepted")
-        return super().reset(seed=seed, options=options)
+        obs, info = super().reset(seed=seed, options=options)
+        info["scenario_params"] = dict(self.scenario_params)
+        return obs, info
 
     # --- scene ---------------------------------------------------------------------------
     def _reset(self) -> None:
@@ -127,9 +137,13 @@ class CrashImminentEnv(AbstractEnv):
         self.road = self._create_road()
         self._create_vehicles(rng)
         self.controls = ControlState()
-        self._prev_velocity = {v.role: v.velocity.copy() for v in self.road.vehicles}
-        self._accel = {v.role: np.zeros(2) for v in self.road.vehicles}
-        self._last_position = {v.role: v.position.copy() for v in self.road.vehicles}
+        self._prev_velocity = np.array([v.velocity for v in self.road.vehicles])  # (V, 2), by vehicle id
+        self._accel = np.zeros_like(self._prev_velocity)
+        self._last_position = np.array([v.position for v in self.road.vehicles])
+        # the sensor's own generator, seeded from the episode's: noise never shifts a scene draw
+        # (and with no noise, nothing is drawn: noise-free episodes are as before)
+        noisy = sc.sensor_noise_pos_m > 0 or sc.sensor_noise_vel_mps > 0
+        self._sensor_rng = np.random.default_rng(int(rng.integers(2**63))) if noisy else None
 
     def _create_road(self) -> Road:
         w = self.scenario.lane_width_m
@@ -152,40 +166,97 @@ class CrashImminentEnv(AbstractEnv):
             RoadEdge(None, -w / 2, -1, ROAD_LENGTH_M, ROAD_START_X_M),
             RoadEdge(None, (N_LANES - 0.5) * w, +1, ROAD_LENGTH_M, ROAD_START_X_M),
         ]
-        road = Road(network=net, np_random=self.np_random, record_history=False, road_objects=edges)
+        road = ScenarioRoad(network=net, np_random=self.np_random, record_history=False, road_objects=edges)
         for edge in edges:
             edge.road = road
         return road
 
     def _create_vehicles(self, rng: np.random.Generator) -> None:
-        """The CAV, the family's HDVs (`FAMILY_ROLES`, placed by its builder) and the follower;
-        the speed noise is drawn first, then whatever the family draws."""
+        """The CAV, the family's HDVs (`FAMILY_ROLES`, placed by its builder) and the follower.
+        Draw order: the speed noise, the family's parameters (field order), the follower's
+        keys, then whatever the builder draws. Everything drawn is in `self.scenario_params`."""
         sc = self.scenario
         road = self.road
         w = sc.lane_width_m
         params = sc.vehicle_params()
         noise = rng.normal(0.0, sc.speed_noise, size=len(ROLES)) if sc.speed_noise > 0 else np.zeros(len(ROLES))
         speeds = dict(zip(ROLES, sc.speed + noise))
+        family_params = sc.family_params(self.family).drawn(rng)
+        follower_params = sc.drawn_follower(rng)
 
         cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"], params=params)
         scene = Scene(road=road, scenario=sc, speeds=speeds, rng=rng, vehicle_params=params, cav_lane=CAV_LANE)
-        placed = FAMILIES[self.family].build(sc.family_params(self.family), scene)
+        placed = FAMILIES[self.family].build(family_params, scene)
         if tuple(placed) != FAMILY_ROLES:
             raise RuntimeError(f"family {self.family!r} placed roles {tuple(placed)}, expected {FAMILY_ROLES}")
         follower = FollowerVehicle(
             road,
-            [-sc.follower_behind_m, CAV_LANE * w],
+            [-follower_params["follower_behind_m"], CAV_LANE * w],
             0.0,
             speeds["follower"],
             params=params,
-            delay_steps=int(round(sc.reaction_delay_s * SIMULATION_HZ)),
-            time_headway_s=sc.follower_time_headway_s,
-            min_gap_m=sc.follower_min_gap_m,
+            delay_steps=int(round(follower_params["reaction_delay_s"] * SIMULATION_HZ)),
+            time_headway_s=follower_params["follower_time_headway_s"],
+            min_gap_m=follower_params["follower_min_gap_m"],
         )
+        self.scenario_params = {
+            "family": self.family,
+            "speed": float(sc.speed),
+            **{f"speed_mps.{role}": float(v) for role, v in speeds.items()},
+            **family_params.flat(),
+            **follower_params,
+            **scene.drawn,
+        }
         by_role = {"cav": cav, **placed, "follower": follower}
         road.vehicles = [by_role[role] for role in ROLES]  # ROLES order; the CAV first
         self.controlled_vehicles = [cav]
         self.vehicles_by_role = dict(zip(ROLES, road.vehicles))
+        road.vehicles += self._create_traffic(rng, speeds)
+        for vehicle_id, v in enumerate(road.vehicles):
+            v.vehicle_id = vehicle_id
+
+    def _create_traffic(self, rng: np.random.Generator, speeds: dict) -> list:
+        """`traffic_vehicles` background drivers, drawn after everything else (no traffic: no
+        draw, so the scene is as without the keys). Per vehicle: a lane, a start x in
+        `traffic_span_m`, then `TRAFFIC_KEYS`; a draw whose lane is not clear of every vehicle
+        in it by one length plus `traffic_gap_s` at the faster speed is drawn again."""
+        sc = self.scenario
+        w = sc.lane_width_m
+        placed = list(self.road.vehicles)
+        traffic = []
+        for k in range(sc.traffic_vehicles):
+            for _ in range(200):
+                lane = int(rng.integers(N_LANES))
+                x = float(rng.uniform(*sc.traffic_span_m))
+                drawn = sc.drawn_traffic_vehicle(rng)
+                speed = max(sc.speed + drawn["traffic_speed_delta_mps"], 1.0)
+                if all(
+                    abs(v.position[0] - x) >= v.LENGTH + sc.traffic_gap_s * max(speed, v.speed)
+                    for v in placed
+                    if abs(v.position[1] - lane * w) < w / 2
+                ):
+                    break
+            else:
+                raise ConfigError(
+                    f"could not place background vehicle {k + 1} of traffic_vehicles={sc.traffic_vehicles} "
+                    f"in traffic_span_m={list(sc.traffic_span_m)}: widen the span or place fewer"
+                )
+            vehicle = TrafficVehicle(
+                self.road,
+                [x, lane * w],
+                0.0,
+                speed,
+                params=sc.vehicle_params(),
+                time_headway_s=drawn["traffic_time_headway_s"],
+                politeness=drawn["traffic_politeness"],
+                delta=drawn["traffic_delta"],
+            )
+            placed.append(vehicle)
+            traffic.append(vehicle)
+            self.scenario_params.update(
+                {f"traffic.{k}.lane": lane, f"traffic.{k}.x_m": x, **{f"traffic.{k}.{n}": v for n, v in drawn.items()}}
+            )
+        return traffic
 
     # --- dynamics ------------------------------------------------------------------------
     def apply_cav_action(self, action: int) -> None:
@@ -206,27 +277,52 @@ class CrashImminentEnv(AbstractEnv):
         self.road.act()
         self.road.step(DT_S)
         self.steps += 1
-        for v in self.road.vehicles:
-            velocity = (v.position - self._last_position[v.role]) / DT_S
-            self._accel[v.role] = (velocity - self._prev_velocity[v.role]) / DT_S
-            self._prev_velocity[v.role] = velocity
+        velocity = (self._positions() - self._last_position) / DT_S
+        self._accel = (velocity - self._prev_velocity) / DT_S
+        self._prev_velocity = velocity
         self._automatic_rendering()
         self.enable_auto_render = False
 
     def step(self, action):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
-        self._last_position = {v.role: v.position.copy() for v in self.road.vehicles}
+        self._last_position = self._positions()
         return super().step(action)
 
+    def _positions(self) -> np.ndarray:
+        return np.array([v.position for v in self.road.vehicles])
+
     def state_matrix(self) -> np.ndarray:
-        """(4, 9) array: rows ROLES, columns OBS_FEATURES (see `_StateObservation`)."""
-        out = np.zeros((len(ROLES), len(OBS_FEATURES)))
-        for i, v in enumerate(self.road.vehicles):
-            out[i, 0:2] = v.position
-            out[i, 2:4] = self._prev_velocity[v.role]
-            out[i, 4:6] = self._accel[v.role]
+        """(V, 9) array of every vehicle, the truth: rows by vehicle id (ROLES, then the
+        background traffic), columns OBS_FEATURES (see `_StateObservation`)."""
+        out = np.zeros((len(self.road.vehicles), len(OBS_FEATURES)))
+        out[:, 0:2] = self._positions()
+        out[:, 2:4] = self._prev_velocity
+        out[:, 4:6] = self._accel
         out[0, 6:9] = self.controls.as_tuple()
+        return out
+
+    @property
+    def vehicle_roles(self) -> tuple[str, ...]:
+        """The role of each vehicle id (the rows of `state_matrix`)."""
+        return tuple(v.role for v in self.road.vehicles)
+
+    def observed_matrix(self) -> np.ndarray:
+        """`state_matrix` as the CAV's sensors report it: the CAV's row (exact), then the HDVs
+        within `sensor_range_m` of it (centre to centre, true positions), nearest first, with
+        N(0, `sensor_noise_pos_m`) on each one's x, y and N(0, `sensor_noise_vel_mps`) on its vx,
+        vy, drawn anew every step. `observed_ids` holds the rows' vehicle ids. The simulation and
+        the success check use the truth."""
+        truth = self.state_matrix()
+        distance = np.hypot(*(truth[1:, 0:2] - truth[0, 0:2]).T)
+        order = np.argsort(distance, kind="stable")
+        ids = np.concatenate([[0], 1 + order[distance[order] <= self.scenario.sensor_range_m]])
+        out = truth[ids]
+        if self._sensor_rng is not None:
+            sc, n = self.scenario, len(out) - 1
+            out[1:, 0:2] += self._sensor_rng.normal(0.0, sc.sensor_noise_pos_m, size=(n, 2))
+            out[1:, 2:4] += self._sensor_rng.normal(0.0, sc.sensor_noise_vel_mps, size=(n, 2))
+        self.observed_ids = tuple(int(i) for i in ids)
         return out
 
     @property
@@ -268,7 +364,8 @@ class CrashImminentEnv(AbstractEnv):
             "success": collision is None and self.steps >= self.max_steps,
             "family": self.family,
             "time_s": self.steps * DT_S,
-            "roles": ROLES,
+            "roles": tuple(self.road.vehicles[i].role for i in self.observed_ids),
+            "vehicle_ids": self.observed_ids,
         }
 
     # --- rendering -----------------------------------------------------------------------

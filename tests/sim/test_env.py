@@ -20,7 +20,9 @@ def run(env, actions_fn, seed):
 def test_registered_and_checker_passes():
     env = gymnasium.make(ENV_ID, config={"family": "side_left"})
     check_env(env.unwrapped, skip_render_check=True)
-    assert env.observation_space.shape == (len(ROLES), len(OBS_FEATURES))
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs) and obs.shape == (len(ROLES), len(OBS_FEATURES))
+    assert sorted(info["vehicle_ids"]) == [0, 1, 2, 3] and info["vehicle_ids"][0] == 0
     assert env.action_space.n == 9
 
 
@@ -63,31 +65,40 @@ def test_reset_options_config_is_validated():
 
 
 def test_initial_layout_matches_the_paper_figure():
-    env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "speed": 20})
+    paper = {"lead_speed_delta_mps": -2.0, "at_fault_ahead_m": 1.0}  # fixed, not the default ranges
+    env = CrashImminentEnv(config={"family": "side_left", "speed_noise": 0.0, "speed": 20, "side_left": paper})
     obs, info = env.reset(seed=0)
-    cav, at_fault, lead, follower = obs
+    truth = env.state_matrix()  # rows by vehicle id: ROLES
+    cav, at_fault, lead, follower = truth
     w = env.scenario.lane_width_m
     assert cav[1] == pytest.approx(w) and follower[1] == pytest.approx(w)  # CAV and follower: middle lane
     assert at_fault[1] == pytest.approx(0.0) and lead[1] == pytest.approx(0.0)  # left lane
     assert follower[0] < cav[0] < at_fault[0] < lead[0]
     assert lead[2] < at_fault[2]  # the slower lead is why it overtakes
-    assert np.allclose(obs[:, 2], [20, 20, 18, 20])
-    assert info["roles"] == ROLES
+    assert np.allclose(truth[:, 2], [20, 20, 18, 20])
+    # the observation: the CAV, then every HDV in sensor range nearest first, named in info
+    assert info["roles"] == ("cav", "at_fault", "follower", "lead") and info["vehicle_ids"] == (0, 1, 3, 2)
+    np.testing.assert_array_equal(obs, truth[list(info["vehicle_ids"])])
 
 
 def test_side_right_and_cut_in_sides():
     w = CrashImminentEnv().scenario.lane_width_m
-    obs, _ = CrashImminentEnv(config={"family": "side_right"}).reset(seed=0)
-    assert obs[1, 1] == pytest.approx(2 * w)
-    sides = {CrashImminentEnv(config={"family": "cut_in"}).reset(seed=s)[0][1, 1] for s in range(20)}
-    assert sides == {0.0, 2 * w}
+    def at_fault_y(family, seed):
+        env = CrashImminentEnv(config={"family": family})
+        env.reset(seed=seed)
+        return float(env.state_matrix()[ROLES.index("at_fault"), 1])
+
+    assert at_fault_y("side_right", 0) == pytest.approx(2 * w)
+    assert {at_fault_y("cut_in", s) for s in range(20)} == {0.0, 2 * w}
 
 
 def test_observation_is_finite_differences():
     env = CrashImminentEnv(config={"family": "cut_in"})
-    obs0, _ = env.reset(seed=0)
-    obs1, *_ = env.step(KEEP)
-    obs2, *_ = env.step(KEEP)
+    env.reset(seed=0)
+    env.step(KEEP)
+    obs1 = env.state_matrix()
+    env.step(KEEP)
+    obs2 = env.state_matrix()
     dt = 0.05
     np.testing.assert_allclose(obs2[:, 2:4], (obs2[:, 0:2] - obs1[:, 0:2]) / dt)
     np.testing.assert_allclose(obs2[:, 4:6], (obs2[:, 2:4] - obs1[:, 2:4]) / dt)
@@ -131,3 +142,31 @@ def test_render_rgb_array_offscreen_with_role_colours():
     for colour in [(220, 30, 30), (240, 200, 20), (140, 140, 140), (40, 90, 220)]:
         assert np.any(np.all(np.abs(pixels.astype(int) - colour) < 12, axis=1)), colour
     env.close()
+
+
+def test_sensor_noise_statistics_and_the_truth_is_untouched():
+    """Gaussian noise of the configured std on HDV x, y (m) and vx, vy (m/s), mean ~0, fresh
+    every step; the CAV's row is exact; the simulated (true) states are those of a noise-free
+    run, so success and collisions do not depend on the noise."""
+    noisy = CrashImminentEnv(config={"family": "side_left", "sensor_noise_pos_m": 0.2, "sensor_noise_vel_mps": 0.5})
+    clean = CrashImminentEnv(config={"family": "side_left"})
+    errors = []
+    for seed in range(20):
+        obs, _ = noisy.reset(seed=seed)
+        clean.reset(seed=seed)
+        for _ in range(30):
+            np.testing.assert_array_equal(noisy.state_matrix(), clean.state_matrix())
+            errors.append(obs - noisy.state_matrix()[list(noisy.observed_ids)])
+            obs, _, terminated, _, info = noisy.step(KEEP)
+            _, _, _, _, info_clean = clean.step(KEEP)
+            assert info["collision"] == info_clean["collision"]
+            if terminated:
+                break
+    e = np.array(errors)  # (N, 4, 9)
+    assert np.all(e[:, 0] == 0) and np.all(e[:, :, 4:] == 0)
+    pos, vel = e[:, 1:, 0:2].ravel(), e[:, 1:, 2:4].ravel()
+    assert len(pos) > 2000
+    assert abs(pos.mean()) < 0.02 and pos.std() == pytest.approx(0.2, rel=0.08)
+    assert abs(vel.mean()) < 0.05 and vel.std() == pytest.approx(0.5, rel=0.08)
+    with pytest.raises(ConfigError, match="^sensor_noise_pos_m must be a non-negative"):
+        CrashImminentEnv(config={"sensor_noise_pos_m": -0.1})

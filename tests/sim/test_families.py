@@ -66,7 +66,8 @@ def test_parameters_are_a_validated_dataclass_named_after_it(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_its_keys_are_set_under_its_name(name):
     field = dataclasses.fields(FAMILIES[name].params)[0]
-    value = getattr(FAMILIES[name].params(), field.name) + 1.0
+    default = getattr(FAMILIES[name].params(), field.name)
+    value = (max(default) if isinstance(default, list) else default) + 1.0
     env = CrashImminentEnv(config={"family": name, name: {field.name: value}})
     assert getattr(env.scenario.family_params(name), field.name) == value
     env.reset(seed=0, options={"config": {"speed": 15}})  # a later update keeps it
@@ -75,16 +76,79 @@ def test_its_keys_are_set_under_its_name(name):
         CrashImminentEnv(config={name: {"no_such_key": 1}})
 
 
+def number_fields(name):
+    defaults = FAMILIES[name].params()
+    return [f.name for f in dataclasses.fields(defaults) if not isinstance(getattr(defaults, f.name), bool)]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_number_parameter_is_a_value_or_a_valid_range(name):
+    params = FAMILIES[name].params
+    for key in number_fields(name):
+        default = getattr(params(), key)
+        low = min(default) if isinstance(default, list) else default
+        params(**{key: [low, low + 1.0]})  # a range
+        params(**{key: low})  # a fixed value
+        with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be a range \[low, high\] with low <= high"):
+            params(**{key: [low + 1.0, low]})
+        with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be a number or a range"):
+            params(**{key: [low, low, low]})
+    for key in ("lane_change_start_s", "brake_mps2", "at_fault_ahead_m"):
+        if key in number_fields(name):
+            with pytest.raises(ConfigError, match=rf"^scenario\.{name}\.{key} must be (a non-negative|a positive|at least)"):
+                params(**{key: [-1.0, 1.0]})
+
+
+def test_shared_follower_keys_take_ranges_too():
+    assert ScenarioConfig.from_dict({"reaction_delay_s": [0.2, 0.4]}).reaction_delay_s == [0.2, 0.4]
+    with pytest.raises(ConfigError, match=r"^reaction_delay_s must be a range \[low, high\] with low <= high"):
+        ScenarioConfig.from_dict({"reaction_delay_s": [0.4, 0.2]})
+    with pytest.raises(ConfigError, match=r"^reaction_delay_s must be a non-negative"):
+        ScenarioConfig.from_dict({"reaction_delay_s": [-0.1, 0.2]})
+    with pytest.raises(ConfigError, match=r"^follower_behind_m must be at least one vehicle length"):
+        ScenarioConfig.from_dict({"follower_behind_m": [4.0, 9.0]})
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_drawn_parameters_differ_across_seeds_stay_in_range_and_are_reported(name):
+    env = CrashImminentEnv(config={"family": name})
+    defaults = FAMILIES[name].params()
+    drawn = [env.reset(seed=s)[1]["scenario_params"] for s in range(20)]
+    for key in number_fields(name):
+        default = getattr(defaults, key)
+        values = [d[f"{name}.{key}"] for d in drawn]
+        if isinstance(default, list):
+            assert all(default[0] <= v <= default[1] for v in values), key
+            assert len(set(values)) == len(values), key
+        else:
+            assert set(values) == {default}, key
+    assert all(d["family"] == name and d["speed"] == env.scenario.speed for d in drawn)
+    assert all(8.0 <= d["follower_behind_m"] <= 10.0 for d in drawn)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fixing_the_drawn_values_replays_the_episode(name):
+    """What `info["scenario_params"]` says is what ran: set as fixed values, same episode."""
+    env = CrashImminentEnv(config={"family": name})
+    a, _ = run(env, KEEP, 11)
+    params = env.reset(seed=11)[1]["scenario_params"]
+    fixed = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith(f"{name}.") and k.split(".", 1)[1] in number_fields(name)}
+    follower = {k: params[k] for k in ("follower_behind_m", "reaction_delay_s", "follower_time_headway_s")}
+    b, _ = run(CrashImminentEnv(config={"family": name, name: fixed, **follower}), KEEP, 11)
+    np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_scene_and_checker(name):
     env = gymnasium.make(ENV_ID, config={"family": name})
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0)
     assert obs.shape == (len(ROLES), len(OBS_FEATURES)) and np.isfinite(obs).all()
-    assert info["family"] == name and info["roles"] == ROLES
+    assert info["family"] == name and sorted(info["roles"]) == sorted(ROLES) and info["roles"][0] == "cav"
+    truth = env.unwrapped.state_matrix()  # rows by vehicle id: ROLES
     w = env.unwrapped.scenario.lane_width_m
-    assert obs[0, 0:2] == pytest.approx([0.0, w])  # the CAV, middle lane
-    assert obs[3, 1] == pytest.approx(w) and obs[3, 0] < obs[0, 0]  # the follower behind it
+    assert truth[0, 0:2] == pytest.approx([0.0, w])  # the CAV, middle lane
+    assert truth[3, 1] == pytest.approx(w) and truth[3, 0] < truth[0, 0]  # the follower behind it
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -130,8 +194,12 @@ def test_warmup_defaults_cycle_through_every_family():
 def test_family_keys_on_the_command_line_are_typed_and_checked(tiny):
     app = validate(tiny("plan_eval", "scenario=mixed", "scenario.cut_in.brake_mps2=4"))
     assert app.scenario.cut_in.brake_mps2 == 4.0 and app.scenario.side_left == FAMILIES["side_left"].params()
-    with pytest.raises(Exception, match=r"scenario\.cut_in\.brake_mps2"):
-        tiny("plan_eval", "scenario.cut_in.brake_mps2=hard")
+    with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a non-negative"):
+        validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=hard"))
+    app = validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=[3,5]"))
+    assert app.scenario.cut_in.brake_mps2 == [3.0, 5.0]
+    with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a range"):
+        validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=[5,3]"))
     with pytest.raises(ConfigError, match=r"^scenario\.cut_in\.brake_mps2 must be a non-negative"):
         validate(tiny("plan_eval", "scenario.cut_in.brake_mps2=-1"))
 
@@ -153,7 +221,7 @@ def test_old_flat_family_keys_name_the_new_key(tiny, override, new):
             validate(tiny("plan_eval", override))
 
 
-DRIFT = '''
+WEAVE = '''
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -162,32 +230,32 @@ from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_chang
 
 
 @dataclass
-class DriftParams(LaneChangeParams):
-    FAMILY: ClassVar[str] = "drift"
+class WeaveParams(LaneChangeParams):
+    FAMILY: ClassVar[str] = "weave"
     lane_change_duration_s: float = 4.0
 
 
-register_family(DriftParams, lambda params, scene: place_lane_change(params, scene, lane=0, ahead_m=0.0))
+register_family(WeaveParams, lambda params, scene: place_lane_change(params, scene, lane=0, ahead_m=0.0))
 '''
 
 CHECK = '''
 import sys
-import drift  # registered before the config schema is built, as the registry's import would be
+import weave  # registered before the config schema is built, as the registry's import would be
 from hydra import compose, initialize_config_dir
 from pipeline.config import WarmupConfig, validate
 from pipeline.sim.env import CrashImminentEnv
 
 conf, extra = sys.argv[1:]
 with initialize_config_dir(config_dir=conf, version_base="1.3"):
-    cfg = compose("plan_eval", [f"hydra.searchpath=[file://{extra}]", "scenario=drift",
-                                "scenario.drift.lane_change_duration_s=3", "paths.run_dir=/tmp/unused"])
+    cfg = compose("plan_eval", [f"hydra.searchpath=[file://{extra}]", "scenario=weave",
+                                "scenario.weave.lane_change_duration_s=3", "paths.run_dir=/tmp/unused"])
 app = validate(cfg)
-assert app.scenario.family == "drift" and app.scenario.drift.lane_change_duration_s == 3.0
-assert WarmupConfig().families[-1] == "drift"
-_, info = CrashImminentEnv(config={"family": "drift"}).reset(seed=0)
-assert info["family"] == "drift"
+assert app.scenario.family == "weave" and app.scenario.weave.lane_change_duration_s == 3.0
+assert WarmupConfig().families[-1] == "weave"
+_, info = CrashImminentEnv(config={"family": "weave"}).reset(seed=0)
+assert info["family"] == "weave"
 env = CrashImminentEnv(config={"family": "mixed"})
-assert "drift" in {env.reset(seed=s)[1]["family"] for s in range(40)}
+assert "weave" in {env.reset(seed=s)[1]["family"] for s in range(40)}
 print("ok")
 '''
 
@@ -196,9 +264,9 @@ def test_a_new_family_is_a_module_and_a_yaml_file(tmp_path):
     """README "Extending": a module that registers a family plus conf/scenario/<name>.yaml (here
     in an extra config folder on Hydra's search path) give `scenario=<name>`, its typed keys,
     `mixed` draws and warm-up defaults. In a fresh process: families register at import."""
-    (tmp_path / "drift.py").write_text(DRIFT)
+    (tmp_path / "weave.py").write_text(WEAVE)
     (tmp_path / "extra" / "scenario").mkdir(parents=True)
-    (tmp_path / "extra" / "scenario" / "drift.yaml").write_text("family: drift\nspeed: ${speed}\n")
+    (tmp_path / "extra" / "scenario" / "weave.yaml").write_text("family: weave\nspeed: ${speed}\n")
     repo = CONF_DIR.parent
     proc = subprocess.run(
         [sys.executable, "-c", CHECK, str(CONF_DIR), str(tmp_path / "extra")],
@@ -206,3 +274,17 @@ def test_a_new_family_is_a_module_and_a_yaml_file(tmp_path):
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
+
+
+@pytest.mark.parametrize("family", list(FAMILIES))
+def test_nominal_params_fix_every_range_at_its_midpoint(family):
+    params = FAMILIES[family].params()
+    nominal = params.nominal()
+    for name, value in nominal.items():
+        default = getattr(params, name)
+        if isinstance(default, list):
+            assert value == pytest.approx((default[0] + default[1]) / 2), name
+        else:
+            assert value == default, name
+    rng = np.random.default_rng(0)
+    assert FAMILIES[family].params(**nominal).drawn(rng).nominal() == nominal  # nothing left to draw

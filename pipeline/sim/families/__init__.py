@@ -19,6 +19,9 @@ from pipeline.sim.families.registry import FAMILIES, MIXED, draw_family, family_
 # the families, in the order `mixed` draws from (append new ones at the end)
 from pipeline.sim.families import side  # noqa: E402,F401  (side_left, side_right)
 from pipeline.sim.families import cut_in  # noqa: E402,F401
+from pipeline.sim.families import lead_brake  # noqa: E402,F401
+from pipeline.sim.families import drift  # noqa: E402,F401
+from pipeline.sim.families import double  # noqa: E402,F401
 
 __all__ = [
     "FAMILIES",
