@@ -62,7 +62,9 @@ def cell(planner: str, speed: float, episodes: int, models: Path, scenario: str 
         )  # fmt: skip
     start = time.perf_counter()
     metrics, _, _ = evaluate(validate(cfg), models_dir=str(models), progress=False)
-    return {"planner": planner, "speed": speed, "scenario": scenario, "seconds": time.perf_counter() - start, **metrics}
+    seconds = time.perf_counter() - start
+    print(f"  {scenario} {planner} {speed:g} m/s: {100 * metrics['success_rate']:.0f}% of {episodes} ({seconds:.0f} s)", flush=True)
+    return {"planner": planner, "speed": speed, "scenario": scenario, "seconds": seconds, **metrics}
 
 
 def rate(row: dict) -> str:
