@@ -99,6 +99,13 @@ class Scene:
         """y [m] of the centre line of `lane`."""
         return lane * self.scenario.lane_width_m
 
+    def draw_adjacent_lane(self, key: str) -> int:
+        """One of the two lanes beside the CAV's, drawn uniformly (one `rng.choice`) and recorded
+        as `drawn[key]` (e.g. `cut_in.lane`)."""
+        lane = int(self.rng.choice([self.cav_lane - 1, self.cav_lane + 1]))
+        self.drawn[key] = lane
+        return lane
+
 
 Builder = Callable[[FamilyParams, Scene], "dict[str, Vehicle]"]
 """(params, scene) -> {role: vehicle} for every role of FAMILY_ROLES, created in that order."""

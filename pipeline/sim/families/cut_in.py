@@ -14,8 +14,6 @@ from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_chang
 if TYPE_CHECKING:
     from highway_env.vehicle.kinematics import Vehicle
 
-SIDE_LANES = (0, 2)  # the at-fault HDV's lane is drawn from these per episode
-
 
 @dataclass
 class CutInParams(LaneChangeParams):
@@ -41,8 +39,7 @@ class CutInParams(LaneChangeParams):
 
 
 def build(params: CutInParams, scene: Scene) -> dict[str, Vehicle]:
-    lane = int(scene.rng.choice(list(SIDE_LANES)))
-    scene.drawn["cut_in.lane"] = lane
+    lane = scene.draw_adjacent_lane("cut_in.lane")
     return place_lane_change(
         params,
         scene,

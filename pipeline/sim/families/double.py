@@ -11,12 +11,10 @@ from typing import TYPE_CHECKING, ClassVar
 from pipeline.sim.checks import finite, non_negative, positive
 from pipeline.sim.families.registry import register_family
 from pipeline.sim.families.base import Ranged, Scene, between
-from pipeline.sim.families.lane_change import LaneChangeParams
+from pipeline.sim.families.lane_change import LaneChangeParams, blind_spot_ahead_m, place_at_fault
 
 if TYPE_CHECKING:
     from highway_env.vehicle.kinematics import Vehicle
-
-SIDE_LANES = (0, 2)
 
 
 @dataclass
@@ -40,23 +38,11 @@ class DoubleParams(LaneChangeParams):
 
 
 def build(params: DoubleParams, scene: Scene) -> dict[str, Vehicle]:
-    from pipeline.sim.vehicles import AtFaultVehicle, LeadVehicle  # highway-env: only when a scene is built
+    from pipeline.sim.vehicles import LeadVehicle  # highway-env: only when a scene is built
 
-    lane = int(scene.rng.choice(list(SIDE_LANES)))
-    scene.drawn["double.lane"] = lane
-    relative_mps = scene.speeds["at_fault"] - scene.speeds["cav"]
-    ahead_m = params.at_fault_ahead_m - relative_mps * (params.lane_change_start_s + params.lane_change_duration_s / 2)
-    at_fault = AtFaultVehicle(
-        scene.road,
-        [ahead_m, scene.lane_y_m(lane)],
-        0.0,
-        scene.speeds["at_fault"],
-        params=scene.vehicle_params,
-        target_y_m=scene.lane_y_m(scene.cav_lane),
-        lane_change_start_s=params.lane_change_start_s,
-        lane_change_duration_s=params.lane_change_duration_s,
-    )
-    other = 2 - lane
+    lane = scene.draw_adjacent_lane("double.lane")
+    at_fault = place_at_fault(params, scene, lane=lane, ahead_m=blind_spot_ahead_m(params.at_fault_ahead_m, params, scene))
+    other = 2 * scene.cav_lane - lane  # the CAV's other adjacent lane
     alongside = LeadVehicle(
         scene.road,
         [params.lead_ahead_m, scene.lane_y_m(other)],

@@ -10,12 +10,10 @@ from typing import TYPE_CHECKING, ClassVar
 from pipeline.sim.checks import non_negative
 from pipeline.sim.families.registry import register_family
 from pipeline.sim.families.base import Ranged, Scene, between
-from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_change
+from pipeline.sim.families.lane_change import LaneChangeParams, blind_spot_ahead_m, place_lane_change
 
 if TYPE_CHECKING:
     from highway_env.vehicle.kinematics import Vehicle
-
-SIDE_LANES = (0, 2)
 
 
 @dataclass
@@ -40,11 +38,8 @@ class DriftParams(LaneChangeParams):
 
 
 def build(params: DriftParams, scene: Scene) -> dict[str, Vehicle]:
-    lane = int(scene.rng.choice(list(SIDE_LANES)))
-    scene.drawn["drift.lane"] = lane
-    relative_mps = scene.speeds["at_fault"] - scene.speeds["cav"]
-    ahead_m = params.at_fault_ahead_m - relative_mps * (params.lane_change_start_s + params.lane_change_duration_s / 2)
-    return place_lane_change(params, scene, lane=lane, ahead_m=ahead_m)
+    lane = scene.draw_adjacent_lane("drift.lane")
+    return place_lane_change(params, scene, lane=lane, ahead_m=blind_spot_ahead_m(params.at_fault_ahead_m, params, scene))
 
 
 register_family(DriftParams, build)

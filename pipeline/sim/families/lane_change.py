@@ -37,6 +37,44 @@ class LaneChangeParams(FamilyParams):
         self.check("lane_change_duration_s", positive)
 
 
+def blind_spot_ahead_m(at_fault_ahead_m: float, params: LaneChangeParams, scene: Scene) -> float:
+    """Where the at-fault HDV starts so that it is `at_fault_ahead_m` ahead of the CAV halfway
+    through its lane change: a faster driver starts further back (it is in the CAV's blind spot
+    when it merges)."""
+    relative_mps = scene.speeds["at_fault"] - scene.speeds["cav"]
+    return at_fault_ahead_m - relative_mps * (params.lane_change_start_s + params.lane_change_duration_s / 2)
+
+
+def place_at_fault(
+    params: LaneChangeParams,
+    scene: Scene,
+    *,
+    lane: int,
+    ahead_m: float,
+    brake_mps2: float = 0.0,
+    brake_after_s: float = 0.0,
+    speed_drop_mps: float = 0.0,
+) -> Vehicle:
+    """The at-fault HDV `ahead_m` ahead of the CAV in `lane`, changing into the CAV's lane
+    (then braking at `brake_mps2` from `brake_after_s` after the change starts, until it has
+    shed `speed_drop_mps`)."""
+    from pipeline.sim.vehicles import AtFaultVehicle  # highway-env: only when a scene is built
+
+    return AtFaultVehicle(
+        scene.road,
+        [ahead_m, scene.lane_y_m(lane)],
+        0.0,
+        scene.speeds["at_fault"],
+        params=scene.vehicle_params,
+        target_y_m=scene.lane_y_m(scene.cav_lane),
+        lane_change_start_s=params.lane_change_start_s,
+        lane_change_duration_s=params.lane_change_duration_s,
+        brake_mps2=brake_mps2,
+        brake_after_s=brake_after_s,
+        speed_drop_mps=speed_drop_mps,
+    )
+
+
 def place_lane_change(
     params: LaneChangeParams,
     scene: Scene,
@@ -47,21 +85,15 @@ def place_lane_change(
     brake_after_s: float = 0.0,
     speed_drop_mps: float = 0.0,
 ) -> dict[str, Vehicle]:
-    """The at-fault HDV `ahead_m` ahead of the CAV in `lane`, changing into the CAV's lane
-    (then braking at `brake_mps2` from `brake_after_s` after the change starts, until it has
-    shed `speed_drop_mps`), and the lead `params.lead_ahead_m` ahead of it in the same lane."""
-    from pipeline.sim.vehicles import AtFaultVehicle, LeadVehicle  # highway-env: only when a scene is built
+    """`place_at_fault`, and the lead `params.lead_ahead_m` ahead of it in the same lane."""
+    from pipeline.sim.vehicles import LeadVehicle  # highway-env: only when a scene is built
 
     speeds = scene.speeds
-    at_fault = AtFaultVehicle(
-        scene.road,
-        [ahead_m, scene.lane_y_m(lane)],
-        0.0,
-        speeds["at_fault"],
-        params=scene.vehicle_params,
-        target_y_m=scene.lane_y_m(scene.cav_lane),
-        lane_change_start_s=params.lane_change_start_s,
-        lane_change_duration_s=params.lane_change_duration_s,
+    at_fault = place_at_fault(
+        params,
+        scene,
+        lane=lane,
+        ahead_m=ahead_m,
         brake_mps2=brake_mps2,
         brake_after_s=brake_after_s,
         speed_drop_mps=speed_drop_mps,

@@ -14,8 +14,6 @@ from pipeline.sim.families.base import FamilyParams, Ranged, Scene, between
 if TYPE_CHECKING:
     from highway_env.vehicle.kinematics import Vehicle
 
-SIDE_LANES = (0, 2)  # the adjacent HDV's lane is drawn from these per episode
-
 
 @dataclass
 class LeadBrakeParams(FamilyParams):
@@ -61,8 +59,7 @@ def build(params: LeadBrakeParams, scene: Scene) -> dict[str, Vehicle]:
         brake_after_s=params.brake_start_s,
         speed_drop_mps=min(params.speed_drop_mps, speed - 1.0),  # never to a stop: it drives on slowly
     )
-    lane = int(scene.rng.choice(list(SIDE_LANES)))
-    scene.drawn["lead_brake.side_lane"] = lane
+    lane = scene.draw_adjacent_lane("lead_brake.side_lane")
     side = LeadVehicle(
         scene.road,
         [params.side_ahead_m, scene.lane_y_m(lane)],

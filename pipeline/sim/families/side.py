@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, ClassVar
 from pipeline.sim.checks import non_negative
 from pipeline.sim.families.registry import register_family
 from pipeline.sim.families.base import Ranged, Scene, between
-from pipeline.sim.families.lane_change import LaneChangeParams, place_lane_change
+from pipeline.sim.families.lane_change import LaneChangeParams, blind_spot_ahead_m, place_lane_change
 
 if TYPE_CHECKING:
     from highway_env.vehicle.kinematics import Vehicle
@@ -49,9 +49,7 @@ class SideRightParams(SideParams):
 def build(params: SideParams, scene: Scene) -> dict[str, Vehicle]:
     ahead_m = params.at_fault_ahead_m
     if params.blind_spot_sync:
-        # a faster at-fault driver starts further back: it is in the CAV's blind spot when it merges
-        relative_mps = scene.speeds["at_fault"] - scene.speeds["cav"]
-        ahead_m -= relative_mps * (params.lane_change_start_s + params.lane_change_duration_s / 2)
+        ahead_m = blind_spot_ahead_m(ahead_m, params, scene)
     return place_lane_change(params, scene, lane=params.LANE, ahead_m=ahead_m)
 
 
