@@ -34,6 +34,7 @@ from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES
 from pipeline.planning.search import escape_rate
+from benchmarks.stage_runs import evaluate_plan
 
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = ("hard",)
@@ -60,18 +61,7 @@ def keep_crash_rate(family: str, speed: float, seeds, scenario: dict | None = No
 
 def baseline_success(planner: str, family: str, speed: float, episodes: int, overrides: list[str]) -> float:
     """Success rate of a model-free `planner` over `episodes` plan_eval episodes."""
-    from hydra import compose, initialize_config_dir
-
-    from pipeline.config import validate
-    from pipeline.evaluation import evaluate
-
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose(
-            "plan_eval",
-            [f"planner={planner}", f"scenario={family}", f"speed={speed}", f"episodes={episodes}", *overrides,
-             "tracking.enabled=false", "paths.run_dir=/tmp/unused"],
-        )  # fmt: skip
-    metrics, _, _ = evaluate(validate(cfg), progress=False)
+    metrics = evaluate_plan([f"planner={planner}", f"scenario={family}", f"speed={speed}", f"episodes={episodes}", *overrides])
     return float(metrics["success_rate"])
 
 

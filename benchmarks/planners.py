@@ -83,16 +83,10 @@ def train(kind: str, root: Path, preset: list[str]) -> Path:
 
 
 def cell(overrides: list[str], speed: float, episodes: int, models: Path | None) -> dict:
-    from hydra import compose, initialize_config_dir
+    from benchmarks.stage_runs import evaluate_plan
 
-    from pipeline.config import validate
-    from pipeline.evaluation import evaluate
-
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("plan_eval", [*with_experiments(overrides), f"speed={speed}", f"episodes={episodes}", "seed=0",
-                                    "tracking.enabled=false", "paths.run_dir=/tmp/unused"])  # fmt: skip
     outcomes: list = []
-    metrics, _, _ = evaluate(validate(cfg), models_dir=str(models) if models else None, progress=False, outcomes=outcomes)
+    metrics = evaluate_plan([*with_experiments(overrides), f"speed={speed}", f"episodes={episodes}", "seed=0"], models, outcomes)
     metrics["outcomes"] = [bool(ok) for _, ok in outcomes]
     metrics["seeds"] = [int(seed) for seed, _ in outcomes]
     return metrics

@@ -1,4 +1,5 @@
-"""Running a pipeline stage as a subprocess for a benchmark: its metrics and wall time."""
+"""Running pipeline stages for a benchmark: a stage as a subprocess (its metrics and wall time),
+or plan_eval's evaluation in this process (its metrics)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,23 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def evaluate_plan(overrides: list[str], models_dir: Path | str | None = None, outcomes: list | None = None) -> dict:
+    """plan_eval's metrics for `overrides` (`planner=...`, `speed=...`, ...), composed as the
+    stage would, evaluated in this process with tracking off and nothing written. `models_dir`:
+    where the predictor pair is, when not the config's; `outcomes` collects (seed, success) per
+    episode (`pipeline.evaluation.evaluate`)."""
+    from hydra import compose, initialize_config_dir
+
+    from pipeline.config import validate
+    from pipeline.evaluation import evaluate
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("plan_eval", [*overrides, "tracking.enabled=false", "paths.run_dir=/tmp/unused"])
+    models = str(models_dir) if models_dir is not None else None
+    metrics, _, _ = evaluate(validate(cfg), models_dir=models, progress=False, outcomes=outcomes)
+    return metrics
 
 
 def run_stage(name: str, workdir: Path, run: str, *overrides: str, one_thread: bool = False) -> tuple[dict, float]:

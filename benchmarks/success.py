@@ -49,19 +49,11 @@ def scenario_overrides(scenario: str) -> list[str]:
 
 
 def cell(planner: str, speed: float, episodes: int, models: Path, scenario: str = "mixed") -> dict:
-    from hydra import compose, initialize_config_dir
+    from benchmarks.stage_runs import evaluate_plan
 
-    from pipeline.config import validate
-    from pipeline.evaluation import evaluate
-
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose(
-            "plan_eval",
-            [f"planner={planner}", f"speed={speed}", f"episodes={episodes}", "n=30", "h=3", *scenario_overrides(scenario),
-             "tracking.enabled=false", "paths.run_dir=/tmp/unused"],
-        )  # fmt: skip
     start = time.perf_counter()
-    metrics, _, _ = evaluate(validate(cfg), models_dir=str(models), progress=False)
+    overrides = [f"planner={planner}", f"speed={speed}", f"episodes={episodes}", "n=30", "h=3", *scenario_overrides(scenario)]
+    metrics = evaluate_plan(overrides, models)
     seconds = time.perf_counter() - start
     print(f"  {scenario} {planner} {speed:g} m/s: {100 * metrics['success_rate']:.0f}% of {episodes} ({seconds:.0f} s)", flush=True)
     return {"planner": planner, "speed": speed, "scenario": scenario, "seconds": seconds, **metrics}
