@@ -24,6 +24,7 @@ from highway_env.road.road import Road, RoadNetwork
 from pipeline.sim.actions import ControlState, N_ACTIONS, apply_action
 from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
+from pipeline.sim.dynamics import VehicleParams
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
 from pipeline.sim.road import ScenarioRoad
@@ -211,11 +212,11 @@ class CrashImminentEnv(AbstractEnv):
         road.vehicles = [by_role[role] for role in ROLES]  # ROLES order; the CAV first
         self.controlled_vehicles = [cav]
         self.vehicles_by_role = dict(zip(ROLES, road.vehicles))
-        road.vehicles += self._create_traffic(rng, speeds)
+        road.vehicles += self._create_traffic(rng, params)
         for vehicle_id, v in enumerate(road.vehicles):
             v.vehicle_id = vehicle_id
 
-    def _create_traffic(self, rng: np.random.Generator, speeds: dict) -> list:
+    def _create_traffic(self, rng: np.random.Generator, params: VehicleParams) -> list:
         """`traffic_vehicles` background drivers, drawn after everything else (no traffic: no
         draw, so the scene is as without the keys). Per vehicle: a lane, a start x in
         `traffic_span_m`, then `TRAFFIC_KEYS`; a draw whose lane is not clear of every vehicle
@@ -246,7 +247,7 @@ class CrashImminentEnv(AbstractEnv):
                 [x, lane * w],
                 0.0,
                 speed,
-                params=sc.vehicle_params(),
+                params=params,
                 time_headway_s=drawn["traffic_time_headway_s"],
                 politeness=drawn["traffic_politeness"],
                 delta=drawn["traffic_delta"],
