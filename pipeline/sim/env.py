@@ -13,6 +13,8 @@ Coordinates: x along the road [m], y across it [m], y grows towards the right-ha
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
@@ -89,6 +91,32 @@ class CrashImminentEnv(AbstractEnv):
     def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
         self.scenario = ScenarioConfig.from_dict(config)
         super().__init__(config=None, render_mode=render_mode)
+
+    def __deepcopy__(self, memo: dict) -> "CrashImminentEnv":
+        """An independent copy of the episode (vehicles, controls, RNG state, recorders) that
+        shares what no step changes: the lanes, the action and observation spaces, the
+        scenario config (all read-only after reset; `VehicleParams` shares itself). Copies are how
+        the escape search and the oracle planner look ahead, so this is their cost: sharing
+        halves it. Rollouts on a copy are exactly what the episode would do."""
+        for shared in self._read_only_parts():
+            memo.setdefault(id(shared), shared)
+        twin = type(self).__new__(type(self))
+        memo[id(self)] = twin
+        for name, value in self.__dict__.items():
+            twin.__dict__[name] = copy.deepcopy(value, memo)
+        return twin
+
+    def _read_only_parts(self) -> list:
+        parts = [self.action_space, self.observation_space, self.scenario]
+        road = getattr(self, "road", None)
+        if road is not None:
+            network = road.network
+            parts += [network, network.graph]
+            for ends in network.graph.values():
+                parts.append(ends)
+                for lanes in ends.values():
+                    parts += [lanes, *lanes]
+        return parts
 
     # --- configuration -------------------------------------------------------------------
     @classmethod

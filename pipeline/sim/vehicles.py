@@ -214,7 +214,58 @@ class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
         super().step(dt)
 
 
-class LeadVehicle(_ScenarioVehicle, IDMVehicle):
+def _clip(x: float, low: float, high: float) -> float:
+    """`np.clip` of one float (the same value; numpy's call costs ~4 us, ten times the rest)."""
+    return low if x < low else high if x > high else x
+
+
+class _LaneKeepingIDM:
+    """Mixin before `IDMVehicle`: its `act`, `acceleration` and `ControlledVehicle`'s
+    `steering_control`, the same arithmetic in the same order with each `np.clip` of a single
+    float done by comparisons. They run for every IDM driver every step, seven clips each, which
+    made up a seventh of a step with background traffic. `tests/sim/test_traffic.py` checks the
+    commands against highway-env's own methods, step by step."""
+
+    def act(self, action=None) -> None:
+        if self.crashed:
+            return
+        self.follow_road()
+        if self.enable_lane_change:
+            self.change_lane_policy()
+        steering = _clip(self.steering_control(self.target_lane_index), -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
+        front, rear = self.road.neighbour_vehicles(self, self.lane_index)
+        accel = self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear)
+        if self.lane_index != self.target_lane_index:  # changing lane: mind both lanes
+            front, rear = self.road.neighbour_vehicles(self, self.target_lane_index)
+            accel = min(accel, self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear))
+        Vehicle.act(self, {"steering": steering, "acceleration": _clip(accel, -self.ACC_MAX, self.ACC_MAX)})
+
+    def steering_control(self, target_lane_index) -> float:
+        lane = self.road.network.get_lane(target_lane_index)
+        s, lateral = lane.local_coordinates(self.position)
+        future_heading = lane.heading_at(s + self.speed * self.TAU_PURSUIT)
+        lateral_speed_command = -self.KP_LATERAL * lateral
+        heading_command = np.arcsin(_clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1))
+        heading_ref = future_heading + _clip(heading_command, -np.pi / 4, np.pi / 4)
+        heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
+        slip_angle = np.arcsin(_clip(self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command, -1, 1))
+        steering = np.arctan(2 * np.tan(slip_angle))
+        return float(_clip(steering, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+
+    def acceleration(self, ego_vehicle, front_vehicle=None, rear_vehicle=None) -> float:
+        if not ego_vehicle or not isinstance(ego_vehicle, Vehicle):
+            return 0
+        target_speed = getattr(ego_vehicle, "target_speed", 0)
+        if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None:
+            target_speed = _clip(target_speed, 0, ego_vehicle.lane.speed_limit)
+        accel = self.COMFORT_ACC_MAX * (1 - np.power(max(ego_vehicle.speed, 0) / abs(utils.not_zero(target_speed)), self.DELTA))
+        if front_vehicle:
+            gap = ego_vehicle.lane_distance_to(front_vehicle)
+            accel -= self.COMFORT_ACC_MAX * np.power(self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(gap), 2)
+        return accel
+
+
+class LeadVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):
     """The slower HDV ahead of the at-fault one: IDM at its initial speed, keeps its lane."""
 
     def __init__(self, road, position, heading: float, speed: float, *, params: VehicleParams):
@@ -222,7 +273,7 @@ class LeadVehicle(_ScenarioVehicle, IDMVehicle):
         self._init_scenario("lead", params)
 
 
-class FollowerVehicle(_ScenarioVehicle, IDMVehicle):
+class FollowerVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):
     """A tailgating human behind the CAV: IDM with a short headway, applied `delay_steps`
     decisions late (the acceleration it computes now is executed `reaction_delay_s` later;
     until then it holds its speed). Braking hard in front of it means being rear-ended."""
@@ -253,10 +304,12 @@ class FollowerVehicle(_ScenarioVehicle, IDMVehicle):
         self.action["acceleration"] = self._pending.popleft()
 
 
-class TrafficVehicle(_ScenarioVehicle, IDMVehicle):
+class TrafficVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):
     """A background driver: highway-env's IDM car following with MOBIL lane changes, at its own
     desired speed, time headway, IDM exponent and politeness (drawn per vehicle by the env). It
-    follows, brakes for and changes lanes around every vehicle, the CAV included."""
+    follows, brakes for and changes lanes around every vehicle, the CAV included; its wheel
+    follows the target lane through `steering_control` below (a comfortable lane change the
+    tyres can deliver)."""
 
     def __init__(
         self,
@@ -275,3 +328,26 @@ class TrafficVehicle(_ScenarioVehicle, IDMVehicle):
         self.TIME_WANTED = time_headway_s
         self.POLITENESS = politeness
         self.DELTA = delta
+
+    LANE_OMEGA_RADPS = 1.0  # [rad/s] natural frequency of the lateral tracking (critically damped)
+    MAX_LATERAL_ACCEL_MPS2 = 2.0  # [m/s^2] a comfortable lane change (about 5 s lane to lane)
+
+    def steering_control(self, target_lane_index) -> float:
+        """Lane keeping and MOBIL's lane changes through the tyres: a lateral-acceleration command
+        (critically damped on the lateral offset and speed, capped at MAX_LATERAL_ACCEL_MPS2),
+        turned into a wheel angle like `AtFaultVehicle`'s. highway-env's heading controller
+        asks for up to 0.34 rad of heading at 20 m/s, which the friction-limited car turns
+        into a spin once it brakes mid-change."""
+        car = self.dynamics
+        lateral = car.y - self.road.network.get_lane(target_lane_index).start[1]  # straight lanes along +x
+        vx, vy = car.velocity
+        omega = self.LANE_OMEGA_RADPS
+        ay = _clip(-omega * omega * lateral - 2.0 * omega * vy, -self.MAX_LATERAL_ACCEL_MPS2, self.MAX_LATERAL_ACCEL_MPS2)
+        course_rate = ay / utils.not_zero(vx)  # [rad/s] of the velocity direction
+        return course_rate * car.p.wheelbase_m / utils.not_zero(car.v)
+
+    def step(self, dt: float) -> None:
+        # IDMVehicle.step advances the timer MOBIL decides on (every LANE_CHANGE_DELAY s), but
+        # `_ScenarioVehicle.step` replaces it: without this, background traffic never changes lane
+        self.timer += dt
+        super().step(dt)

@@ -33,6 +33,31 @@ def test_copies_are_deterministic():
     assert (oa == ob).all()
 
 
+def test_a_copy_is_the_episode_and_leaves_it_alone():
+    # copies share the read-only lanes and spaces (the cheap copy), nothing that a step changes
+    import copy
+
+    import numpy as np
+
+    env = CrashImminentEnv(config={"family": "mixed", "traffic_vehicles": 6, "sensor_noise_pos_m": 0.2})
+    env.reset(seed=3)
+    for act in (5, 2, 4):
+        env.step(act)
+    before = env.state_matrix().copy()
+    twin = copy.deepcopy(env)
+    assert twin.road.network is env.road.network and twin.action_space is env.action_space
+    assert twin.road is not env.road and twin.np_random is not env.np_random
+    for mine, its in zip(env.road.vehicles, twin.road.vehicles):
+        assert its is not mine and its.dynamics is not mine.dynamics
+        assert its.road is twin.road and its.lane is mine.lane  # the copy's vehicles drive on the shared lanes
+    outs = [twin.step(act) for act in [7, 7, 1, 4, 3] * 5]
+    np.testing.assert_array_equal(env.state_matrix(), before)  # stepping the copy left the episode alone
+    for act, (obs, reward, terminated, truncated, info) in zip([7, 7, 1, 4, 3] * 5, outs):
+        mine = env.step(act)
+        np.testing.assert_array_equal(mine[0], obs)  # noise draws included: the sensor RNG is copied
+        assert mine[1:4] == (reward, terminated, truncated) and mine[4]["vehicle_ids"] == info["vehicle_ids"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("family", [*FAMILIES, MIXED])
 @pytest.mark.parametrize("speed", SPEEDS_MPS)

@@ -109,13 +109,23 @@ def test_traffic_is_deterministic_per_seed_and_differs_across_seeds():
 
 def test_traffic_drives_within_its_lanes_and_does_not_crash_on_its_own():
     """The CAV keeps its lane; the background drivers (IDM/MOBIL on the friction-limited
-    dynamics) neither leave the road nor hit each other over whole episodes."""
+    dynamics) change lanes and neither leave the road nor hit each other over whole episodes."""
     env = CrashImminentEnv(config={"family": "side_left", "speed": 25, "traffic_vehicles": 8, "side_left": {"lane_change_start_s": 100.0}})
+    changes = 0
     for seed in range(5):
-        steps_of(env, seed, steps=100)
+        env.reset(seed=seed)
+        lanes = [v.target_lane_index for v in env.road.vehicles[4:]]
+        for _ in range(100):
+            _, _, terminated, truncated, _ = env.step(KEEP)
+            now = [v.target_lane_index for v in env.road.vehicles[4:]]
+            changes += sum(a != b for a, b in zip(lanes, now))
+            lanes = now
+            if terminated or truncated:
+                break
         for v in env.road.vehicles[4:]:
             assert not v.crashed, (seed, v.collided_with)
             assert -2.0 < v.position[1] < 10.0
+    assert changes >= 5  # MOBIL decides (its timer runs: it once never did)
 
 
 @pytest.mark.parametrize(
@@ -207,6 +217,31 @@ def test_the_learned_mpc_runs_unchanged_on_3_and_11_hdvs(traffic):
     assert sizes == {1 + 3 + traffic}
 
 
+def traffic_episodes(seeds: int = 20) -> list:
+    """(seed, true state, collision, target lanes of the traffic) after every step of `seeds` episodes with 8
+    background drivers and random CAV actions (70% keep)."""
+    env = CrashImminentEnv(config=TRAFFIC_8)
+    rng = np.random.default_rng(0)
+    out = []
+    for seed in range(seeds):
+        env.reset(seed=seed)
+        for _ in range(100):
+            action = KEEP if rng.random() < 0.7 else int(rng.integers(9))
+            _, _, terminated, truncated, info = env.step(action)
+            lanes = tuple(v.target_lane_index[2] for v in env.road.vehicles if v.role == TRAFFIC)
+            out.append((seed, env.state_matrix(), info["collision"], lanes))
+            if terminated or truncated:
+                break
+    return out
+
+
+def assert_same_episodes(fast: list, slow: list) -> None:
+    assert len(fast) == len(slow) > 300
+    for (sa, a, ca, la), (sb, b, cb, lb) in zip(fast, slow):
+        np.testing.assert_array_equal(a, b)
+        assert (sa, ca, la) == (sb, cb, lb)
+
+
 def test_the_array_road_gives_highway_envs_answers_with_traffic(monkeypatch):
     """`ScenarioRoad` (array searches) against highway-env's own loops: the same episodes,
     byte for byte, with 8 background drivers changing lanes and random CAV actions."""
@@ -214,25 +249,21 @@ def test_the_array_road_gives_highway_envs_answers_with_traffic(monkeypatch):
 
     from pipeline.sim.road import ScenarioRoad
 
-    def episodes():
-        env = CrashImminentEnv(config=TRAFFIC_8)
-        rng = np.random.default_rng(0)
-        out = []
-        for seed in range(20):
-            env.reset(seed=seed)
-            for _ in range(100):
-                action = KEEP if rng.random() < 0.7 else int(rng.integers(9))
-                _, _, terminated, truncated, info = env.step(action)
-                out.append((env.state_matrix(), info["collision"]))
-                if terminated or truncated:
-                    break
-        return out
-
-    fast = episodes()
+    fast = traffic_episodes()
     for name in ("step", "act", "neighbour_vehicles"):
         monkeypatch.setattr(ScenarioRoad, name, getattr(Road, name))
-    slow = episodes()
-    assert len(fast) == len(slow) > 300
-    for (a, ca), (b, cb) in zip(fast, slow):
-        np.testing.assert_array_equal(a, b)
-        assert ca == cb
+    assert_same_episodes(fast, traffic_episodes())
+
+
+def test_the_lane_keeping_idm_gives_highway_envs_commands(monkeypatch):
+    """`_LaneKeepingIDM` (IDM, MOBIL and lane keeping without numpy's scalar clips) against
+    highway-env's `IDMVehicle` methods it stands in for: the same episodes, byte for byte, and
+    the background drivers do change lanes in them (MOBIL's path is covered)."""
+    from pipeline.sim.vehicles import _LaneKeepingIDM
+
+    fast = traffic_episodes()
+    changes = sum(a[0] == b[0] and a[3] != b[3] for a, b in zip(fast, fast[1:]))
+    assert changes >= 5, "too few background lane changes: the test would not cover MOBIL"
+    for name in ("act", "steering_control", "acceleration"):
+        monkeypatch.delattr(_LaneKeepingIDM, name)
+    assert_same_episodes(fast, traffic_episodes())
