@@ -38,16 +38,16 @@ CASES = {  # name -> overrides of plan_eval (2 episodes each, speed 20, mixed, s
     "brake": ["planner=brake"],
     "idm": ["planner=idm"],
 }
-GOLDEN = {  # re-recorded for issue 12 (stochastic errant drivers, six families in mixed)
-    "brake": "1/2 51e3e782fbe79a43",
-    "cem": "0/2 ec82bf2a08452cc6",
-    "idm": "1/2 fc7f0e700c389078",
-    "long_horizon": "1/2 96c923b8c2b60524",
-    "mpc": "0/2 52f28bea27c58e87",
-    "mpc_paper": "0/2 5f6b8c166d93e0ff",
-    "noop": "0/2 7d0cea2cd32e40c3",
-    "oracle": "0/1 d0094ebe6f208aa1",
-    "oracle_cem": "0/1 f52765fe9bf4bd4e",
+GOLDEN = {  # re-recorded for issue 12 (stochastic errant drivers, six families in mixed), then for double's recalibrated timing
+    "brake": "1/2 8c819b54b801ec85",
+    "cem": "1/2 dc5479daa933f377",
+    "idm": "1/2 28346bbb16378d4b",
+    "long_horizon": "1/2 7c4d4f97b911dfeb",
+    "mpc": "1/2 bb10c85b930e066e",
+    "mpc_paper": "0/2 2a6967bddc570c9f",
+    "noop": "0/2 3d9b450e648a635a",
+    "oracle": "0/1 d608f5adb21c6028",
+    "oracle_cem": "0/1 7282192499ad54ff",
 }
 
 

@@ -21,13 +21,21 @@ if TYPE_CHECKING:
 class DoubleParams(LaneChangeParams):
     """The side threat (a `side_*` lane change, `blind_spot_sync` always on) plus the HDV
     alongside in the other lane. `lead_ahead_m` / `lead_speed_delta_mps` place that HDV
-    relative to the CAV: default -3..3 m, within 1 m/s."""
+    relative to the CAV: default -3..3 m, within 1 m/s.
+
+    Calibrated on the friction-limited physics: with the side families' timing (start 0.1-0.5 s,
+    0-2 m ahead halfway) the true-simulator search found an escape in only 60% of 20 seeds at
+    25 m/s (85% at 20): braking in the CAV's own lane, the one escape, had too little time before
+    the tailgating follower closed in. This driver starts 0.6-1.0 s in and merges 1-3 m ahead
+    (keep/keep still crashes in 100 of 100 seeds at each speed; escapes 100 / 95 / 90% of 20
+    seeds at 15 / 20 / 25 m/s; the README's calibration table has the 100-seed figures)."""
 
     FAMILY: ClassVar[str] = "double"
 
     lead_ahead_m: Ranged = between(-3.0, 3.0)  # [m] the HDV alongside, ahead of the CAV (other lane)
     lead_speed_delta_mps: Ranged = between(-1.0, 1.0)  # [m/s] its speed relative to its role's speed
-    at_fault_ahead_m: Ranged = between(0.0, 2.0)  # [m] at-fault HDV ahead of the CAV halfway through
+    lane_change_start_s: Ranged = between(0.6, 1.0)  # [s] later than the side families' 0.1-0.5 s (see above)
+    at_fault_ahead_m: Ranged = between(1.0, 3.0)  # [m] at-fault HDV ahead of the CAV halfway through
 
     def __post_init__(self) -> None:  # not LaneChangeParams': here lead_ahead_m may be negative
         for name in ("lead_ahead_m", "lead_speed_delta_mps"):
