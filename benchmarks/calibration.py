@@ -2,7 +2,7 @@
 (a search on copies of the true simulator finds an escape).
 
     python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
-                                     [--preset hard] [--baselines N]
+                                     [--families F ...] [--speeds 15 20 25] [--preset hard] [--baselines N]
 
 For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
@@ -106,6 +106,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("outputs/calibration.json"))
     parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
+    parser.add_argument("--speeds", nargs="+", type=int, choices=[int(s) for s in SPEEDS_MPS], default=[int(s) for s in SPEEDS_MPS])
     parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
     parser.add_argument("--baselines", type=int, default=0, metavar="N", help="brake and idm success over N episodes")
     args = parser.parse_args()
@@ -113,7 +114,7 @@ def main() -> None:
     families = [preset_scenario(args.preset)["family"]] if args.preset else args.families
     rows = Parallel(n_jobs=args.jobs)(
         delayed(cell)(family, int(speed), args.seeds, args.escape_seeds, args.preset, args.baselines)
-        for family, speed in itertools.product(families, SPEEDS_MPS)
+        for family, speed in itertools.product(families, args.speeds)
     )
     baselines = " brake | idm |" if args.baselines else ""
     print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, true-sim search (seeds) | failed seeds |{baselines}")
