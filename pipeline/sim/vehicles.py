@@ -4,7 +4,8 @@ Every vehicle moves by the same friction-limited single-track model (`pipeline.s
 which replaces highway-env's kinematic `Vehicle.step`): behaviours only choose a front-wheel
 angle and an acceleration target, and the actuators and tyres decide what actually happens, so
 a lane change or a braking the tyres cannot deliver does not happen. Collisions are
-highway-env's separating-axis test (`RoadObject.handle_collisions`). Behaviours:
+highway-env's separating-axis test (`RoadObject.handle_collisions`), after a scalar pre-test that clears
+clearly separated pairs (`clearly_apart`). Behaviours:
 
 - `CAV`: the ego vehicle, driven by the environment's discrete pedal/steering actions.
 - `AtFaultVehicle`: the HDV that makes a scripted aggressive lane change into the CAV's lane.
@@ -76,6 +77,46 @@ class RoadEdge(Landmark):
 
 _NO_IMPACT = np.zeros(2)
 
+APART_MARGIN_M = 1e-6
+"""How clearly `clearly_apart` must find two footprints separated: far above the rounding of
+its own arithmetic and of highway-env's, so that it never contradicts highway-env's test."""
+
+
+def clearly_apart(a, b, dt: float) -> bool:
+    """Whether a separating axis of the two footprints (rectangles at their headings) keeps them
+    more than APART_MARGIN_M apart now and after `dt` of relative motion, in scalar `math`.
+
+    highway-env's separating-axis test (`utils.are_polygons_intersecting`, numpy on 5-point
+    polygons) tests the same four axes, so when this holds it returns "neither intersecting nor
+    will intersect" and the collision handling does nothing; only the pairs this cannot clear
+    go through it. Near pairs (an HDV in the next lane, the follower) are most steps' pairs.
+    """
+    (ax, ay), (bx, by) = a.position, b.position
+    (avx, avy), (bvx, bvy) = a.velocity, b.velocity
+    dx, dy = (avx - bvx) * dt, (avy - bvy) * dt  # a's displacement relative to b
+    ca, sa, cb, sb = math.cos(a.heading), math.sin(a.heading), math.cos(b.heading), math.sin(b.heading)
+    for nx, ny in ((ca, sa), (-sa, ca), (cb, sb), (-sb, cb)):
+        ra = 0.5 * (abs(a.LENGTH * (ca * nx + sa * ny)) + abs(a.WIDTH * (ca * ny - sa * nx)))
+        rb = 0.5 * (abs(b.LENGTH * (cb * nx + sb * ny)) + abs(b.WIDTH * (cb * ny - sb * nx)))
+        pa, pb = ax * nx + ay * ny, bx * nx + by * ny
+        min_a, max_a, min_b, max_b = pa - ra, pa + ra, pb - rb, pb + rb
+        if _interval_gap(min_a, max_a, min_b, max_b) <= APART_MARGIN_M:
+            continue
+        sweep = dx * nx + dy * ny
+        if sweep < 0:
+            min_a += sweep
+        else:
+            max_a += sweep
+        if _interval_gap(min_a, max_a, min_b, max_b) > APART_MARGIN_M:
+            return True
+    return False
+
+
+def _interval_gap(min_a: float, max_a: float, min_b: float, max_b: float) -> float:
+    """Distance between [min_a, max_a] and [min_b, max_b], negative if they overlap (highway-env's
+    `interval_distance`)."""
+    return min_b - max_a if min_a < min_b else min_a - max_b
+
 
 class _ScenarioVehicle:
     """Mixin: a role, a colour, the fast road-edge test, a record of what was hit first, and
@@ -131,6 +172,8 @@ class _ScenarioVehicle:
     def _is_colliding(self, other, dt):
         if isinstance(other, RoadEdge):
             return other.touches(self), False, _NO_IMPACT
+        if clearly_apart(self, other, dt):
+            return False, False, _NO_IMPACT
         return super()._is_colliding(other, dt)
 
     def handle_collisions(self, other, dt: float = 0) -> None:
