@@ -1,7 +1,7 @@
 """Planners compared at equal footing: success with Wilson 95% intervals on the same seeds, the
 exact McNemar test against the paper's planner, model evaluations per decision, decision time.
 
-    python benchmarks/planners.py [--episodes 300] [--speeds 15 20 25] [--predictors linreg fcn lstm ensemble]
+    python benchmarks/planners.py [--episodes 300] [--speeds 15 20 25] [--predictors linreg fcn lstm ensemble pets]
                                   [--configs paper cem icem mppi ...] [--preset hard] [--models-root DIR]
 
 Each planner configuration (below, `CONFIGS`) runs with each predictor on the same seeds of the
@@ -52,8 +52,11 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
                           "planner.risk=cvar", "planner.risk_alpha=0.4"],  # fmt: skip
 }
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
-PREDICTOR_OVERRIDES = {"ensemble": ["predictor=ensemble"]}  # others: predictor=<kind>
-FOLDERS = {"ensemble": "ensemble-linreg"}  # the pair's folder (predictor.kind) when not the kind's name
+PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
+    "ensemble": ["predictor=ensemble"],
+    "pets": ["predictor=ensemble", "predictor.base=fcn", "predictor.probabilistic=true"],  # PETS: Gaussian fcn members
+}
+FOLDERS = {"ensemble": "ensemble-linreg", "pets": "ensemble-fcn"}  # the pair's folder (predictor.kind) when not the kind's name
 
 
 def preset_overrides(preset: str) -> list[str]:
