@@ -246,3 +246,31 @@ def test_three_circles_at_rest_use_the_x_heading():
     assert float(ttc) == pytest.approx(c.ttc_floor_s)
     # the same 6 m apart across the road: centre circles only, 6 > 2 r + d_s, no motion: safe
     assert float(c.vehicle_ttc(np.zeros(2), np.zeros(2), np.array([0.0, 6.0]), np.zeros(2))) == np.inf
+
+
+@pytest.mark.parametrize("circles", [1, 3])
+def test_far_vehicles_are_left_out_without_changing_a_bit(circles, monkeypatch):
+    """The cost with the reach test equals the cost of every vehicle, bit for bit, on scenes
+    with near and far HDVs (background traffic), and the reach test does leave vehicles out."""
+    from pipeline.planning.cost import TTCCost
+
+    rng = np.random.default_rng(0)
+    cost = TTCCost(t_safe_s=5.0, d_s_m=1.0, lam=0.3, edge_margin_m=1.0, circles=circles)
+    cav_pos = rng.normal([0, 4], [3, 1], size=(39, 20, 2))
+    cav_vel = rng.normal([25, 0], [2, 1], size=(39, 20, 2))
+    far = np.stack([rng.choice([-1, 1], size=8) * rng.uniform(60, 150, size=8), rng.uniform(0, 8, size=8)], axis=-1)  # (8, 2)
+    ahead = np.stack([rng.uniform(20, 35, size=3), np.full(3, 4.0)], axis=-1)  # closing at 6-9 m/s: TTC 2-5 s
+    hdv_pos = np.concatenate([rng.normal([0, 4], [8, 3], size=(39, 20, 3, 2)), ahead + rng.normal(0, 0.5, size=(39, 20, 3, 2)),
+                              far + rng.normal(0, 1, size=(39, 20, 8, 2))], axis=2)  # fmt: skip
+    hdv_vel = rng.normal([25, 0], [3, 1], size=(39, 20, 14, 2))
+    hdv_vel[:, :, 3:6, 0] = rng.uniform(16, 19, size=3)
+    near = cost._within_reach(cav_pos, cav_vel, hdv_pos, hdv_vel)
+    assert near[:6].all() and not near[6:].any()
+    fast = cost(cav_pos, cav_vel, hdv_pos, hdv_vel, (-2.0, 10.0))
+    for broadcast in (False, True):  # the HDV futures of one decision, shared by every sequence
+        h_pos, h_vel = (hdv_pos[0], hdv_vel[0]) if broadcast else (hdv_pos, hdv_vel)
+        monkeypatch.setattr(TTCCost, "_within_reach", lambda self, *a: np.ones(a[2].shape[-2], dtype=bool))
+        every = cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0))
+        monkeypatch.undo()
+        np.testing.assert_array_equal(cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0)), every)
+    np.testing.assert_array_equal(fast, cost(cav_pos, cav_vel, hdv_pos, hdv_vel, (-2.0, 10.0)))
