@@ -1,11 +1,12 @@
 """Search for an escape on copies of the true simulator (no learned model): the calibration
 of the scenarios.
 
-`copy.deepcopy` of the environment is cheap (~0.7 ms; it shares the read-only lanes and spaces) and carries the RNG, so a rollout on
-a copy is exactly what the real episode would do with the same actions. `find_escape` runs a
-beam search over piecewise-constant action sequences that proves a seed solvable; the oracle
-planner (`pipeline.planning.dynamics.TrueDynamics`) rolls copies the same way. It lives in
-`planning` (not `sim`) because it ranks by the TTC cost: the simulator knows no planner.
+`copy.deepcopy` of the environment is cheap (~0.7 ms: it shares the read-only lanes and
+spaces) and carries the RNG, so a rollout on a copy is exactly what the real episode would do
+with the same actions. `find_escape` runs a beam search over piecewise-constant action
+sequences that proves a seed solvable; the oracle planner
+(`pipeline.planning.dynamics.TrueDynamics`) rolls copies the same way. It lives in `planning`
+(not `sim`) because it ranks by the TTC cost: the simulator knows no planner.
 """
 
 from __future__ import annotations

@@ -354,6 +354,9 @@ class TrafficVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):
     follows the target lane through `steering_control` below (a comfortable lane change the
     tyres can deliver)."""
 
+    LANE_OMEGA_RADPS = 1.0  # [rad/s] natural frequency of the lateral tracking (critically damped)
+    MAX_LATERAL_ACCEL_MPS2 = 2.0  # [m/s^2] a comfortable lane change (about 5 s lane to lane)
+
     def __init__(
         self,
         road,
@@ -371,9 +374,6 @@ class TrafficVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):
         self.TIME_WANTED = time_headway_s
         self.POLITENESS = politeness
         self.DELTA = delta
-
-    LANE_OMEGA_RADPS = 1.0  # [rad/s] natural frequency of the lateral tracking (critically damped)
-    MAX_LATERAL_ACCEL_MPS2 = 2.0  # [m/s^2] a comfortable lane change (about 5 s lane to lane)
 
     def steering_control(self, target_lane_index) -> float:
         """Lane keeping and MOBIL's lane changes through the tyres: a lateral-acceleration command

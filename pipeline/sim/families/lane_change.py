@@ -76,28 +76,14 @@ def place_at_fault(
 
 
 def place_lane_change(
-    params: LaneChangeParams,
-    scene: Scene,
-    *,
-    lane: int,
-    ahead_m: float,
-    brake_mps2: float = 0.0,
-    brake_after_s: float = 0.0,
-    speed_drop_mps: float = 0.0,
+    params: LaneChangeParams, scene: Scene, *, lane: int, ahead_m: float, **braking: float
 ) -> dict[str, Vehicle]:
-    """`place_at_fault`, and the lead `params.lead_ahead_m` ahead of it in the same lane."""
+    """`place_at_fault` (`braking`: its `brake_mps2`, `brake_after_s`, `speed_drop_mps`), and
+    the lead `params.lead_ahead_m` ahead of it in the same lane."""
     from pipeline.sim.vehicles import LeadVehicle  # highway-env: only when a scene is built
 
     speeds = scene.speeds
-    at_fault = place_at_fault(
-        params,
-        scene,
-        lane=lane,
-        ahead_m=ahead_m,
-        brake_mps2=brake_mps2,
-        brake_after_s=brake_after_s,
-        speed_drop_mps=speed_drop_mps,
-    )
+    at_fault = place_at_fault(params, scene, lane=lane, ahead_m=ahead_m, **braking)
     lead_speed = max(speeds["lead"] + params.lead_speed_delta_mps, 0.0)
     lead = LeadVehicle(
         scene.road, [ahead_m + params.lead_ahead_m, scene.lane_y_m(lane)], 0.0, lead_speed, params=scene.vehicle_params
