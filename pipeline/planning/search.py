@@ -94,14 +94,23 @@ def beam_search(
     return Escape(None, sim_steps)
 
 
-def find_escape(env: CrashImminentEnv, *, beam_widths=(6, 16, 40), segment_steps: int = 5) -> Escape:
-    """`beam_search` with growing beam widths until one finds an escape."""
+SEGMENT_STEPS = (5, 4, 6, 3, 8)
+"""The segment lengths `find_escape` tries, in order. One length is a heuristic's blind spot: at
+25 m/s in side_left, 5-step segments alone found escapes in 81 of 100 seeds; of the 19 left, 4-,
+6-, 3- and 8-step segments found 18 (the README's calibration table). 5 comes first, so a seed
+that 5-step segments solve gets the same escape as before."""
+
+
+def find_escape(env: CrashImminentEnv, *, beam_widths=(6, 16, 40), segment_steps=SEGMENT_STEPS) -> Escape:
+    """`beam_search` with each of `segment_steps` (an int or a sequence, tried in order) and,
+    for each, growing beam widths, until one finds an escape."""
     total = 0
-    for width in beam_widths:
-        found = beam_search(env, beam_width=width, segment_steps=segment_steps)
-        total += found.sim_steps
-        if found.actions is not None:
-            return Escape(found.actions, total)
+    for steps in (segment_steps,) if isinstance(segment_steps, int) else segment_steps:
+        for width in beam_widths:
+            found = beam_search(env, beam_width=width, segment_steps=steps)
+            total += found.sim_steps
+            if found.actions is not None:
+                return Escape(found.actions, total)
     return Escape(None, total)
 
 

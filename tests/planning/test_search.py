@@ -78,3 +78,23 @@ def test_keep_policy_crashes_on_100_seeds(family, speed):
 def test_escape_found_for_95_percent_of_100_seeds(family, speed):
     rate, failed = escape_rate(family, speed, range(100))
     assert rate >= 0.95, failed
+
+
+def test_find_escape_tries_each_segment_length_in_order_and_stops_at_the_first_escape(monkeypatch):
+    from pipeline.planning import search
+
+    calls = []
+
+    def fake_beam_search(env, *, beam_width, segment_steps):
+        calls.append((segment_steps, beam_width))
+        found = (segment_steps, beam_width) == (4, 16)
+        return search.Escape([KEEP] if found else None, sim_steps=10)
+
+    monkeypatch.setattr(search, "beam_search", fake_beam_search)
+    found = search.find_escape(None, beam_widths=(6, 16, 40), segment_steps=(5, 4, 3))
+    assert calls == [(5, 6), (5, 16), (5, 40), (4, 6), (4, 16)]
+    assert found.actions == [KEEP] and found.sim_steps == 50
+    calls.clear()
+    assert search.find_escape(None, beam_widths=(6,), segment_steps=5).actions is None
+    assert calls == [(5, 6)]
+    assert search.SEGMENT_STEPS[0] == 5  # 5-step segments first: the escapes found before stay the same
