@@ -33,7 +33,7 @@ from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES
-from pipeline.planning.search import escape_rate
+from pipeline.planning.search import escapes
 from benchmarks.stage_runs import evaluate_plan
 
 REPO = Path(__file__).resolve().parents[1]
@@ -65,34 +65,51 @@ def baseline_success(planner: str, family: str, speed: float, episodes: int, ove
     return float(metrics["success_rate"])
 
 
-def cell(
-    family: str,
-    speed: float,
+def escape_failures(family: str, speed: float, seeds, scenario: dict) -> list[int]:
+    """The `seeds` for which no escape is found (one joblib task: a chunk of a cell's seeds)."""
+    env = CrashImminentEnv(config={**scenario, "family": family, "speed": speed})
+    return [int(seed) for seed in seeds if not escapes(env, seed)]
+
+
+def cells(
+    grid: list[tuple[str, int]],
     n_seeds: int,
     n_escape_seeds: int | None = None,
     preset: str | None = None,
     baseline_episodes: int = 0,
-) -> dict:
+    jobs: int = 2,
+    chunk: int = 5,
+) -> list[dict]:
+    """One row per (family, speed) cell. The escape search, by far the slowest part, runs in
+    joblib tasks of `chunk` seeds, so `jobs` workers stay busy whatever the number of cells."""
     seeds = list(range(n_seeds))
     escape_seeds = seeds[: n_escape_seeds if n_escape_seeds is not None else n_seeds]
     scenario = preset_scenario(preset) if preset else {}
+    chunks = [escape_seeds[i : i + chunk] for i in range(0, len(escape_seeds), chunk)]
     start = time.perf_counter()
-    escape, failed = escape_rate(family, speed, escape_seeds, scenario) if escape_seeds else (float("nan"), [])
-    row = {
-        "family": f"{preset} ({family})" if preset else family,
-        "speed": speed,
-        "seeds": n_seeds,
-        "escape_seeds": len(escape_seeds),
-        "keep_crash_rate": keep_crash_rate(family, speed, seeds, scenario),
-        "escape_rate": escape,
-        "escape_failed_seeds": failed,
-    }
-    if baseline_episodes:
-        overrides = [f"+experiment={preset}"] if preset else []
-        for planner in ("brake", "idm"):
-            row[f"{planner}_success_rate"] = baseline_success(planner, family, speed, baseline_episodes, overrides)
-    row["seconds"] = time.perf_counter() - start
-    return row
+    failures = Parallel(n_jobs=jobs)(
+        delayed(escape_failures)(family, speed, part, scenario) for family, speed in grid for part in chunks
+    )
+    seconds = (time.perf_counter() - start) / max(len(grid), 1)
+    rows = []
+    for i, (family, speed) in enumerate(grid):
+        failed = sorted(seed for part in failures[i * len(chunks) : (i + 1) * len(chunks)] for seed in part)
+        row = {
+            "family": f"{preset} ({family})" if preset else family,
+            "speed": speed,
+            "seeds": n_seeds,
+            "escape_seeds": len(escape_seeds),
+            "keep_crash_rate": keep_crash_rate(family, speed, seeds, scenario),
+            "escape_rate": 1.0 - len(failed) / len(escape_seeds) if escape_seeds else float("nan"),
+            "escape_failed_seeds": failed,
+        }
+        if baseline_episodes:
+            overrides = [f"+experiment={preset}"] if preset else []
+            for planner in ("brake", "idm"):
+                row[f"{planner}_success_rate"] = baseline_success(planner, family, speed, baseline_episodes, overrides)
+        row["escape_search_seconds"] = seconds  # a cell's share of the parallel search's wall time
+        rows.append(row)
+    return rows
 
 
 def _percent(rate: float) -> str:
@@ -112,9 +129,9 @@ def main() -> None:
     args = parser.parse_args()
 
     families = [preset_scenario(args.preset)["family"]] if args.preset else args.families
-    rows = Parallel(n_jobs=args.jobs)(
-        delayed(cell)(family, int(speed), args.seeds, args.escape_seeds, args.preset, args.baselines)
-        for family, speed in itertools.product(families, args.speeds)
+    rows = cells(
+        [(family, int(speed)) for family, speed in itertools.product(families, args.speeds)],
+        args.seeds, args.escape_seeds, args.preset, args.baselines, jobs=args.jobs,
     )
     baselines = " brake | idm |" if args.baselines else ""
     print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, true-sim search (seeds) | failed seeds |{baselines}")

@@ -124,20 +124,21 @@ def replay(env: CrashImminentEnv, actions: list[int]) -> dict:
     return info
 
 
+def escapes(env: CrashImminentEnv, seed: int, **search_kwargs) -> bool:
+    """Whether `find_escape` finds a collision-free sequence from `env` reset to `seed`, and
+    that sequence, replayed on a fresh reset, succeeds."""
+    env.reset(seed=int(seed))
+    found = find_escape(env, **search_kwargs)
+    if found.actions is None:
+        return False
+    env.reset(seed=int(seed))
+    return bool(replay(env, found.actions).get("success"))
+
+
 def escape_rate(family: str, speed: float, seeds, scenario: dict | None = None, **search_kwargs) -> tuple[float, list[int]]:
-    """Fraction of `seeds` for which `find_escape` finds a collision-free sequence (each found
-    sequence is replayed on a fresh reset to confirm it), with `scenario` keys on top of the
-    family and speed (e.g. the hard preset's traffic). Returns (rate, failed seeds)."""
+    """Fraction of `seeds` that `escapes` (found and replay-confirmed), with `scenario` keys on
+    top of the family and speed (e.g. the hard preset's traffic). Returns (rate, failed seeds)."""
     env = CrashImminentEnv(config={**(scenario or {}), "family": family, "speed": speed})
-    failed = []
-    for seed in seeds:
-        env.reset(seed=int(seed))
-        found = find_escape(env, **search_kwargs)
-        ok = False
-        if found.actions is not None:
-            env.reset(seed=int(seed))
-            ok = bool(replay(env, found.actions).get("success"))
-        if not ok:
-            failed.append(int(seed))
     seeds = list(seeds)
+    failed = [int(seed) for seed in seeds if not escapes(env, seed, **search_kwargs)]
     return 1.0 - len(failed) / max(len(seeds), 1), failed
