@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 G_MPS2 = 9.81  # [m/s^2] gravity
 DRY_ASPHALT_MU = 1.0  # [-] tyre-road friction coefficient, dry asphalt (textbook range 0.8-1.0)
@@ -87,6 +88,18 @@ class VehicleParams:
         (the rest spins the two axles' wheels up or down)."""
         return self.mass_kg / (self.mass_kg + 2 * self.wheel_inertia_kgm2 / self.wheel_radius_m**2)
 
+    @cached_property
+    def integration_constants(self) -> tuple[float, ...]:
+        """What `SingleTrack._integrate` reads every substep, computed once per parameter set:
+        (lf, lr, m, I_z, wheelbase, h_s, translational mass share, mu, mu_x, Pacejka C, E, B)."""
+        mu = self.friction_coefficient
+        pacejka_b = -self.tyre_stiffness_per_load / (self.tyre_c * mu)
+        return (
+            self.cog_to_front_m, self.cog_to_rear_m, self.mass_kg, self.yaw_inertia_kgm2, self.wheelbase_m,
+            self.cog_height_m, self.translational_mass_share, mu, mu * self.longitudinal_friction_ratio,
+            self.tyre_c, self.tyre_e, pacejka_b,
+        )  # fmt: skip
+
     def __deepcopy__(self, memo):  # immutable: env copies share it
         return self
 
@@ -103,9 +116,7 @@ def tyre_lateral_force_n(slip_rad: float, load_n: float, mu: float, c: float, e:
     return mu * load_n * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
 
 
-def _wrap(angle_rad: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+_PI, _TWO_PI = math.pi, 2 * math.pi
 
 
 def _ramp(value: float, target: float, max_change: float) -> float:
@@ -161,56 +172,35 @@ class SingleTrack:
             self.delta, self.drive, self.brake = delta, drive, brake
 
     def _integrate(self, h: float, delta: float, accel_cmd: float) -> None:
-        """One explicit-midpoint step of length h [s] with wheel angle and command held.
+        """One explicit-midpoint step of length h [s] with wheel angle and command held:
+        CommonRoad STD's body equations, (dv/dt, dbeta/dt, dr/dt) evaluated at the start and
+        at the midpoint.
 
-        Axle loads, longitudinal forces and the lateral capacity they leave depend only on
-        the command, so they are computed once per substep; the two rate evaluations only
-        redo the slip angles and the tyre curves.
+        Axle loads include the longitudinal load transfer (from the command, as in CommonRoad
+        STD); each axle's longitudinal force is clipped to mu_x * load and leaves a lateral
+        peak of mu * load * sqrt(1 - (Fx / (mu_x * load))^2) (friction ellipse). These depend
+        only on the command, so they are computed once per substep; the two rate evaluations
+        only redo the slip angles and the tyre curves: the Pacejka curve of each slip angle
+        (`tyre_lateral_force_n`'s shape) with its peak lowered to what the axle's longitudinal
+        force leaves. All of it inlined: this runs 3 times per vehicle per simulator step.
         """
         if self.v < KINEMATIC_SPEED_MPS:
             self._integrate_kinematic(h, delta, accel_cmd)
             return
-        fx_f, fx_r, peak_f, peak_r = self._axle_forces(accel_cmd)
-        if accel_cmd < 0.0 and math.cos(self.beta) < 0.0:  # sliding backwards: brakes still oppose the motion
-            fx_f, fx_r = -fx_f, -fx_r
-        sin_d, cos_d = math.sin(delta), math.cos(delta)
-        v0, beta0, r0 = self.v, self.beta, self.r
-        dv1, dbeta1, dr1 = self._body_rates(v0, beta0, r0, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r)
-        v_mid = v0 + 0.5 * h * dv1
-        beta_mid = beta0 + 0.5 * h * dbeta1
-        r_mid = r0 + 0.5 * h * dr1
-        psi_mid = self.psi + 0.5 * h * r0
-        dv, dbeta, dr = self._body_rates(v_mid, beta_mid, r_mid, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r)
-        course_mid = psi_mid + beta_mid
-        self.x += h * v_mid * math.cos(course_mid)
-        self.y += h * v_mid * math.sin(course_mid)
-        self.psi += h * r_mid
-        self.v = max(v0 + h * dv, 0.0)
-        self.beta = beta0 + h * dbeta
-        self.r = r0 + h * dr
-
-    def _axle_forces(self, accel_cmd: float) -> tuple[float, float, float, float]:
-        """(Fx front, Fx rear, lateral peak front, lateral peak rear) [N] under a command.
-
-        Loads include the longitudinal load transfer (from the command, as in CommonRoad
-        STD); each axle's longitudinal force is clipped to mu_x * load and leaves a lateral
-        peak of mu * load * sqrt(1 - (Fx / (mu_x * load))^2) (friction ellipse).
-        """
         p = self.p
-        m, wheelbase = p.mass_kg, p.wheelbase_m
-        load_f = m * (G_MPS2 * p.cog_to_rear_m - accel_cmd * p.cog_height_m) / wheelbase
-        load_r = m * (G_MPS2 * p.cog_to_front_m + accel_cmd * p.cog_height_m) / wheelbase
+        lf, lr, m, yaw_inertia, wheelbase, cog_height, mass_share, mu, mu_x, c, e, b = p.integration_constants
+        # --- axle loads and forces under the command
+        load_f = m * (G_MPS2 * lr - accel_cmd * cog_height) / wheelbase
+        load_r = m * (G_MPS2 * lf + accel_cmd * cog_height) / wheelbase
         load_f = load_f if load_f > 0.0 else 0.0
         load_r = load_r if load_r > 0.0 else 0.0
-        force = m * accel_cmd * p.translational_mass_share
+        force = m * accel_cmd * mass_share
         if accel_cmd > 0:
             front_share = p.drive_front_share
         elif p.brake_front_share is None:
             front_share = load_f / (load_f + load_r)
         else:
             front_share = p.brake_front_share
-        mu = p.friction_coefficient
-        mu_x = mu * p.longitudinal_friction_ratio
         cap_f, cap_r = mu_x * load_f, mu_x * load_r
         fx_f = min(max(force * front_share, -cap_f), cap_f)
         fx_r = min(max(force * (1.0 - front_share), -cap_r), cap_r)
@@ -218,31 +208,36 @@ class SingleTrack:
         used_r = fx_r / cap_r if cap_r > 0.0 else 1.0
         peak_f = mu * load_f * math.sqrt(max(1.0 - used_f * used_f, 0.0))
         peak_r = mu * load_r * math.sqrt(max(1.0 - used_r * used_r, 0.0))
-        return fx_f, fx_r, peak_f, peak_r
-
-    def _body_rates(self, v, beta, r, delta, sin_d, cos_d, fx_f, fx_r, peak_f, peak_r) -> tuple[float, float, float]:
-        """(dv/dt [m/s^2], dbeta/dt [rad/s], dr/dt [rad/s^2]): CommonRoad STD's body equations.
-
-        Lateral tyre forces are the Pacejka curve of each slip angle with its peak lowered to
-        what the axle's longitudinal force leaves (`tyre_lateral_force_n` shape, inlined here:
-        this runs 8 times per vehicle per simulator step).
-        """
-        p = self.p
-        lf, lr, m = p.cog_to_front_m, p.cog_to_rear_m, p.mass_kg
-        c, e, b = p.tyre_c, p.tyre_e, -p.tyre_stiffness_per_load / (p.tyre_c * p.friction_coefficient)
-        sin_b, cos_b = math.sin(beta), math.cos(beta)
-        vy, vx = v * sin_b, v * cos_b
-        # slip angles by atan2, so that a spinning car (|beta| > 90 deg) keeps sensible forces
-        bs = b * _wrap(math.atan2(vy + lf * r, vx) - delta)
-        fy_f = peak_f * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
-        bs = b * math.atan2(vy - lr * r, vx)
-        fy_r = peak_r * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
-        sin_db = sin_d * cos_b - cos_d * sin_b  # sin(delta - beta)
-        cos_db = cos_d * cos_b + sin_d * sin_b  # cos(delta - beta)
-        d_v = (-fy_f * sin_db + fy_r * sin_b + fx_r * cos_b + fx_f * cos_db) / m
-        d_r = (fy_f * cos_d * lf - fy_r * lr + fx_f * sin_d * lf) / p.yaw_inertia_kgm2
-        d_beta = -r + (fy_f * cos_db + fy_r * cos_b - fx_r * sin_b + fx_f * sin_db) / (m * v)
-        return d_v, d_beta, d_r
+        if accel_cmd < 0.0 and math.cos(self.beta) < 0.0:  # sliding backwards: brakes still oppose the motion
+            fx_f, fx_r = -fx_f, -fx_r
+        sin_d, cos_d = math.sin(delta), math.cos(delta)
+        # --- body rates at the start (stage 0), then at the midpoint (stage 1)
+        v0, beta0, r0 = self.v, self.beta, self.r
+        v, beta, r = v0, beta0, r0
+        for stage in (0, 1):
+            sin_b, cos_b = math.sin(beta), math.cos(beta)
+            vy, vx = v * sin_b, v * cos_b
+            # slip angles by atan2, so that a spinning car (|beta| > 90 deg) keeps sensible forces
+            bs = b * ((math.atan2(vy + lf * r, vx) - delta + _PI) % _TWO_PI - _PI)  # wrapped to [-pi, pi)
+            fy_f = peak_f * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
+            bs = b * math.atan2(vy - lr * r, vx)
+            fy_r = peak_r * math.sin(c * math.atan(bs - e * (bs - math.atan(bs))))
+            sin_db = sin_d * cos_b - cos_d * sin_b  # sin(delta - beta)
+            cos_db = cos_d * cos_b + sin_d * sin_b  # cos(delta - beta)
+            dv = (-fy_f * sin_db + fy_r * sin_b + fx_r * cos_b + fx_f * cos_db) / m
+            dr = (fy_f * cos_d * lf - fy_r * lr + fx_f * sin_d * lf) / yaw_inertia
+            dbeta = -r + (fy_f * cos_db + fy_r * cos_b - fx_r * sin_b + fx_f * sin_db) / (m * v)
+            if stage == 0:
+                v = v0 + 0.5 * h * dv
+                beta = beta0 + 0.5 * h * dbeta
+                r = r0 + 0.5 * h * dr
+        course_mid = self.psi + 0.5 * h * r0 + beta
+        self.x += h * v * math.cos(course_mid)
+        self.y += h * v * math.sin(course_mid)
+        self.psi += h * r
+        self.v = max(v0 + h * dv, 0.0)
+        self.beta = beta0 + h * dbeta
+        self.r = r0 + h * dr
 
     def _integrate_kinematic(self, h: float, delta: float, accel_cmd: float) -> None:
         """Kinematic single track at the CoG (CommonRoad `ks_cog`) for low speeds, where the
