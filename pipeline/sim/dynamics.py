@@ -172,24 +172,26 @@ class SingleTrack:
             self.delta, self.drive, self.brake = delta, drive, brake
 
     def _integrate(self, h: float, delta: float, accel_cmd: float) -> None:
-        """One explicit-midpoint step of length h [s] with wheel angle and command held:
-        CommonRoad STD's body equations, (dv/dt, dbeta/dt, dr/dt) evaluated at the start and
-        at the midpoint.
-
-        Axle loads include the longitudinal load transfer (from the command, as in CommonRoad
-        STD); each axle's longitudinal force is clipped to mu_x * load and leaves a lateral
-        peak of mu * load * sqrt(1 - (Fx / (mu_x * load))^2) (friction ellipse). These depend
-        only on the command, so they are computed once per substep; the two rate evaluations
-        only redo the slip angles and the tyre curves: the Pacejka curve of each slip angle
-        (`tyre_lateral_force_n`'s shape) with its peak lowered to what the axle's longitudinal
-        force leaves. All of it inlined: this runs 3 times per vehicle per simulator step.
-        """
+        """One step of length h [s] with wheel angle and command held: the kinematic model at
+        low speed, else the dynamic one (its straight-running special case when nothing
+        turns: most HDV steps)."""
         if self.v < KINEMATIC_SPEED_MPS:
             self._integrate_kinematic(h, delta, accel_cmd)
-            return
+        elif delta == 0.0 and self.beta == 0.0 and self.r == 0.0:
+            self._integrate_straight(h, accel_cmd)
+        else:
+            self._integrate_dynamic(h, delta, accel_cmd)
+
+    def _axle_forces(self, accel_cmd: float) -> tuple[float, float, float, float]:
+        """(Fx front, Fx rear, lateral peak front, lateral peak rear) [N] under a command.
+
+        Loads include the longitudinal load transfer (from the command, as in CommonRoad
+        STD); each axle's longitudinal force is clipped to mu_x * load and leaves a lateral
+        peak of mu * load * sqrt(1 - (Fx / (mu_x * load))^2) (friction ellipse). They depend
+        only on the command, so they are computed once per substep.
+        """
         p = self.p
-        lf, lr, m, yaw_inertia, wheelbase, cog_height, mass_share, mu, mu_x, c, e, b = p.integration_constants
-        # --- axle loads and forces under the command
+        lf, lr, m, _, wheelbase, cog_height, mass_share, mu, mu_x, *_ = p.integration_constants
         load_f = m * (G_MPS2 * lr - accel_cmd * cog_height) / wheelbase
         load_r = m * (G_MPS2 * lf + accel_cmd * cog_height) / wheelbase
         load_f = load_f if load_f > 0.0 else 0.0
@@ -208,13 +210,22 @@ class SingleTrack:
         used_r = fx_r / cap_r if cap_r > 0.0 else 1.0
         peak_f = mu * load_f * math.sqrt(max(1.0 - used_f * used_f, 0.0))
         peak_r = mu * load_r * math.sqrt(max(1.0 - used_r * used_r, 0.0))
+        return fx_f, fx_r, peak_f, peak_r
+
+    def _integrate_dynamic(self, h: float, delta: float, accel_cmd: float) -> None:
+        """Explicit midpoint on CommonRoad STD's body equations: (dv/dt, dbeta/dt, dr/dt)
+        evaluated at the start and at the midpoint. Lateral tyre forces are the Pacejka curve of
+        each slip angle (`tyre_lateral_force_n`'s shape, inlined: this runs 3 times per vehicle
+        per simulator step) with its peak lowered to what the axle's longitudinal force leaves.
+        """
+        lf, lr, m, yaw_inertia, *_, c, e, b = self.p.integration_constants
+        fx_f, fx_r, peak_f, peak_r = self._axle_forces(accel_cmd)
         if accel_cmd < 0.0 and math.cos(self.beta) < 0.0:  # sliding backwards: brakes still oppose the motion
             fx_f, fx_r = -fx_f, -fx_r
         sin_d, cos_d = math.sin(delta), math.cos(delta)
-        # --- body rates at the start (stage 0), then at the midpoint (stage 1)
         v0, beta0, r0 = self.v, self.beta, self.r
         v, beta, r = v0, beta0, r0
-        for stage in (0, 1):
+        for stage in (0, 1):  # the rates at the start, then at the midpoint
             sin_b, cos_b = math.sin(beta), math.cos(beta)
             vy, vx = v * sin_b, v * cos_b
             # slip angles by atan2, so that a spinning car (|beta| > 90 deg) keeps sensible forces
@@ -238,6 +249,20 @@ class SingleTrack:
         self.v = max(v0 + h * dv, 0.0)
         self.beta = beta0 + h * dbeta
         self.r = r0 + h * dr
+
+    def _integrate_straight(self, h: float, accel_cmd: float) -> None:
+        """`_integrate_dynamic` when the wheel, the side slip and the yaw rate are all zero:
+        the slip angles are zero, so are the lateral forces, the yaw and side-slip rates; only
+        the speed changes. The same x, y, psi and v to the bit (`tests/sim/test_dynamics.py`
+        compares the two), at a fifth of the cost."""
+        fx_f, fx_r, _, _ = self._axle_forces(accel_cmd)
+        dv = (0.0 + fx_r + fx_f) / self.p.mass_kg
+        v0 = self.v
+        v_mid = v0 + 0.5 * h * dv
+        self.x += h * v_mid * math.cos(self.psi)
+        self.y += h * v_mid * math.sin(self.psi)
+        self.v = max(v0 + h * dv, 0.0)
+        self.beta = self.r = 0.0
 
     def _integrate_kinematic(self, h: float, delta: float, accel_cmd: float) -> None:
         """Kinematic single track at the CoG (CommonRoad `ks_cog`) for low speeds, where the

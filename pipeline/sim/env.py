@@ -20,7 +20,7 @@ from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.envs.common.action import ActionType
 from highway_env.envs.common.observation import ObservationType
-from highway_env.road.lane import LineType, StraightLane
+from highway_env.road.lane import LineType
 from highway_env.road.road import Road, RoadNetwork
 
 from pipeline.sim.actions import ControlState, N_ACTIONS, apply_action
@@ -29,7 +29,7 @@ from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.dynamics import VehicleParams
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
-from pipeline.sim.road import ScenarioRoad
+from pipeline.sim.road import ScenarioRoad, XLane
 from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge, TrafficVehicle
 
 
@@ -183,7 +183,7 @@ class CrashImminentEnv(AbstractEnv):
             net.add_lane(
                 "a",
                 "b",
-                StraightLane(
+                XLane(
                     [ROAD_START_X_M, lane * w],
                     [ROAD_START_X_M + ROAD_LENGTH_M, lane * w],
                     width=w,

@@ -34,6 +34,27 @@ PRE_CHECK_SLACK_M = 1e-9
 drop one that test would catch (a last-bit difference between hypot implementations)."""
 
 
+class XLane(StraightLane):
+    """A `StraightLane` along +x: its local coordinates by subtraction, s = x - x_start and
+    lateral = y - y_start, exactly what `StraightLane`'s dot products with (1, 0) and (-0, 1)
+    give, without numpy's per-call cost (every driver asks several times a step: its steering,
+    its gap, the end of its lane, whether it is on the road)."""
+
+    def __init__(self, start, end, **kwargs) -> None:
+        super().__init__(start, end, **kwargs)
+        if not (self.direction[0] == 1.0 and self.direction[1] == 0.0):
+            raise ValueError(f"XLane runs along +x, got {start} -> {end}")
+        self._x0, self._y0 = float(self.start[0]), float(self.start[1])
+
+    def local_coordinates(self, position) -> tuple[float, float]:
+        return float(position[0]) - self._x0, float(position[1]) - self._y0
+
+    def on_lane(self, position, longitudinal: float = None, lateral: float = None, margin: float = 0) -> bool:
+        if longitudinal is None or lateral is None:
+            longitudinal, lateral = self.local_coordinates(position)
+        return abs(lateral) <= self.width / 2 + margin and -self.VEHICLE_LENGTH <= longitudinal < self.length + self.VEHICLE_LENGTH
+
+
 class ScenarioRoad(Road):
     """A `Road` of straight lanes along +x (see the module docstring)."""
 

@@ -124,6 +124,25 @@ def test_throttle_is_limited_and_builds_up():
     assert (car.v - v0) / DT_S == pytest.approx(3.0 * car.p.translational_mass_share, rel=1e-3)
 
 
+@pytest.mark.parametrize("brake_front_share", [None, 0.66])
+def test_the_straight_running_path_is_the_dynamic_model_to_the_bit(brake_front_share):
+    # `_integrate_straight` (no wheel angle, side slip or yaw rate) is a shortcut of
+    # `_integrate_dynamic`: the same x, y, psi and v, exactly, and still straight afterwards
+    params = dataclasses.replace(ScenarioConfig().vehicle_params(), brake_front_share=brake_front_share)
+    rng = np.random.default_rng(5)
+    h = DT_S / 3
+    for case in range(2000):
+        y = float(rng.choice([0.0, 4.0, rng.uniform(-1, 9)]))
+        psi = float(rng.choice([0.0, -0.0, rng.normal(0, 0.05)]))
+        accel = float(rng.choice([0.0, -0.0, rng.uniform(-12, 5), -9.81, 3.0]))
+        fast, full = (SingleTrack(params, rng.uniform(-50, 50), y, psi, rng.uniform(3.0, 40.0)) for _ in range(2))
+        full.x, full.y, full.v = fast.x, fast.y, fast.v
+        fast._integrate_straight(h, accel)
+        full._integrate_dynamic(h, 0.0, accel)
+        assert (fast.x, fast.y, fast.psi, fast.v) == (full.x, full.y, full.psi, full.v), case
+        assert full.beta == full.r == 0.0 == fast.beta == fast.r, case
+
+
 def test_lateral_motion_builds_up_through_yaw_and_slip():
     """A full-lock step from straight running does not turn the velocity vector instantly."""
     car = SingleTrack(_params(steering_rate_radps=100.0), 0.0, 0.0, 0.0, 20.0)

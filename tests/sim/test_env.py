@@ -170,3 +170,22 @@ def test_sensor_noise_statistics_and_the_truth_is_untouched():
     assert abs(vel.mean()) < 0.05 and vel.std() == pytest.approx(0.5, rel=0.08)
     with pytest.raises(ConfigError, match="^sensor_noise_pos_m must be a non-negative"):
         CrashImminentEnv(config={"sensor_noise_pos_m": -0.1})
+
+
+def test_x_lanes_give_highway_envs_lane_coordinates_exactly():
+    # XLane's subtraction against StraightLane's dot products, and on_lane / after_end with them
+    import numpy as np
+    from highway_env.road.lane import StraightLane
+
+    from pipeline.sim.road import XLane
+
+    rng = np.random.default_rng(2)
+    for start_x, y in [(-100.0, 0.0), (-100.0, 4.0), (0.0, 8.0), (-37.5, 3.5)]:
+        ours, theirs = XLane([start_x, y], [start_x + 900.0, y], width=4.0), StraightLane([start_x, y], [start_x + 900.0, y], width=4.0)
+        for _ in range(500):
+            position = np.array([rng.uniform(start_x - 20, start_x + 950), y + rng.choice([0.0, rng.uniform(-4, 4)])])
+            assert ours.local_coordinates(position) == theirs.local_coordinates(position)
+            assert bool(ours.on_lane(position)) == bool(theirs.on_lane(position))
+            assert ours.after_end(position) == theirs.after_end(position)
+    with pytest.raises(ValueError, match="along \\+x"):
+        XLane([0.0, 0.0], [10.0, 1.0], width=4.0)
