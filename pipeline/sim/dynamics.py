@@ -135,13 +135,14 @@ class SingleTrack:
     cost more than the arithmetic.
     """
 
-    __slots__ = ("p", "x", "y", "psi", "v", "beta", "r", "delta", "drive", "brake")
+    __slots__ = ("p", "x", "y", "psi", "v", "beta", "r", "delta", "drive", "brake", "_forces")
 
     def __init__(self, params: VehicleParams, x: float, y: float, psi: float, v: float) -> None:
         self.p = params
         self.x, self.y, self.psi, self.v = float(x), float(y), float(psi), float(v)
         self.beta = self.r = self.delta = 0.0
         self.drive = self.brake = 0.0  # [m/s^2] actuator outputs (drive >= 0, brake >= 0)
+        self._forces: tuple = (math.nan, 0.0, ())  # the last command, its sign, its `_axle_forces`
 
     @property
     def velocity(self) -> tuple[float, float]:
@@ -188,8 +189,13 @@ class SingleTrack:
         Loads include the longitudinal load transfer (from the command, as in CommonRoad
         STD); each axle's longitudinal force is clipped to mu_x * load and leaves a lateral
         peak of mu * load * sqrt(1 - (Fx / (mu_x * load))^2) (friction ellipse). They depend
-        only on the command, so they are computed once per substep.
+        only on the command, so they are computed once per substep, and not again while the
+        command stays the same (held pedals: most substeps).
         """
+        last, last_sign, forces = self._forces
+        sign = math.copysign(1.0, accel_cmd)  # -0.0 and 0.0 give forces of other signs of zero
+        if accel_cmd == last and sign == last_sign:  # the pedals settled: the same command as the last substep
+            return forces
         p = self.p
         lf, lr, m, _, wheelbase, cog_height, mass_share, mu, mu_x, *_ = p.integration_constants
         load_f = m * (G_MPS2 * lr - accel_cmd * cog_height) / wheelbase
@@ -210,6 +216,7 @@ class SingleTrack:
         used_r = fx_r / cap_r if cap_r > 0.0 else 1.0
         peak_f = mu * load_f * math.sqrt(max(1.0 - used_f * used_f, 0.0))
         peak_r = mu * load_r * math.sqrt(max(1.0 - used_r * used_r, 0.0))
+        self._forces = (accel_cmd, sign, (fx_f, fx_r, peak_f, peak_r))
         return fx_f, fx_r, peak_f, peak_r
 
     def _integrate_dynamic(self, h: float, delta: float, accel_cmd: float) -> None:
