@@ -10,7 +10,7 @@ scalar loops measured faster):
 - `step`: the same spherical pre-check highway-env's `_is_colliding` starts with (centre
   distance against half the diagonals plus the first vehicle's travel in `dt`); only the pairs
   it cannot rule out go through `handle_collisions` (the exact polygon test), in highway-env's
-  order. A road edge is tested only by a vehicle within reach of its line.
+  order. A road edge is tested only by a vehicle whose footprint may reach its line.
 - `neighbour_vehicles`: the preceding and following vehicle in a lane by the lane's own
   coordinates, with highway-env's tie rules (ahead: the last of the nearest; behind: the first).
 
@@ -32,6 +32,20 @@ from highway_env.vehicle.objects import Landmark
 PRE_CHECK_SLACK_M = 1e-9
 """[m] added to the pre-check's reach: it may let through a pair the exact test then clears, never
 drop one that test would catch (a last-bit difference between hypot implementations)."""
+
+
+EDGE_SLACK_M = 1e-9
+"""[m] how clearly `_clear_of_edge` must find a footprint inside its road edge line (far above
+the last-bit difference between `math` and numpy's sine and cosine)."""
+
+
+def _clear_of_edge(vehicle, y: float, line_y: float, side: int) -> bool:
+    """Whether `vehicle`'s footprint (at `y`, its heading) stays clearly inside the edge line
+    at `line_y` on `side` (-1 low y, +1 high y): then `RoadEdge.touches` is false and the
+    collision handling does nothing, so it is skipped. Its test, in scalar math."""
+    heading = vehicle.heading
+    half_extent_y = 0.5 * (abs(vehicle.LENGTH * math.sin(heading)) + abs(vehicle.WIDTH * math.cos(heading)))
+    return side * (y + side * half_extent_y - line_y) < -EDGE_SLACK_M
 
 
 class XLane(StraightLane):
@@ -72,7 +86,7 @@ class ScenarioRoad(Road):
             vehicle.step(dt)
         # scalar math: a scene has 4 to ~14 vehicles, where numpy's per-call cost exceeds the arithmetic
         state = [(v, float(v.position[0]), float(v.position[1]), v.diagonal / 2, v.speed * dt) for v in vehicles]
-        edges = [(o, getattr(o, "line_y_m", None)) for o in self.objects]
+        edges = [(o, getattr(o, "line_y_m", None), getattr(o, "side", 0)) for o in self.objects]
         for i, (vehicle, x, y, half_diagonal, reach) in enumerate(state):
             for other, x_o, y_o, half_diagonal_o, _ in state[i + 1 :]:
                 bound = half_diagonal + half_diagonal_o + reach + PRE_CHECK_SLACK_M
@@ -81,9 +95,8 @@ class ScenarioRoad(Road):
                     continue
                 if math.hypot(dx, y - y_o) <= bound:
                     vehicle.handle_collisions(other, dt)
-            for other, line_y in edges:
-                # a road edge is touched only by a footprint reaching its line: |y - line| <= half diagonal
-                if line_y is None or abs(y - line_y) <= half_diagonal + 1.0:
+            for other, line_y, side in edges:
+                if line_y is None or not _clear_of_edge(vehicle, y, line_y, side):
                     vehicle.handle_collisions(other, dt)
 
     def act(self) -> None:
