@@ -263,11 +263,12 @@ def _clip(x: float, low: float, high: float) -> float:
 
 
 class _LaneKeepingIDM:
-    """Mixin before `IDMVehicle`: its `act`, `acceleration` and `ControlledVehicle`'s
-    `steering_control`, the same arithmetic in the same order with each `np.clip` of a single
-    float done by comparisons. They run for every IDM driver every step, seven clips each, which
-    made up a seventh of a step with background traffic. `tests/sim/test_traffic.py` checks the
-    commands against highway-env's own methods, step by step."""
+    """Mixin before `IDMVehicle`: its `act`, `acceleration`, `desired_gap` and
+    `ControlledVehicle`'s `steering_control`, the same arithmetic in the same order with each
+    `np.clip`, `np.power` and `np.dot` of single floats done in scalar math. They run for every
+    IDM driver every step (seven clips each: a seventh of a step with background traffic).
+    `tests/sim/test_traffic.py` checks the commands against highway-env's own methods, step
+    by step."""
 
     def act(self, action=None) -> None:
         if self.crashed:
@@ -301,11 +302,31 @@ class _LaneKeepingIDM:
         target_speed = getattr(ego_vehicle, "target_speed", 0)
         if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None:
             target_speed = _clip(target_speed, 0, ego_vehicle.lane.speed_limit)
-        accel = self.COMFORT_ACC_MAX * (1 - np.power(max(ego_vehicle.speed, 0) / abs(utils.not_zero(target_speed)), self.DELTA))
+        accel = self.COMFORT_ACC_MAX * (1 - (max(ego_vehicle.speed, 0) / abs(utils.not_zero(target_speed))) ** self.DELTA)
         if front_vehicle:
             gap = ego_vehicle.lane_distance_to(front_vehicle)
-            accel -= self.COMFORT_ACC_MAX * np.power(self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(gap), 2)
+            ratio = self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(gap)
+            accel -= self.COMFORT_ACC_MAX * (ratio * ratio)
         return accel
+
+    def desired_gap(self, ego_vehicle, front_vehicle=None, projected: bool = True) -> float:
+        if not projected:
+            dv = ego_vehicle.speed - front_vehicle.speed
+        else:  # the relative velocity along the ego's heading (highway-env's np.dot of 2-vectors)
+            (ego_vx, ego_vy), (front_vx, front_vy) = _velocity(ego_vehicle), _velocity(front_vehicle)
+            heading = ego_vehicle.heading
+            dv = (ego_vx - front_vx) * math.cos(heading) + (ego_vy - front_vy) * math.sin(heading)
+        ab = -self.COMFORT_ACC_MAX * self.COMFORT_ACC_MIN
+        return self.DISTANCE_WANTED + ego_vehicle.speed * self.TIME_WANTED + ego_vehicle.speed * dv / (2 * math.sqrt(ab))
+
+
+def _velocity(vehicle) -> tuple[float, float]:
+    """(vx, vy) [m/s]: a scenario vehicle's from its dynamics, without building an array."""
+    dynamics = getattr(vehicle, "dynamics", None)
+    if dynamics is not None:
+        return dynamics.velocity
+    vx, vy = vehicle.velocity
+    return float(vx), float(vy)
 
 
 class LeadVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):

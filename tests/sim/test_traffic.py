@@ -264,6 +264,6 @@ def test_the_lane_keeping_idm_gives_highway_envs_commands(monkeypatch):
     fast = traffic_episodes()
     changes = sum(a[0] == b[0] and a[3] != b[3] for a, b in zip(fast, fast[1:]))
     assert changes >= 5, "too few background lane changes: the test would not cover MOBIL"
-    for name in ("act", "steering_control", "acceleration"):
+    for name in ("act", "steering_control", "acceleration", "desired_gap"):
         monkeypatch.delattr(_LaneKeepingIDM, name)
     assert_same_episodes(fast, traffic_episodes())
