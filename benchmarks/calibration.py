@@ -27,6 +27,7 @@ from pathlib import Path
 
 from joblib import Parallel, delayed
 from omegaconf import OmegaConf
+from tqdm.auto import tqdm
 
 from pipeline.io import write_text_atomic
 from pipeline.sim import KEEP
@@ -87,9 +88,11 @@ def cells(
     scenario = preset_scenario(preset) if preset else {}
     chunks = [escape_seeds[i : i + chunk] for i in range(0, len(escape_seeds), chunk)]
     start = time.perf_counter()
-    failures = Parallel(n_jobs=jobs)(
+    tasks = Parallel(n_jobs=jobs, return_as="generator")(
         delayed(escape_failures)(family, speed, part, scenario) for family, speed in grid for part in chunks
     )
+    bar = tqdm(tasks, total=len(grid) * len(chunks), desc=f"escape search, {len(grid)} cells x {len(escape_seeds)} seeds", unit="task")
+    failures = list(bar)  # in task order (the generator keeps it)
     seconds = (time.perf_counter() - start) / max(len(grid), 1)
     rows = []
     for i, (family, speed) in enumerate(grid):
