@@ -144,6 +144,14 @@ class SingleTrack:
         self.drive = self.brake = 0.0  # [m/s^2] actuator outputs (drive >= 0, brake >= 0)
         self._forces: tuple = (math.nan, 0.0, ())  # the last command, its sign, its `_axle_forces`
 
+    def __deepcopy__(self, memo: dict) -> "SingleTrack":
+        """Every slot holds an immutable value (floats, a tuple of floats, the shared params)."""
+        twin = SingleTrack.__new__(SingleTrack)
+        for name in self.__slots__:
+            setattr(twin, name, getattr(self, name))
+        memo[id(self)] = twin
+        return twin
+
     @property
     def velocity(self) -> tuple[float, float]:
         """(vx, vy) [m/s] of the CoG, including the side slip."""

@@ -13,7 +13,6 @@ Coordinates: x along the road [m], y across it [m], y grows towards the right-ha
 
 from __future__ import annotations
 
-import copy
 
 import numpy as np
 from gymnasium import spaces
@@ -29,6 +28,7 @@ from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.dynamics import VehicleParams
 from pipeline.sim.families import FAMILIES, FAMILY_ROLES, Scene, draw_family
 from pipeline.sim.features import CONTROL_FEATURES, OBS_FEATURES, STATE_FEATURES  # noqa: F401 - re-exported
+from pipeline.sim.copies import copy_instance
 from pipeline.sim.road import ScenarioRoad, XLane
 from pipeline.sim.vehicles import CAV, ROAD_EDGE, ROLES, FollowerVehicle, RoadEdge, TrafficVehicle
 
@@ -100,11 +100,7 @@ class CrashImminentEnv(AbstractEnv):
         halves it. Rollouts on a copy are exactly what the episode would do."""
         for shared in self._read_only_parts():
             memo.setdefault(id(shared), shared)
-        twin = type(self).__new__(type(self))
-        memo[id(self)] = twin
-        for name, value in self.__dict__.items():
-            twin.__dict__[name] = copy.deepcopy(value, memo)
-        return twin
+        return copy_instance(self, memo)
 
     def _read_only_parts(self) -> list:
         parts = [self.action_space, self.observation_space, self.scenario]

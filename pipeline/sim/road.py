@@ -28,6 +28,8 @@ from highway_env.road.road import Road
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark
 
+from pipeline.sim.copies import copy_instance
+
 
 PRE_CHECK_SLACK_M = 1e-9
 """[m] added to the pre-check's reach: it may let through a pair the exact test then clears, never
@@ -79,6 +81,9 @@ class ScenarioRoad(Road):
                 raise ValueError("ScenarioRoad needs straight lanes along +x")
         if self.neighbour_vehicles_connected_lanes:
             raise ValueError("ScenarioRoad has one road segment: no connected lanes to search")
+
+    def __deepcopy__(self, memo: dict):
+        return copy_instance(self, memo)
 
     def step(self, dt: float) -> None:
         vehicles = self.vehicles

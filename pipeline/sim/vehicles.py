@@ -27,6 +27,7 @@ from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark
 
+from pipeline.sim.copies import copy_instance
 from pipeline.sim.dynamics import SingleTrack, VehicleParams
 
 ROLES = ("cav", "at_fault", "lead", "follower")
@@ -66,6 +67,9 @@ class RoadEdge(Landmark):
         self.role = ROAD_EDGE
         self.line_y_m = line_y_m
         self.side = side
+
+    def __deepcopy__(self, memo: dict):
+        return copy_instance(self, memo)
 
     def touches(self, vehicle: Vehicle) -> bool:
         half_extent_y = 0.5 * (
@@ -129,6 +133,9 @@ class _ScenarioVehicle:
     """
 
     role: str = ""
+
+    def __deepcopy__(self, memo: dict):  # env copies (the escape search, the oracle): see pipeline.sim.copies
+        return copy_instance(self, memo)
 
     def _init_scenario(self, role: str, params: VehicleParams) -> None:
         self.role = role
