@@ -48,6 +48,11 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "icem_long_small": ["planner=icem", "n=10", "h=10", "planner.tail_steps=10"],
     "paper_cvar": ["planner=mpc", "n=30", "h=3", "planner.particles=5", "planner.propagation=ts1", "planner.risk=cvar"],
     "long_horizon_cem": ["+experiment=long_horizon_cem", "n=30"],
+    # a third of long_horizon's evaluations: 4 random sequences beside the 9 constant ones (13 x 20 steps),
+    # and iCEM refining 2 + 9 over 2 iterations at h=8 + 8 (about 16 sequences x 16 steps)
+    "long_horizon_small": ["+experiment=long_horizon", "n=4"],
+    "icem_small": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
+                   "planner.optimizer.constant_candidates=true"],  # fmt: skip
     "long_horizon_cvar": ["+experiment=long_horizon", "n=30", "planner.particles=5", "planner.propagation=ts1",
                           "planner.risk=cvar", "planner.risk_alpha=0.4"],  # fmt: skip
 }
