@@ -36,20 +36,6 @@ PRE_CHECK_SLACK_M = 1e-9
 drop one that test would catch (a last-bit difference between hypot implementations)."""
 
 
-EDGE_SLACK_M = 1e-9
-"""[m] how clearly `_clear_of_edge` must find a footprint inside its road edge line (far above
-the last-bit difference between `math` and numpy's sine and cosine)."""
-
-
-def _clear_of_edge(vehicle, y: float, line_y: float, side: int) -> bool:
-    """Whether `vehicle`'s footprint (at `y`, its heading) stays clearly inside the edge line
-    at `line_y` on `side` (-1 low y, +1 high y): then `RoadEdge.touches` is false and the
-    collision handling does nothing, so it is skipped. Its test, in scalar math."""
-    heading = vehicle.heading
-    half_extent_y = 0.5 * (abs(vehicle.LENGTH * math.sin(heading)) + abs(vehicle.WIDTH * math.cos(heading)))
-    return side * (y + side * half_extent_y - line_y) < -EDGE_SLACK_M
-
-
 class XLane(StraightLane):
     """A `StraightLane` along +x: its local coordinates by subtraction, s = x - x_start and
     lateral = y - y_start, exactly what `StraightLane`'s dot products with (1, 0) and (-0, 1)
@@ -91,7 +77,7 @@ class ScenarioRoad(Road):
             vehicle.step(dt)
         # scalar math: a scene has 4 to ~14 vehicles, where numpy's per-call cost exceeds the arithmetic
         state = [(v, float(v.position[0]), float(v.position[1]), v.diagonal / 2, v.speed * dt) for v in vehicles]
-        edges = [(o, getattr(o, "line_y_m", None), getattr(o, "side", 0)) for o in self.objects]
+        edges = [(o, getattr(o, "clearly_inside", None)) for o in self.objects]  # RoadEdge's pre-test
         for i, (vehicle, x, y, half_diagonal, reach) in enumerate(state):
             for other, x_o, y_o, half_diagonal_o, _ in state[i + 1 :]:
                 bound = half_diagonal + half_diagonal_o + reach + PRE_CHECK_SLACK_M
@@ -100,8 +86,8 @@ class ScenarioRoad(Road):
                     continue
                 if math.hypot(dx, y - y_o) <= bound:
                     vehicle.handle_collisions(other, dt)
-            for other, line_y, side in edges:
-                if line_y is None or not _clear_of_edge(vehicle, y, line_y, side):
+            for other, clearly_inside in edges:
+                if clearly_inside is None or not clearly_inside(vehicle, y):
                     vehicle.handle_collisions(other, dt)
 
     def act(self) -> None:

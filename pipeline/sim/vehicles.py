@@ -47,6 +47,11 @@ COLORS = {  # RGB, as in the paper's Figure 2
 ROAD_EDGE = "road_edge"
 
 
+EDGE_SLACK_M = 1e-9
+"""[m] how clearly `RoadEdge.clearly_inside` must find a footprint inside the line (far above
+the last-bit difference between `math` and numpy's sine and cosine)."""
+
+
 class RoadEdge(Landmark):
     """A solid strip along an outer lane line; touching or crossing it is a crash.
 
@@ -77,6 +82,14 @@ class RoadEdge(Landmark):
         )
         outer_y = vehicle.position[1] + self.side * half_extent_y
         return bool(self.side * (outer_y - self.line_y_m) >= 0)
+
+    def clearly_inside(self, vehicle: Vehicle, y: float) -> bool:
+        """`touches`' test in scalar math, with `EDGE_SLACK_M` to spare: True only when the
+        footprint (at `y`, the vehicle's heading) stays clearly inside the line, so `touches` is
+        false and `ScenarioRoad.step` skips the collision handling."""
+        heading = vehicle.heading
+        half_extent_y = 0.5 * (abs(vehicle.LENGTH * math.sin(heading)) + abs(vehicle.WIDTH * math.cos(heading)))
+        return self.side * (y + self.side * half_extent_y - self.line_y_m) < -EDGE_SLACK_M
 
 
 _NO_IMPACT = np.zeros(2)

@@ -45,9 +45,8 @@ def test_touching_and_barely_apart_pairs_go_to_highway_env():
 
 
 def test_the_edge_pre_test_clears_only_footprints_the_edge_does_not_touch():
-    # ScenarioRoad skips a road edge's collision test when `_clear_of_edge` holds: it must then
+    # ScenarioRoad skips a road edge's collision test when `clearly_inside` holds: it must then
     # be one that RoadEdge.touches rejects, at every heading, right up to the line
-    from pipeline.sim.road import _clear_of_edge
     from pipeline.sim.vehicles import RoadEdge
 
     rng = np.random.default_rng(1)
@@ -58,10 +57,10 @@ def test_the_edge_pre_test_clears_only_footprints_the_edge_does_not_touch():
         heading = float(rng.choice([0.0, rng.normal(0, 0.3), rng.uniform(-np.pi, np.pi)]))
         y = edge.line_y_m - edge.side * rng.uniform(-1.0, 4.0)
         car = Vehicle(None, [0.0, y], heading=heading, speed=20.0)
-        if _clear_of_edge(car, y, edge.line_y_m, edge.side):
+        if edge.clearly_inside(car, y):
             cleared += 1
             assert not edge.touches(car), (y, heading, edge.side)
         touching += edge.touches(car)
     assert cleared > 1500 and touching > 1000  # both kinds, many of each
     car = Vehicle(None, [0.0, -1.0], heading=0.0, speed=20.0)  # its side exactly on the low-y line
-    assert edges[0].touches(car) and not _clear_of_edge(car, -1.0, -2.0, -1)
+    assert edges[0].touches(car) and not edges[0].clearly_inside(car, -1.0)
