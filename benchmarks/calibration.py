@@ -34,7 +34,7 @@ from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES
-from pipeline.planning.search import escapes
+from pipeline.planning.search import escape_rate
 from benchmarks.stage_runs import evaluate_plan
 
 REPO = Path(__file__).resolve().parents[1]
@@ -68,8 +68,7 @@ def baseline_success(planner: str, family: str, speed: float, episodes: int, ove
 
 def escape_failures(family: str, speed: float, seeds, scenario: dict) -> list[int]:
     """The `seeds` for which no escape is found (one joblib task: a chunk of a cell's seeds)."""
-    env = CrashImminentEnv(config={**scenario, "family": family, "speed": speed})
-    return [int(seed) for seed in seeds if not escapes(env, seed)]
+    return escape_rate(family, speed, seeds, scenario)[1]
 
 
 def cells(

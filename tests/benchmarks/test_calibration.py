@@ -2,21 +2,22 @@
 right cells, in seed order."""
 
 from benchmarks import calibration
+from pipeline.planning import search
 
 
 def test_chunked_escape_search_is_merged_back_per_cell(monkeypatch):
     def fake_escapes(env, seed):  # side_left fails seeds 1 and 4, cut_in seed 3
         return seed not in ({1, 4} if env.family_name == "side_left" else {3})
 
-    real_env = calibration.CrashImminentEnv
+    real_env = search.CrashImminentEnv
 
     def env_of(config):
         env = real_env(config=config)
         env.family_name = config["family"]
         return env
 
-    monkeypatch.setattr(calibration, "escapes", fake_escapes)
-    monkeypatch.setattr(calibration, "CrashImminentEnv", lambda config: env_of(config))
+    monkeypatch.setattr(search, "escapes", fake_escapes)
+    monkeypatch.setattr(search, "CrashImminentEnv", lambda config: env_of(config))
     rows = calibration.cells([("side_left", 20), ("cut_in", 20)], n_seeds=5, jobs=1, chunk=2)
     assert [(r["family"], r["speed"]) for r in rows] == [("side_left", 20), ("cut_in", 20)]
     assert rows[0]["escape_failed_seeds"] == [1, 4] and rows[0]["escape_rate"] == 0.6
