@@ -19,7 +19,7 @@ hydra:
 
       Main keys:
         retrain.from_scratch=false  continue from the previous weights (true: train anew)
-        retrain.epochs=30 retrain.lr=1e-3 retrain.eval_episodes=${episodes}
+        retrain.epochs=30 retrain.lr=1e-3 retrain.eval_episodes=${episodes}  (0: skip the success check)
         predictor=linreg|fcn|lstm
 
       Usage: python -m stages.retrain [key=value ...]   (or cav-retrain [key=value ...])

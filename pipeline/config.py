@@ -184,11 +184,13 @@ class RetrainConfig:
     epochs: int = 30  # epochs when continuing (from scratch: predictor.epochs)
     lr: float = 1e-3  # learning rate when continuing (from scratch: predictor.lr)
     artifact: str = "${predictor.artifact}-retrained"  # new folder; never the model a run used
-    eval_episodes: int = II("episodes")  # success before/after, on the same seeds
+    eval_episodes: int = II("episodes")  # success before/after, on the same seeds (0: not measured)
 
     def __post_init__(self) -> None:
         _check(self.epochs > 0, "retrain.epochs", f"must be positive, got {self.epochs}")
         _check(self.lr > 0, "retrain.lr", f"must be positive, got {self.lr}")
+        if isinstance(self.eval_episodes, int):  # (an interpolation while the schema is registered)
+            _check(self.eval_episodes >= 0, "retrain.eval_episodes", f"must be 0 (skip) or a positive integer, got {self.eval_episodes}")
 
 
 @dataclass

@@ -76,15 +76,20 @@ def run(cfg: DictConfig) -> dict:
         sr.tracker.log_params({"model.retrained_pair_id": read_manifest(new_dir)["pair_id"]})
         save_figures(sr, preds, histories, val_windows, tag="_retrained")
 
-        eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)
-        log.info("retrained pair -> %s; evaluating before/after on %d episodes", new_dir, rt.eval_episodes)
-        before, _, _ = evaluate(eval_cfg, models_dir=str(old_dir))
-        after, _, _ = evaluate(eval_cfg, models_dir=str(new_dir))
-        metrics.update(
-            {
+        success = {"success_rate_before": None, "success_rate_after": None, "success_rate_change": None}
+        if rt.eval_episodes > 0:  # 0: the caller measures success itself (benchmarks/retraining.py)
+            eval_cfg = dataclasses.replace(app, episodes=rt.eval_episodes)
+            log.info("retrained pair -> %s; evaluating before/after on %d episodes", new_dir, rt.eval_episodes)
+            before, _, _ = evaluate(eval_cfg, models_dir=str(old_dir))
+            after, _, _ = evaluate(eval_cfg, models_dir=str(new_dir))
+            success = {
                 "success_rate_before": before["success_rate"],
                 "success_rate_after": after["success_rate"],
                 "success_rate_change": after["success_rate"] - before["success_rate"],
+            }
+        metrics.update(
+            {
+                **success,
                 "eval_episodes": rt.eval_episodes,
                 "experience_files": len(experience),
                 "merged_episodes": int(merged["episode"].nunique()),
@@ -103,7 +108,8 @@ def _summary(m: dict) -> str:
         f"retrained on {m['merged_episodes']} episodes -> {m['artifact_after']}; "
         f"CAV 1-step RMSE {m['before_cav_pos_rmse_1step_m']:.4f} -> {m['after_cav_pos_rmse_1step_m']:.4f} m, "
         f"HDV {m['before_hdv_pos_rmse_1step_m']:.4f} -> {m['after_hdv_pos_rmse_1step_m']:.4f} m; "
-        f"success {m['success_rate_before']:.0%} -> {m['success_rate_after']:.0%} on the same {m['eval_episodes']} seeds"
+        + (f"success {m['success_rate_before']:.0%} -> {m['success_rate_after']:.0%} on the same {m['eval_episodes']} seeds"
+           if m["eval_episodes"] else "success not measured (retrain.eval_episodes=0)")
     )
 
 

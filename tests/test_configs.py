@@ -42,11 +42,12 @@ def test_scenario_speed_follows_the_top_level_key(tiny):
         ("scenario.family=head_on", "family"),
         ("scenario.duration=0", "duration"),
         ("warmup.families=[u_turn]", "warmup.families"),
+        ("retrain.eval_episodes=-1", "retrain.eval_episodes"),
     ],
 )
 def test_bad_values_name_the_key(tiny, override, key):
     with pytest.raises(ConfigError, match=key):
-        validate(tiny("train_predictors", override))
+        validate(tiny("retrain" if override.startswith("retrain.") else "train_predictors", override))
 
 
 def test_misspelt_key_fails_at_composition_naming_it(tiny):

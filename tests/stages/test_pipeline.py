@@ -27,8 +27,11 @@ def test_retrain_reports_before_and_after_and_keeps_the_old_model(tiny, trained)
     assert m["merged_episodes"] == 4 + 2
     assert (tmp_path / "outputs/models/linreg/cav.pt").read_bytes() == old  # never overwritten
     assert Path(m["artifact_after"]) == tmp_path / "outputs/models/linreg-retrained"
-    m2 = retrain.run(tiny("retrain", "retrain.epochs=1", "retrain.eval_episodes=1", "retrain.from_scratch=true", run="retrain2"))
+    m2 = retrain.run(tiny("retrain", "retrain.epochs=1", "retrain.eval_episodes=0", "retrain.from_scratch=true", run="retrain2"))
     assert Path(m2["artifact_after"]) == tmp_path / "outputs/models/linreg-retrained-2"
+    assert m2["success_rate_before"] is None and m2["success_rate_after"] is None  # 0: success not measured
+    assert m2["after_cav_pos_rmse_1step_m"] > 0  # the prediction errors still are
+    assert "not measured" in retrain._summary(m2)
     assert (tmp_path / "outputs/models/linreg-retrained/hdv.pt").exists()
 
 
