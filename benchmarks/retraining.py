@@ -18,7 +18,8 @@ against round 0 and against the round before, episode by episode.
 Each step runs as its stage (`benchmarks/stage_runs.py`, tracking off, every path under
 `--workdir`) and is skipped when its output exists, so an interrupted run resumes where it
 stopped: the warm-up buffer, a round's experience buffers and its pair, each evaluation cell
-(a JSON beside the pairs). Prints the table, writes every cell (outcomes included) to `--out`
+(a JSON beside the pairs). To start from an existing pair, put its warm-up buffer at
+`<workdir>/data/warmup.parquet` and the pair at `<workdir>/outputs/models/<predictor>-r0/`. Prints the table, writes every cell (outcomes included) to `--out`
 and a plot of success against round beside it, both atomically.
 """
 
