@@ -55,7 +55,7 @@ sys.path.insert(0, str(REPO))
 from benchmarks.stage_runs import run_stage  # noqa: E402
 from pipeline.io import publish, write_text_atomic  # noqa: E402
 from pipeline.sim.families import FAMILIES, MIXED  # noqa: E402
-from pipeline.stats import mcnemar_exact, paired_counts, wilson_interval  # noqa: E402
+from pipeline.stats import paired_difference, rate_fields  # noqa: E402
 
 REFERENCE = "all"  # the row trained on every registered family
 WARMUP_SPEEDS_MPS = (15.0, 20.0, 25.0)  # the paper's speeds, warmup_collect's default
@@ -125,30 +125,10 @@ def episode_outcomes(frame, speed_mps: float) -> dict[EpisodeKey, bool]:
     return {(float(speed_mps), int(seed)): coll == "" for seed, coll in zip(last["seed"], last["collision"])}
 
 
-def _rate_fields(successes: int, n: int) -> dict:
-    low, high = wilson_interval(successes, n)
-    return {"episodes": n, "successes": successes, "success_rate": successes / n, "ci_low": low, "ci_high": high}
-
-
 def _per_speed(outcomes: dict[EpisodeKey, bool]) -> dict[str, list[int]]:
     speeds = sorted({v for v, _ in outcomes})
     return {f"{v:g}": [sum(ok for (s, _), ok in outcomes.items() if s == v), sum(s == v for s, _ in outcomes)]
             for v in speeds}  # fmt: skip
-
-
-def paired_with_reference(outcomes: dict[EpisodeKey, bool], reference: dict[EpisodeKey, bool]) -> dict:
-    """Difference against the reference row on the same episodes: points, discordant counts,
-    exact McNemar p. Raises if the two cells did not run the same episodes."""
-    if set(outcomes) != set(reference):
-        raise ValueError(f"unpaired cells: {len(set(outcomes) ^ set(reference))} episodes differ")
-    keys = sorted(outcomes)
-    only_row, only_ref = paired_counts([outcomes[k] for k in keys], [reference[k] for k in keys])
-    return {
-        "difference_points": 100.0 * (only_row - only_ref) / len(keys),
-        "only_this_row": only_row,
-        "only_reference": only_ref,
-        "mcnemar_p": mcnemar_exact(only_row, only_ref),
-    }
 
 
 Outcomes = dict[tuple[str, str], dict[EpisodeKey, bool]]  # (row, column) -> that cell's episodes
@@ -163,9 +143,9 @@ def assemble(outcomes: Outcomes, rows: list[str], columns: list[Column]) -> list
         for col in (c for c in columns if (row, c.name) in outcomes):  # a row may skip columns
             got = outcomes[(row, col.name)]
             cell = {"row": row, "column": col.name, "held_out": col.held_out_by == row,
-                    **_rate_fields(sum(got.values()), len(got)), "per_speed": _per_speed(got)}  # fmt: skip
+                    **rate_fields(sum(got.values()), len(got)), "per_speed": _per_speed(got)}  # fmt: skip
             if row != REFERENCE and (REFERENCE, col.name) in outcomes:
-                cell["vs_reference"] = paired_with_reference(got, outcomes[(REFERENCE, col.name)])
+                cell["vs_reference"] = paired_difference(got, outcomes[(REFERENCE, col.name)])
             cell["outcomes"] = [[v, s, ok] for (v, s), ok in sorted(got.items())]
             cells.append(cell)
     return cells
@@ -183,7 +163,7 @@ def pooled_families(cells: list[dict], columns: list[Column]) -> list[dict]:
         mine = [c for c in cells if c["row"] == row and c["column"] in family_cols]
         if not mine:
             continue
-        counts = _rate_fields(sum(c["successes"] for c in mine), sum(c["episodes"] for c in mine))
+        counts = rate_fields(sum(c["successes"] for c in mine), sum(c["episodes"] for c in mine))
         pooled.append({"row": row, "column": label, "held_out": False, "derived": True, **counts})
     return pooled
 

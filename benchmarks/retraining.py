@@ -19,8 +19,9 @@ Each step runs as its stage (`benchmarks/stage_runs.py`, tracking off, every pat
 `--workdir`) and is skipped when its output exists, so an interrupted run resumes where it
 stopped: the warm-up buffer, a round's experience buffers and its pair, each evaluation cell
 (a JSON beside the pairs). To start from an existing pair, put its warm-up buffer at
-`<workdir>/data/warmup.parquet` and the pair at `<workdir>/outputs/models/<predictor>-r0/`. Prints the table, writes every cell (outcomes included) to `--out`
-and a plot of success against round beside it, both atomically.
+`<workdir>/data/warmup.parquet` and the pair at `<workdir>/outputs/models/<predictor>-r0/`.
+Prints the table, writes every cell (outcomes included) to `--out` and a plot of success
+against round beside it, both atomically.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ sys.path.insert(0, str(REPO))
 from benchmarks.planners import CONFIGS, PREDICTOR_OVERRIDES, preset_overrides, with_experiments  # noqa: E402
 from benchmarks.stage_runs import evaluate_plan, run_stage  # noqa: E402
 from pipeline.io import publish, write_text_atomic  # noqa: E402
-from pipeline.stats import mcnemar_exact, paired_counts, wilson_interval  # noqa: E402
+from pipeline.stats import paired_difference, rate_fields  # noqa: E402
 
 COLLECT_SEED_BASE = 100  # round k collects with plan_eval seed=100+k; evaluation uses seed=0
 EVAL_SEED = 0
@@ -62,12 +63,8 @@ def speed_tag(speed: float) -> str:
 
 
 def compare(cell: dict, reference: dict) -> dict:
-    """Points and exact McNemar p of `cell` against `reference` on the same episode seeds."""
-    if cell["seeds"] != reference["seeds"]:
-        raise ValueError(f"unpaired cells: rounds {cell['round']} and {reference['round']} ran different seeds")
-    only_cell, only_ref = paired_counts(cell["outcomes"], reference["outcomes"])
-    return {"points": 100.0 * (only_cell - only_ref) / len(cell["seeds"]), "only_this": only_cell,
-            "only_reference": only_ref, "p": mcnemar_exact(only_cell, only_ref)}  # fmt: skip
+    """`cell` against `reference` (another round at the same speed), seed by seed."""
+    return paired_difference(dict(zip(cell["seeds"], cell["outcomes"])), dict(zip(reference["seeds"], reference["outcomes"])))
 
 
 def assemble(cells: list[dict]) -> list[dict]:
@@ -76,9 +73,7 @@ def assemble(cells: list[dict]) -> list[dict]:
     by_key = {(c["round"], c["speed"]): c for c in cells}
     out = []
     for c in sorted(cells, key=lambda c: (c["speed"], c["round"])):
-        n, s = len(c["outcomes"]), sum(c["outcomes"])
-        low, high = wilson_interval(s, n)
-        row = {**c, "episodes": n, "successes": s, "success_rate": s / n, "ci_low": low, "ci_high": high}
+        row = {**c, **rate_fields(sum(c["outcomes"]), len(c["outcomes"]))}
         if c["round"] > 0:
             row["vs_round_0"] = compare(c, by_key[(0, c["speed"])])
             row["vs_previous"] = compare(c, by_key[(c["round"] - 1, c["speed"])])
@@ -97,7 +92,7 @@ def format_table(rows: list[dict], fits: dict[int, dict]) -> str:
         cells = [at[(k, v)] for v in speeds]
         rates = " | ".join(f"{100 * c['success_rate']:.0f}% ({100 * c['ci_low']:.0f}-{100 * c['ci_high']:.0f})" for c in cells)
         edges = " / ".join(str(c.get("crashes_road_edge", "?")) for c in cells)
-        vs = "-" if k == 0 else "; ".join(f"{c['vs_round_0']['points']:+.0f}, p={c['vs_round_0']['p']:.2g}" for c in cells)
+        vs = "-" if k == 0 else "; ".join(f"{c['vs_round_0']['difference_points']:+.0f}, p={c['vs_round_0']['mcnemar_p']:.2g}" for c in cells)
         lines.append(f"| {k} | {fits.get(k, {}).get('merged_episodes', '?')} | {rates} | {edges} | {vs} |")
     lines.append("")
     lines.append("| round | " + " | ".join(f"before -> after {key}" for key in ERROR_KEYS) + " |")

@@ -1,5 +1,6 @@
 """Statistics for success rates: the Wilson score interval of a rate, and the exact McNemar
-test of two planners evaluated on the same seeds. Pure Python (no scipy)."""
+test of two planners evaluated on the same seeds; `rate_fields` and `paired_difference` put
+them in the form the benchmarks report. Pure Python (no scipy)."""
 
 from __future__ import annotations
 
@@ -39,3 +40,24 @@ def paired_counts(a: list[bool], b: list[bool]) -> tuple[int, int]:
     if len(a) != len(b):
         raise ValueError(f"paired results need the same seeds: {len(a)} vs {len(b)}")
     return sum(x and not y for x, y in zip(a, b)), sum(y and not x for x, y in zip(a, b))
+
+
+def rate_fields(successes: int, n: int) -> dict:
+    """A cell's success rate as the benchmarks report it: counts, rate, Wilson 95% interval."""
+    low, high = wilson_interval(successes, n)
+    return {"episodes": n, "successes": successes, "success_rate": successes / n, "ci_low": low, "ci_high": high}
+
+
+def paired_difference(outcomes: dict, reference: dict) -> dict:
+    """`outcomes` against `reference` (episode key -> success) on the same episodes: points,
+    discordant counts, exact McNemar p. Raises if the two did not run the same episodes."""
+    if set(outcomes) != set(reference):
+        raise ValueError(f"unpaired cells: {len(set(outcomes) ^ set(reference))} episodes differ")
+    keys = sorted(outcomes)
+    only_row, only_ref = paired_counts([outcomes[k] for k in keys], [reference[k] for k in keys])
+    return {
+        "difference_points": 100.0 * (only_row - only_ref) / len(keys),
+        "only_this_row": only_row,
+        "only_reference": only_ref,
+        "mcnemar_p": mcnemar_exact(only_row, only_ref),
+    }

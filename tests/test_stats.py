@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from pipeline.stats import mcnemar_exact, paired_counts, wilson_interval
+from pipeline.stats import mcnemar_exact, paired_counts, paired_difference, rate_fields, wilson_interval
 
 
 def test_wilson_matches_hand_computed_values():
@@ -39,3 +39,18 @@ def test_paired_counts():
     assert paired_counts([True, True, False, False], [True, False, True, False]) == (1, 1)
     with pytest.raises(ValueError, match="same seeds"):
         paired_counts([True], [True, False])
+
+
+def test_paired_difference_counts_discordant_episodes_by_key():
+    # episode keys in any order: 3 won only by the row, 1 only by the reference, over 5 episodes
+    row = {(25.0, 4): True, (25.0, 0): True, (25.0, 1): True, (25.0, 2): True, (25.0, 3): False}
+    ref = {(25.0, 0): False, (25.0, 1): False, (25.0, 2): True, (25.0, 3): True, (25.0, 4): False}
+    d = paired_difference(row, ref)
+    assert d == {"difference_points": 40.0, "only_this_row": 3, "only_reference": 1, "mcnemar_p": pytest.approx(10 / 16)}
+    with pytest.raises(ValueError, match="unpaired cells: 2 episodes differ"):
+        paired_difference(row, {**{k: v for k, v in ref.items() if k != (25.0, 4)}, (25.0, 9): True})
+
+
+def test_rate_fields_are_the_counts_and_the_wilson_interval():
+    assert rate_fields(8, 10) == {"episodes": 10, "successes": 8, "success_rate": 0.8,
+                                  "ci_low": wilson_interval(8, 10)[0], "ci_high": wilson_interval(8, 10)[1]}  # fmt: skip

@@ -43,16 +43,16 @@ def test_each_round_is_compared_with_round_0_and_the_round_before_on_the_same_se
     at = {(r["round"], r["speed"]): r for r in rows}
     one, two = at[(1, 25.0)], at[(2, 25.0)]
     assert one["success_rate"] == 0.8 and (one["ci_low"], one["ci_high"]) == pytest.approx(wilson_interval(8, 10))
-    assert one["vs_round_0"] == {"points": 40.0, "only_this": 4, "only_reference": 0, "p": pytest.approx(mcnemar_exact(4, 0))}
-    assert two["vs_round_0"]["only_this"] == 5 and two["vs_round_0"]["only_reference"] == 1  # seeds 4-8 gained, 0 lost
-    assert two["vs_previous"] == {"points": 0.0, "only_this": 1, "only_reference": 1, "p": 1.0}
+    assert one["vs_round_0"] == {"difference_points": 40.0, "only_this_row": 4, "only_reference": 0, "mcnemar_p": pytest.approx(mcnemar_exact(4, 0))}
+    assert two["vs_round_0"]["only_this_row"] == 5 and two["vs_round_0"]["only_reference"] == 1  # seeds 4-8 gained, 0 lost
+    assert two["vs_previous"] == {"difference_points": 0.0, "only_this_row": 1, "only_reference": 1, "mcnemar_p": 1.0}
     assert "vs_round_0" not in at[(0, 25.0)]
 
 
 def test_unpaired_rounds_are_refused():
     a, b = cell(0, 25.0, [True, False]), cell(1, 25.0, [True, True])
     b["seeds"] = [5, 6]
-    with pytest.raises(ValueError, match="different seeds"):
+    with pytest.raises(ValueError, match="unpaired cells: 4 episodes differ"):
         rt.assemble([a, b])
 
 
