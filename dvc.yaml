@@ -71,6 +71,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/stats.py
       - pipeline/planning
       - pipeline/sim
       - pipeline/predictors
@@ -109,6 +110,7 @@ stages:
       - stages/retrain.py
       - pipeline/training.py
       - pipeline/evaluation.py
+      - pipeline/stats.py
       - pipeline/predictors
       - pipeline/planning
       - pipeline/sim
@@ -157,6 +159,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/stats.py
       - pipeline/planning
       - pipeline/sim
       - pipeline/predictors
