@@ -21,6 +21,7 @@ hydra:
         scenario=mixed|<family>     the families: "scenario" under Configuration groups below
         scenario.cut_in.brake_mps2=4   a family's own keys: scenario.<family>.<key>
         planner/optimizer=random_shooting|cem   planner/cost=ttc|paper
+        planner.crash_check=true    a predicted collision (overlap, road edge) costs as a crash
         planner.cost.t_safe_s=5 planner.cost.d_s_m=0.5 planner.cost.lam=1 planner.cost.circles=3
         record=true                 an animated GIF of the first episode
         -m speed=15,20,25 n=5,10,20,30 h=1,3,5,7,10   the paper's grid as a sweep

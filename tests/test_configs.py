@@ -112,6 +112,7 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
         (["planner.cost.t_safe_s=-1"], r"^planner\.cost\.t_safe_s: must be positive"),
         (["planner.discount=1.5"], r"^planner\.discount: must lie in \(0, 1\]"),
         (["planner.tail_steps=-2"], r"^planner\.tail_steps: must be >= 0"),
+        (["planner.crash_check=maybe"], r"^planner\.crash_check: must be"),
         (["planner=cem", "planner.optimizer.iterations=0"], r"^planner\.optimizer\.iterations: must be positive"),
         (["planner.optimizer.n=ten"], r"^planner\.optimizer\.n: must be a int"),
         (["planner=brake", "planner.ttc_threshold_s=0"], r"^planner\.ttc_threshold_s: must be positive"),

@@ -10,7 +10,8 @@ dynamics:
   _target_: pipeline.planning.dynamics.LearnedDynamics
 discount: 0.99       # per step, applied once by the agent
 tail_steps: 0        # [steps] keep/keep after the plan, scored too (0: the paper)
-crash_cost: 1.0e6    # per step at and after a collision (true-simulator rollouts only)
+crash_cost: 1.0e6    # per step at and after a collision (true-simulator rollouts; predicted ones with crash_check)
+crash_check: false   # a collision in the predicted states (overlap, road edge) is a crash too (pipeline/planning/collision.py)
 warm_start: false    # give the optimizer the previous plan shifted by one step
 particles: 1         # futures per candidate (a deterministic predictor has one whatever is asked)
 propagation: expectation   # expectation | ts1 | tsinf (PETS trajectory sampling, for ensembles)

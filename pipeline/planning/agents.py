@@ -19,6 +19,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 
 from pipeline import components
 from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, NON_NEGATIVE, POSITIVE, require
+from pipeline.planning.collision import predicted_crashes
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
@@ -53,6 +54,10 @@ class MPCAgent(TimedPolicy):
     worst particle) or `cvar` (the mean of the worst `risk_alpha` share of particles).
     `warm_start`: pass the previous plan shifted by one step (keep/keep appended) to the
     optimizer as `x0`; the optimizer is `reset()` and the plan dropped per episode.
+    `crash_check`: a collision in the predicted states (footprints overlap, or the CAV reaches
+    a road edge: `pipeline.planning.collision`) costs `crash_cost` per step at and after it,
+    as a crash in the true simulator's rollouts does; the predicted states after it still
+    count, so candidates that crash at the same step are still ranked by their TTC cost.
     """
 
     RISKS = ("mean", "max", "cvar")
@@ -71,15 +76,17 @@ class MPCAgent(TimedPolicy):
         risk: str,
         risk_alpha: float,
         window: int,
+        crash_check: bool = False,
     ):
         super().__init__()
         self.check_params(
             {"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost, "particles": particles,
-             "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha}  # fmt: skip
+             "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha, "crash_check": crash_check}  # fmt: skip
         )
         self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
+        self.crash_check = bool(crash_check)
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
         self._evaluations = 0
@@ -94,6 +101,9 @@ class MPCAgent(TimedPolicy):
         require(params, FRACTION_ABOVE_ZERO, "risk_alpha", "discount")
         require(params, NON_NEGATIVE, "tail_steps")
         require(params, POSITIVE, "crash_cost")
+        for key in ("warm_start", "crash_check"):
+            if key in params and not isinstance(params[key], (bool, np.bool_)):
+                raise ValueError(f"{key}: must be true or false, got {params[key]!r}")
 
     def reset(self, env, obs) -> None:
         self.history.reset(obs, getattr(env, "observed_ids", None))
@@ -114,8 +124,11 @@ class MPCAgent(TimedPolicy):
             self._evaluations += nets * actions.shape[0] * actions.shape[1]
             step_costs = np.where(out.valid, self.cost.of_states(out.states, scene.edges_y), 0.0)  # (P, B, H')
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
-            if out.crashed.any():
-                total = total + self.crash_cost * out.crashed.sum(axis=-1)
+            crashed = out.crashed
+            if self.crash_check:
+                crashed = crashed | predicted_crashes(out.states, scene.edges_y, self.cost.length_m, self.cost.width_m)
+            if crashed.any():
+                total = total + self.crash_cost * crashed.sum(axis=-1)
             return aggregate(total, self.risk, self.risk_alpha)
 
         return cost_of

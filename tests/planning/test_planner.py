@@ -36,10 +36,11 @@ def registered(name, n, horizon, rng, **overrides):
     return components.build(node, "planner.optimizer", {"rng": lambda: rng})
 
 
-def mpc(dynamics, optimizer, tail_steps=0, warm_start=False, window=5, particles=1, risk="mean", risk_alpha=0.1):
+def mpc(dynamics, optimizer, tail_steps=0, warm_start=False, window=5, particles=1, risk="mean", risk_alpha=0.1, crash_check=False):
     return MPCAgent(
         dynamics, optimizer, COST, discount=0.99, tail_steps=tail_steps, crash_cost=1e6, warm_start=warm_start,
         particles=particles, propagation="expectation", risk=risk, risk_alpha=risk_alpha, window=window,
+        crash_check=crash_check,
     )  # fmt: skip
 
 
@@ -628,3 +629,38 @@ def test_particles_of_a_stochastic_model_reach_the_risk_measure():
         by_risk[risk] = costs
     assert int(np.argmin(by_risk["mean"])) == 0  # on average candidate 0 is safer ...
     assert int(np.argmin(by_risk["max"])) == 1  # ... but its worst particle is worse: max avoids it
+
+
+def test_crash_check_charges_a_predicted_collision_as_a_crash():
+    """A stub backend: candidate 0 drives into the vehicle ahead at step 2 of 4 (through it:
+    the TTC cost sees the overlap for one step only), candidate 1 stays inside the follower's
+    safety distance all along without touching it. By TTC alone the collision is cheaper; with
+    `crash_check` it costs crash_cost per step from the collision on."""
+    env, hist = env_after(3)
+    from pipeline.planning.dynamics import Rollout
+
+    class TwoFutures:
+        def prepare(self, scene):
+            self.base = scene.history[-1, :, :6].copy()
+
+        def rollout(self, actions, particles, propagation):
+            b, h = actions.shape
+            states = np.broadcast_to(self.base, (1, b, h, *self.base.shape)).copy()
+            cav = states[0, :, :, 0, 0:2]
+            states[0, :, :, 2:, 0:2] = cav[:, :, None] + [0.0, 50.0]  # the others far away
+            states[0, :, :, 1, 0:2] = cav + [[[20.0, 0.0], [9.0, 0.0], [3.0, 0.0], [-6.0, 0.0]]][0]  # 0: ahead, hit at step 2, then through
+            states[0, 1, :, 1, 0:2] = cav[1] + [-5.5, 0.0]  # 1: 0.5 m behind, all along
+            states[0, :, :, 1:, 2:4] = states[0, :, :, :1, 2:4]  # every vehicle at the CAV's velocity
+            mask = np.zeros((1, b, h), dtype=bool)
+            return Rollout(states, crashed=mask, valid=~mask)
+
+    scene = Scene.observe(env, hist.array())
+    dyn = TwoFutures()
+    dyn.prepare(scene)
+    actions = np.full((2, H), KEEP)
+    ttc_only = mpc(dyn, None).objective(scene)(actions)
+    checked = mpc(dyn, None, crash_check=True).objective(scene)(actions)
+    assert ttc_only[0] < ttc_only[1]  # by TTC alone the collision looks cheaper
+    assert checked[1] == pytest.approx(ttc_only[1])  # no collision: nothing added
+    assert checked[0] == pytest.approx(ttc_only[0] + 1e6 * 2)  # steps 2 and 3 charged
+    assert int(np.argmin(checked)) == 1
