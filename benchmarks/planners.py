@@ -55,6 +55,9 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
                    "planner.optimizer.constant_candidates=true"],  # fmt: skip
     "long_horizon_cvar": ["+experiment=long_horizon", "n=30", "planner.particles=5", "planner.propagation=ts1",
                           "planner.risk=cvar", "planner.risk_alpha=0.4"],  # fmt: skip
+    # a predicted collision (overlap, road edge) costs as a crash (pipeline/planning/collision.py)
+    "long_horizon_cc": ["+experiment=long_horizon", "n=30", "planner.crash_check=true"],
+    "long_horizon_cem_cc": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true"],
 }
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
