@@ -12,6 +12,9 @@ discount: 0.99       # per step, applied once by the agent
 tail_steps: 0        # [steps] keep/keep after the plan, scored too (0: the paper)
 crash_cost: 1.0e6    # per step at and after a collision (true-simulator rollouts; predicted ones with crash_check)
 crash_check: false   # a collision in the predicted states (overlap, road edge) is a crash too (pipeline/planning/collision.py)
+intent_probability: 0.0   # > 0: a car alongside in the next lane may come over (pipeline/planning/intents.py); 0: the paper
+intent_duration_s: 2.0    # [s] the hypothesised lane change's duration
+intent_range_m: 15.0      # [m] along the road from the CAV, the drivers considered
 warm_start: false    # give the optimizer the previous plan shifted by one step
 particles: 1         # futures per candidate (a deterministic predictor has one whatever is asked)
 propagation: expectation   # expectation | ts1 | tsinf (PETS trajectory sampling, for ensembles)

@@ -18,12 +18,14 @@ import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
 from pipeline import components
-from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, NON_NEGATIVE, POSITIVE, require
+from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, FRACTION_BELOW_ONE, NON_NEGATIVE, POSITIVE, require
 from pipeline.planning.collision import predicted_crashes
+from pipeline.planning.intents import with_intents
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
-from pipeline.sim.features import POSITION, VELOCITY  # the observation's columns start with the state's
+from pipeline.sim.env import DT_S
+from pipeline.sim.features import POSITION, STATE, VELOCITY  # the observation's columns start with the state's
 
 
 class TimedPolicy:
@@ -58,6 +60,11 @@ class MPCAgent(TimedPolicy):
     a road edge: `pipeline.planning.collision`) costs `crash_cost` per step at and after it,
     as a crash in the true simulator's rollouts does; the predicted states after it still
     count, so candidates that crash at the same step are still ranked by their TTC cost.
+    `intent_probability` > 0: each HDV alongside in an adjacent lane may start a lane change
+    towards the CAV now (`pipeline.planning.intents`, over `intent_duration_s`, for drivers
+    within `intent_range_m` along the road); each such hypothesis is one more particle, and
+    with `risk=mean` the nominal future weighs 1 - `intent_probability`, the hypotheses share
+    the rest (`max`: the worst of them all). 0 = the paper's one predicted future.
     """
 
     RISKS = ("mean", "max", "cvar")
@@ -77,16 +84,21 @@ class MPCAgent(TimedPolicy):
         risk_alpha: float,
         window: int,
         crash_check: bool = False,
+        intent_probability: float = 0.0,
+        intent_duration_s: float = 2.0,
+        intent_range_m: float = 15.0,
     ):
         super().__init__()
         self.check_params(
             {"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost, "particles": particles,
-             "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha, "crash_check": crash_check}  # fmt: skip
+             "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha, "crash_check": crash_check,
+             "intent_probability": intent_probability, "intent_duration_s": intent_duration_s, "intent_range_m": intent_range_m}  # fmt: skip
         )
         self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
         self.crash_check = bool(crash_check)
+        self.intent_probability, self.intent_duration_s, self.intent_range_m = intent_probability, intent_duration_s, intent_range_m
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
         self._evaluations = 0
@@ -104,6 +116,13 @@ class MPCAgent(TimedPolicy):
         for key in ("warm_start", "crash_check"):
             if key in params and not isinstance(params[key], (bool, np.bool_)):
                 raise ValueError(f"{key}: must be true or false, got {params[key]!r}")
+        require(params, FRACTION_BELOW_ONE, "intent_probability")
+        require(params, POSITIVE, "intent_duration_s", "intent_range_m")
+        if params.get("intent_probability", 0) > 0:
+            if params.get("particles", 1) > 1:
+                raise ValueError(f"intent_probability: intent hypotheses extend one predicted future; set particles=1 (got {params['particles']})")
+            if params.get("risk") == "cvar":
+                raise ValueError("intent_probability: not defined with risk=cvar (use mean or max)")
 
     def reset(self, env, obs) -> None:
         self.history.reset(obs, getattr(env, "observed_ids", None))
@@ -122,14 +141,19 @@ class MPCAgent(TimedPolicy):
             particles = out.states.shape[0]
             nets = particles if particles > 1 else getattr(self.dynamics, "members", 1)
             self._evaluations += nets * actions.shape[0] * actions.shape[1]
-            step_costs = np.where(out.valid, self.cost.of_states(out.states, scene.edges_y), 0.0)  # (P, B, H')
+            states, crashed, valid, weights = out.states, out.crashed, out.valid, None
+            if self.intent_probability > 0:
+                states, weights = with_intents(
+                    states, scene.history[-1, :, STATE], self.intent_probability, self.intent_duration_s, self.intent_range_m, DT_S
+                )
+                crashed, valid = (np.repeat(m, len(states), axis=0) for m in (crashed, valid))
+            step_costs = np.where(valid, self.cost.of_states(states, scene.edges_y), 0.0)  # (P, B, H')
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
-            crashed = out.crashed
             if self.crash_check:
-                crashed = crashed | predicted_crashes(out.states, scene.edges_y, self.cost.length_m, self.cost.width_m)
+                crashed = crashed | predicted_crashes(states, scene.edges_y, self.cost.length_m, self.cost.width_m)
             if crashed.any():
                 total = total + self.crash_cost * crashed.sum(axis=-1)
-            return aggregate(total, self.risk, self.risk_alpha)
+            return aggregate(total, self.risk, self.risk_alpha, weights)
 
         return cost_of
 
@@ -149,11 +173,12 @@ class MPCAgent(TimedPolicy):
         return int(plan[0])
 
 
-def aggregate(costs: np.ndarray, risk: str, alpha: float) -> np.ndarray:
-    """(P, B) particle costs -> (B,): `mean`, `max`, or `cvar` = the mean of the ceil(alpha P)
-    costliest particles (alpha = 1: the mean; alpha -> 0: the max)."""
+def aggregate(costs: np.ndarray, risk: str, alpha: float, weights: np.ndarray | None = None) -> np.ndarray:
+    """(P, B) particle costs -> (B,): `mean` (weighted by `weights` (P,) when given), `max`, or
+    `cvar` = the mean of the ceil(alpha P) costliest particles (alpha = 1: the mean; alpha -> 0:
+    the max)."""
     if risk == "mean" or len(costs) == 1:
-        return costs.mean(axis=0)
+        return costs.mean(axis=0) if weights is None else weights @ costs
     if risk == "max":
         return costs.max(axis=0)
     worst = int(np.ceil(alpha * len(costs)))

@@ -664,3 +664,76 @@ def test_crash_check_charges_a_predicted_collision_as_a_crash():
     assert checked[1] == pytest.approx(ttc_only[1])  # no collision: nothing added
     assert checked[0] == pytest.approx(ttc_only[0] + 1e6 * 2)  # steps 2 and 3 charged
     assert int(np.argmin(checked)) == 1
+
+
+def test_intent_hypotheses_move_one_adjacent_driver_each_towards_the_cav():
+    from pipeline.planning.intents import lane_change_profile, with_intents
+
+    current = np.array(
+        [
+            [0.0, 4.0, 20, 0, 0, 0],  # the CAV
+            [3.0, 8.0, 20, 0, 0, 0],  # alongside in the next lane: a candidate
+            [-12.0, 0.0, 20, 0, 0, 0],  # the other next lane, 12 m behind: a candidate
+            [10.0, 4.0, 20, 0, 0, 0],  # ahead in the CAV's own lane: not one
+            [40.0, 8.0, 20, 0, 0, 0],  # in the next lane but 40 m ahead: not one
+        ]
+    )
+    h, b = 50, 3
+    nominal = np.broadcast_to(current, (1, b, h, *current.shape)).copy()
+    out, weights = with_intents(nominal, current, probability=0.2, duration_s=2.0, range_m=15.0, dt_s=0.05)
+    assert out.shape == (3, b, h, 5, 6)
+    np.testing.assert_allclose(weights, [0.8, 0.1, 0.1])
+    np.testing.assert_array_equal(out[0], nominal[0])  # the nominal future untouched
+    for particle, row in ((1, 1), (2, 2)):
+        moved = out[particle]
+        others = [r for r in range(5) if r != row]
+        np.testing.assert_array_equal(moved[:, :, others], nominal[0][:, :, others])  # only that driver
+        np.testing.assert_allclose(moved[:, -1, row, 1], 4.0)  # lane change completed on the CAV's y
+        np.testing.assert_allclose(moved[:, :, row, 0], nominal[0][:, :, row, 0])  # longitudinal kept
+    d, v, a = lane_change_profile(np.array([4.0]), 50, 0.05, 2.0)
+    assert d[0, 19] == pytest.approx(2.0)  # half way at 1 s
+    assert v[0].max() == pytest.approx(np.pi, rel=2e-3)  # peak lateral speed pi * 4 / (2 * 2) m/s, less the differencing
+    np.testing.assert_allclose(np.diff(d[0]) / 0.05, v[0, 1:])  # backward differences, as observed
+    np.testing.assert_allclose(np.diff(v[0]) / 0.05, a[0, 1:])
+    assert v[0, 0] == pytest.approx(d[0, 0] / 0.05) and (v[0, 40:] == 0.0).all()  # from rest; at rest once done
+    # no candidate: the input unchanged, weight 1
+    alone, w = with_intents(nominal[:, :, :, [0, 3]], current[[0, 3]], 0.2, 2.0, 15.0, 0.05)
+    assert alone.shape[0] == 1 and w.tolist() == [1.0]
+
+
+def test_intents_make_the_agent_hedge_against_the_driver_alongside():
+    """A scene where the nominal future is safe for keeping on and the driver alongside would,
+    by coming over, hit a CAV that keeps on: with intents, keeping on costs more than braking
+    out of its way; without, it does not."""
+    from pipeline.planning.dynamics import Rollout
+
+    current = np.array([[0.0, 4.0, 20, 0, 0, 0], [0.0, 8.0, 20, 0, 0, 0]])
+
+    class Straight:  # the CAV keeps 20 m/s, or brakes at 8 m/s^2 (action 0); the HDV keeps on
+        def prepare(self, scene):
+            pass
+
+        def rollout(self, actions, particles, propagation):
+            b, h = actions.shape
+            t = 0.05 * np.arange(1, h + 1)
+            states = np.broadcast_to(current, (1, b, h, 2, 6)).copy()
+            states[0, :, :, 1, 0] = 20 * t
+            braking = (actions == 0).all(axis=1)
+            states[0, :, :, 0, 0] = np.where(braking[:, None], 20 * t - 4 * t**2, 20 * t)
+            states[0, :, :, 0, 2] = np.where(braking[:, None], 20 - 8 * t, 20)
+            mask = np.zeros((1, b, h), dtype=bool)
+            return Rollout(states, crashed=mask, valid=~mask)
+
+    history = np.zeros((5, 2, 9))
+    history[:, :, :6] = current
+    scene = Scene(history=history, edges_y=(-2.0, 10.0))
+    plans = np.array([[KEEP] * 40, [0] * 40])  # keep on, brake
+    dyn = Straight()
+    plain = mpc(dyn, None, crash_check=True).objective(scene)(plans)
+    hedging = MPCAgent(
+        dyn, None, COST, discount=0.99, tail_steps=0, crash_cost=1e6, warm_start=False, particles=1,
+        propagation="expectation", risk="mean", risk_alpha=0.1, window=5, crash_check=True,
+        intent_probability=0.1, intent_duration_s=2.0, intent_range_m=15.0,
+    ).objective(scene)(plans)  # fmt: skip
+    assert plain[0] <= plain[1]  # nominally keeping on is fine
+    assert hedging[0] > hedging[1] + 1e4  # the driver coming over would hit it: brake
