@@ -150,7 +150,7 @@ class MPCAgent(TimedPolicy):
             step_costs = np.where(valid, self.cost.of_states(states, scene.edges_y), 0.0)  # (P, B, H')
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
             if self.crash_check:
-                crashed = crashed | predicted_crashes(states, scene.edges_y, self.cost.length_m, self.cost.width_m)
+                crashed = crashed | predicted_crashes(states, scene.edges_y, self.cost.length_m, self.cost.width_m, DT_S)
             if crashed.any():
                 total = total + self.crash_cost * crashed.sum(axis=-1)
             return aggregate(total, self.risk, self.risk_alpha, weights)

@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.sim.features import ACCELERATION, POSITION, VELOCITY
-from pipeline.sim.env import DT_S
 
 
 def headings(vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -72,12 +71,10 @@ def beyond_edges(pos, vel, edges_y: tuple[float, float], length_m: float, width_
     return (y_min - half_y <= low) | (y_max + half_y >= high)
 
 
-def predicted_crashes(
-    states: np.ndarray, edges_y: tuple[float, float], length_m: float, width_m: float, dt_s: float = DT_S
-) -> np.ndarray:
+def predicted_crashes(states: np.ndarray, edges_y: tuple[float, float], length_m: float, width_m: float, dt_s: float) -> np.ndarray:
     """Predicted scenes (..., H, V, 6) in STATE_FEATURES order, the CAV in vehicle row 0 ->
     (..., H) bool: True at and after the first step where the CAV overlaps an HDV or
-    reaches a road edge (within `dt_s` of the step, as the simulator decides)."""
+    reaches a road edge (within `dt_s`, the simulator's step, as the simulator decides)."""
     vel = states[..., VELOCITY] + dt_s * states[..., ACCELERATION]  # the next step's, from the last one's
     pos = states[..., POSITION]
     hit = beyond_edges(pos[..., 0, :], vel[..., 0, :], edges_y, length_m, width_m, dt_s)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.planning.checks import NON_NEGATIVE, POSITIVE, require
+from pipeline.planning.collision import headings
 from pipeline.sim.features import POSITION, VELOCITY
 
 
@@ -81,11 +82,7 @@ class TTCCost:
         o_i, o_j = offsets[:, None], offsets[None, :]  # (k, 1), (1, k): circle a of i, b of j
 
         def heading(vel):  # unit vector along the velocity, (..., 1, 1) per component
-            speed = np.hypot(vel[..., 0], vel[..., 1])
-            moving = speed > 1e-6
-            safe = np.where(moving, speed, 1.0)
-            ux = np.where(moving, vel[..., 0] / safe, 1.0)
-            uy = np.where(moving, vel[..., 1] / safe, 0.0)
+            ux, uy = headings(vel)
             return ux[..., None, None], uy[..., None, None]
 
         uix, uiy = heading(vel_i)

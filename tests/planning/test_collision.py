@@ -81,9 +81,9 @@ def test_predicted_crashes_latch_from_the_first_collision_on():
         ]
     )
     batch = np.stack([steps, np.stack([scene([0, 4], [[10, 4]])] * 4)])  # (B=2, H=4, V=2, 6)
-    crashed = predicted_crashes(batch, EDGES, L, W, dt_s=0.0)
+    crashed = predicted_crashes(batch, EDGES, L, W, 0.0)
     assert crashed.tolist() == [[False, True, True, True], [False, False, False, False]]
-    assert predicted_crashes(batch[:, :, :1], EDGES, L, W, dt_s=0.0).tolist() == [[False, False, False, True], [False] * 4]
+    assert predicted_crashes(batch[:, :, :1], EDGES, L, W, 0.0).tolist() == [[False, False, False, True], [False] * 4]
 
 
 def test_the_check_agrees_with_the_simulators_crashes():
