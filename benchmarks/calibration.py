@@ -3,6 +3,7 @@
 
     python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
                                      [--families F ...] [--speeds 15 20 25] [--preset hard] [--baselines N]
+                                     [--reactive DELAY_S]
 
 For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
@@ -15,6 +16,10 @@ seeds only (default: all of `--seeds`).
 keys, `mixed` over every family, 8 background vehicles, sensor noise) at each speed.
 `--baselines N` adds the success of the `brake` and `idm` baselines (`planner=brake|idm`, N
 plan_eval episodes per cell, plan_eval's own seeds), so a reader sees what each family demands.
+`--reactive DELAY_S` starts the search only DELAY_S after the error becomes visible (the CAV
+keeps on until then: `pipeline.planning.search.keep_until_error`): whether a driver who reacts
+to what it sees, and does not know the scripted timing, can still escape. The search from the
+first step (the default) is the calibration's; the oracle planner has the same foreknowledge.
 """
 
 from __future__ import annotations
@@ -66,9 +71,9 @@ def baseline_success(planner: str, family: str, speed: float, episodes: int, ove
     return float(metrics["success_rate"])
 
 
-def escape_failures(family: str, speed: float, seeds, scenario: dict) -> list[int]:
+def escape_failures(family: str, speed: float, seeds, scenario: dict, reactive_delay_s: float | None = None) -> list[int]:
     """The `seeds` for which no escape is found (one joblib task: a chunk of a cell's seeds)."""
-    return escape_rate(family, speed, seeds, scenario)[1]
+    return escape_rate(family, speed, seeds, scenario, reactive_delay_s)[1]
 
 
 def cells(
@@ -79,6 +84,7 @@ def cells(
     baseline_episodes: int = 0,
     jobs: int = 2,
     chunk: int = 5,
+    reactive_delay_s: float | None = None,
 ) -> list[dict]:
     """One row per (family, speed) cell. The escape search, by far the slowest part, runs in
     joblib tasks of `chunk` seeds, so `jobs` workers stay busy whatever the number of cells."""
@@ -88,7 +94,7 @@ def cells(
     chunks = [escape_seeds[i : i + chunk] for i in range(0, len(escape_seeds), chunk)]
     start = time.perf_counter()
     tasks = Parallel(n_jobs=jobs, return_as="generator")(
-        delayed(escape_failures)(family, speed, part, scenario) for family, speed in grid for part in chunks
+        delayed(escape_failures)(family, speed, part, scenario, reactive_delay_s) for family, speed in grid for part in chunks
     )
     bar = tqdm(tasks, total=len(grid) * len(chunks), desc=f"escape search, {len(grid)} cells x {len(escape_seeds)} seeds", unit="task")
     failures = list(bar)  # in task order (the generator keeps it)
@@ -104,6 +110,7 @@ def cells(
             "keep_crash_rate": keep_crash_rate(family, speed, seeds, scenario),
             "escape_rate": 1.0 - len(failed) / len(escape_seeds) if escape_seeds else float("nan"),
             "escape_failed_seeds": failed,
+            "reactive_delay_s": reactive_delay_s,  # None: the search from the first step
         }
         if baseline_episodes:
             overrides = [f"+experiment={preset}"] if preset else []
@@ -128,15 +135,20 @@ def main() -> None:
     parser.add_argument("--speeds", nargs="+", type=int, choices=[int(s) for s in SPEEDS_MPS], default=[int(s) for s in SPEEDS_MPS])
     parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
     parser.add_argument("--baselines", type=int, default=0, metavar="N", help="brake and idm success over N episodes")
+    parser.add_argument("--reactive", type=float, default=None, metavar="DELAY_S",
+                        help="search only DELAY_S after the error becomes visible (keep/keep until then)")  # fmt: skip
     args = parser.parse_args()
+    if args.reactive is not None and args.reactive < 0:
+        parser.error(f"--reactive: must be >= 0 s, got {args.reactive}")
 
     families = [preset_scenario(args.preset)["family"]] if args.preset else args.families
     rows = cells(
         [(family, int(speed)) for family, speed in itertools.product(families, args.speeds)],
-        args.seeds, args.escape_seeds, args.preset, args.baselines, jobs=args.jobs,
+        args.seeds, args.escape_seeds, args.preset, args.baselines, jobs=args.jobs, reactive_delay_s=args.reactive,
     )
     baselines = " brake | idm |" if args.baselines else ""
-    print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, true-sim search (seeds) | failed seeds |{baselines}")
+    search = "true-sim search" if args.reactive is None else f"search from {args.reactive:g} s after the error shows"
+    print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, {search} (seeds) | failed seeds |{baselines}")
     print("|---|---|---|---|---|" + ("---|---|" if args.baselines else ""))
     for r in rows:
         extra = "".join(f" {_percent(r[f'{p}_success_rate'])} |" for p in ("brake", "idm")) if args.baselines else ""

@@ -15,10 +15,14 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
+import numpy as np
+
 from pipeline.planning.cost import TTCCost
 from pipeline.sim.actions import KEEP, N_ACTIONS
-from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.features import STATE
+from pipeline.sim.env import SIMULATION_HZ, CrashImminentEnv
+from pipeline.sim.features import STATE, STATE_FEATURES
+
+VY, AX = STATE_FEATURES.index("vy"), STATE_FEATURES.index("ax")
 
 
 SEARCH_COST = TTCCost(t_safe_s=5.0, d_s_m=2.0, lam=0.3, edge_margin_m=1.0, circles=1)
@@ -125,21 +129,72 @@ def replay(env: CrashImminentEnv, actions: list[int]) -> dict:
     return info
 
 
-def escapes(env: CrashImminentEnv, seed: int, **search_kwargs) -> bool:
+ERRANT_ROLES = ("at_fault", "lead")
+"""The roles whose departure from steady driving is a family's error (the follower only reacts)."""
+ONSET_LATERAL_MPS = 0.2  # [m/s] lateral speed that shows a lane change or a drift has begun
+ONSET_DECEL_MPS2 = 1.0  # [m/s^2] deceleration that shows hard braking has begun
+
+
+def error_visible(env: CrashImminentEnv) -> bool:
+    """Whether a driver of `ERRANT_ROLES` now moves laterally faster than `ONSET_LATERAL_MPS`
+    or decelerates harder than `ONSET_DECEL_MPS2` (the true states, as the observation
+    computes them)."""
+    states = env.state_matrix()[:, STATE]
+    rows = [i for i, role in enumerate(env.vehicle_roles) if role in ERRANT_ROLES]
+    return bool((np.abs(states[rows, VY]) > ONSET_LATERAL_MPS).any() or (states[rows, AX] < -ONSET_DECEL_MPS2).any())
+
+
+def keep_until_error(env: CrashImminentEnv, delay_s: float) -> list[int] | None:
+    """Drive `env` (in place) keep/keep until the error is visible (`error_visible`) and
+    `delay_s` more; returns the actions taken, or None if the CAV crashed first. An episode
+    that ends with no error visible returns its actions (there was nothing to react to)."""
+    actions: list[int] = []
+    while not error_visible(env):
+        _, _, terminated, truncated, _ = env.step(KEEP)
+        actions.append(KEEP)
+        if terminated:
+            return None
+        if truncated:
+            return actions
+    for _ in range(int(round(delay_s * SIMULATION_HZ))):
+        _, _, terminated, truncated, _ = env.step(KEEP)
+        actions.append(KEEP)
+        if terminated:
+            return None
+        if truncated:
+            break
+    return actions
+
+
+def escapes(env: CrashImminentEnv, seed: int, reactive_delay_s: float | None = None, **search_kwargs) -> bool:
     """Whether `find_escape` finds a collision-free sequence from `env` reset to `seed`, and
-    that sequence, replayed on a fresh reset, succeeds."""
+    that sequence, replayed on a fresh reset, succeeds.
+
+    `reactive_delay_s`: the search starts only after keep/keep up to `delay_s` after the error
+    became visible (`keep_until_error`), i.e. whether a driver who reacts then, and not before,
+    can still escape. The calibration's search (None) starts at the first step and so may
+    use what it cannot yet see: the scripted timing of the error."""
     env.reset(seed=int(seed))
+    prefix: list[int] = []
+    if reactive_delay_s is not None:
+        prefix = keep_until_error(env, reactive_delay_s)
+        if prefix is None:
+            return False
+        if env.steps >= env.max_steps:
+            return env.collision is None
     found = find_escape(env, **search_kwargs)
     if found.actions is None:
         return False
     env.reset(seed=int(seed))
-    return bool(replay(env, found.actions).get("success"))
+    return bool(replay(env, prefix + found.actions).get("success"))
 
 
-def escape_rate(family: str, speed: float, seeds, scenario: dict | None = None, **search_kwargs) -> tuple[float, list[int]]:
+def escape_rate(
+    family: str, speed: float, seeds, scenario: dict | None = None, reactive_delay_s: float | None = None, **search_kwargs
+) -> tuple[float, list[int]]:
     """Fraction of `seeds` that `escapes` (found and replay-confirmed), with `scenario` keys on
     top of the family and speed (e.g. the hard preset's traffic). Returns (rate, failed seeds)."""
     env = CrashImminentEnv(config={**(scenario or {}), "family": family, "speed": speed})
     seeds = list(seeds)
-    failed = [int(seed) for seed in seeds if not escapes(env, seed, **search_kwargs)]
+    failed = [int(seed) for seed in seeds if not escapes(env, seed, reactive_delay_s, **search_kwargs)]
     return 1.0 - len(failed) / max(len(seeds), 1), failed

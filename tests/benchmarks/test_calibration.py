@@ -6,7 +6,10 @@ from pipeline.planning import search
 
 
 def test_chunked_escape_search_is_merged_back_per_cell(monkeypatch):
-    def fake_escapes(env, seed):  # side_left fails seeds 1 and 4, cut_in seed 3
+    delays = set()
+
+    def fake_escapes(env, seed, reactive_delay_s=None):  # side_left fails seeds 1 and 4, cut_in seed 3
+        delays.add(reactive_delay_s)
         return seed not in ({1, 4} if env.family_name == "side_left" else {3})
 
     real_env = search.CrashImminentEnv
@@ -23,3 +26,6 @@ def test_chunked_escape_search_is_merged_back_per_cell(monkeypatch):
     assert rows[0]["escape_failed_seeds"] == [1, 4] and rows[0]["escape_rate"] == 0.6
     assert rows[1]["escape_failed_seeds"] == [3] and rows[1]["escape_rate"] == 0.8
     assert all(r["keep_crash_rate"] == 1.0 and r["escape_seeds"] == 5 for r in rows)
+    assert delays == {None} and all(r["reactive_delay_s"] is None for r in rows)
+    reactive = calibration.cells([("cut_in", 20)], n_seeds=2, jobs=1, chunk=2, reactive_delay_s=0.5)
+    assert delays == {None, 0.5} and reactive[0]["reactive_delay_s"] == 0.5  # --reactive reaches every search

@@ -98,3 +98,36 @@ def test_find_escape_tries_each_segment_length_in_order_and_stops_at_the_first_e
     assert search.find_escape(None, beam_widths=(6,), segment_steps=5).actions is None
     assert calls == [(5, 6)]
     assert search.SEGMENT_STEPS[0] == 5  # 5-step segments first: the escapes found before stay the same
+
+
+def nominal_env(family, speed=20, **fixed):
+    nominal = {**FAMILIES[family].params().nominal(), **fixed}
+    env = CrashImminentEnv(config={"family": family, "speed": speed, family: nominal})
+    env.reset(seed=4)
+    return env
+
+
+@pytest.mark.parametrize(
+    "family, start_key, start_s",
+    [("side_left", "lane_change_start_s", 0.5), ("double", "lane_change_start_s", 0.8), ("lead_brake", "brake_start_s", 0.6)],
+)
+def test_the_error_becomes_visible_shortly_after_it_starts(family, start_key, start_s):
+    from pipeline.planning.search import keep_until_error
+
+    env = nominal_env(family, **{start_key: start_s})
+    actions = keep_until_error(env, 0.0)
+    start = int(round(start_s * 20))
+    assert actions == [KEEP] * len(actions)
+    assert start <= len(actions) <= start + 5  # lateral speed or deceleration past its threshold within 0.25 s
+    later = nominal_env(family, **{start_key: start_s})
+    assert len(keep_until_error(later, 0.3)) == len(actions) + 6  # plus the reaction delay, whole steps
+
+
+def test_a_reactive_search_starts_after_the_error_and_its_escape_replays():
+    from pipeline.planning.search import escapes, keep_until_error
+
+    env = nominal_env("side_left")
+    assert escapes(env, 4, reactive_delay_s=0.0)  # the nominal episode: reacting at once suffices
+    env = nominal_env("side_left")
+    assert keep_until_error(env, 3.0) is None  # keep/keep for 3 s more: the CAV is hit first
+    assert not escapes(nominal_env("side_left"), 4, reactive_delay_s=3.0)
