@@ -20,9 +20,9 @@ from highway_env.vehicle.behavior import IDMVehicle
 from pipeline import components
 from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, FRACTION_BELOW_ONE, NON_NEGATIVE, POSITIVE, require
 from pipeline.planning.collision import predicted_crashes
-from pipeline.planning.intents import with_intents
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
+from pipeline.planning.intents import with_intents
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
 from pipeline.sim.env import DT_S
 from pipeline.sim.features import POSITION, STATE, VELOCITY  # the observation's columns start with the state's
@@ -97,7 +97,7 @@ class MPCAgent(TimedPolicy):
         self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
-        self.crash_check = bool(crash_check)
+        self.crash_check = crash_check
         self.intent_probability, self.intent_duration_s, self.intent_range_m = intent_probability, intent_duration_s, intent_range_m
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
