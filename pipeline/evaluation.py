@@ -36,6 +36,33 @@ class MinTTC:
             self._current = np.inf
 
 
+SPIN_SIDE_SLIP_RAD = 0.15
+"""[rad] a CAV side slip above this means it has lost yaw stability (spun): its body points
+away from its course and its footprint sweeps sideways (README, "Loss of yaw stability")."""
+
+
+class SideSlip:
+    """Tracks each episode's peak |side slip| [rad] of the CAV, from its vehicle model's state
+    (the body's heading against its course: not in the observations)."""
+
+    def __init__(self):
+        self.per_episode: list[float] = []
+        self._current = 0.0
+
+    def on_step(self, env, obs, action) -> None:
+        self._current = max(self._current, abs(env.vehicle.dynamics.beta))
+        if env.steps >= env.max_steps or env.collision is not None:
+            self.per_episode.append(self._current)
+            self._current = 0.0
+
+    def metrics(self) -> dict:
+        peaks = np.asarray(self.per_episode)
+        return {
+            "cav_peak_side_slip_rad": float(peaks.max()) if len(peaks) else None,
+            "cav_spin_episodes": int((peaks > SPIN_SIDE_SLIP_RAD).sum()),
+        }
+
+
 def evaluate(
     app: AppConfig,
     *,
@@ -54,12 +81,13 @@ def evaluate(
 
     policy = build_planner(app.planner, rng=rng, window=app.window, scenario=app.scenario, load_models=load_models)
     recorder = EpisodeRecorder()
-    min_ttc = MinTTC()
+    min_ttc, side_slip = MinTTC(), SideSlip()
     frames: list[np.ndarray] = []
 
     def on_step(env, obs, action):
         first_episode = len(min_ttc.per_episode) == 0
         min_ttc.on_step(env, obs, action)
+        side_slip.on_step(env, obs, action)
         if record and first_episode:  # up to and including the crash frame
             frames.append(env.render())
 
@@ -97,6 +125,7 @@ def evaluate(
     if evaluations:  # an MPC planner: members x particles x sequences x steps, per decision
         metrics["model_evaluations_per_decision"] = float(np.mean(evaluations))
     metrics.update(cav_acceleration_metrics(recorder.frame(), app.scenario.friction_coefficient))
+    metrics.update(side_slip.metrics())
     for family, group in table.groupby("family"):
         metrics[f"success_rate_{family}"] = float(group["success"].mean())
     return metrics, recorder.frame(), frames

@@ -22,10 +22,13 @@ from pipeline.planning.checks import AT_LEAST_ONE, FRACTION_ABOVE_ZERO, FRACTION
 from pipeline.planning.collision import predicted_crashes
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
+from pipeline.planning.envelope import demand_excess
 from pipeline.planning.intents import with_intents
-from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT
+from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT, action_controls
 from pipeline.sim.env import DT_S
-from pipeline.sim.features import POSITION, STATE, VELOCITY  # the observation's columns start with the state's
+from pipeline.sim.features import POSITION, STATE, STATE_FEATURES, STEERING, VELOCITY  # the observation's columns start with the state's
+
+VX, VY = STATE_FEATURES.index("vx"), STATE_FEATURES.index("vy")
 
 
 class TimedPolicy:
@@ -65,6 +68,9 @@ class MPCAgent(TimedPolicy):
     within `intent_range_m` along the road); each such hypothesis is one more particle, and
     with `risk=mean` the nominal future weighs 1 - `intent_probability`, the hypotheses share
     the rest (`max`: the worst of them all). 0 = the paper's one predicted future.
+    `envelope_cost` > 0: each step whose commands ask the tyres for more than
+    `envelope_margin * mu * g` costs `envelope_cost` per m/s^2 of the excess, discounted like the
+    TTC cost (`pipeline.planning.envelope`: the stable handling envelope; needs `scenario`).
     """
 
     RISKS = ("mean", "max", "cvar")
@@ -87,18 +93,25 @@ class MPCAgent(TimedPolicy):
         intent_probability: float = 0.0,
         intent_duration_s: float = 2.0,
         intent_range_m: float = 15.0,
+        envelope_cost: float = 0.0,
+        envelope_margin: float = 1.0,
+        scenario=None,
     ):
         super().__init__()
         self.check_params(
             {"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost, "particles": particles,
              "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha, "crash_check": crash_check,
-             "intent_probability": intent_probability, "intent_duration_s": intent_duration_s, "intent_range_m": intent_range_m}  # fmt: skip
+             "intent_probability": intent_probability, "intent_duration_s": intent_duration_s, "intent_range_m": intent_range_m,
+             "envelope_cost": envelope_cost, "envelope_margin": envelope_margin}  # fmt: skip
         )
+        if envelope_cost > 0 and scenario is None:
+            raise ValueError("envelope_cost: needs the scenario (its friction coefficient and actuator limits)")
         self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
         self.crash_check = crash_check
         self.intent_probability, self.intent_duration_s, self.intent_range_m = intent_probability, intent_duration_s, intent_range_m
+        self.envelope_cost, self.envelope_margin, self.scenario = envelope_cost, envelope_margin, scenario
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
         self._evaluations = 0
@@ -117,7 +130,8 @@ class MPCAgent(TimedPolicy):
             if key in params and not isinstance(params[key], (bool, np.bool_)):
                 raise ValueError(f"{key}: must be true or false, got {params[key]!r}")
         require(params, FRACTION_BELOW_ONE, "intent_probability")
-        require(params, POSITIVE, "intent_duration_s", "intent_range_m")
+        require(params, POSITIVE, "intent_duration_s", "intent_range_m", "envelope_margin")
+        require(params, NON_NEGATIVE, "envelope_cost")
         if params.get("intent_probability", 0) > 0:
             if params.get("particles", 1) > 1:
                 raise ValueError(f"intent_probability: intent hypotheses extend one predicted future; set particles=1 (got {params['particles']})")
@@ -148,6 +162,11 @@ class MPCAgent(TimedPolicy):
                 )
                 crashed, valid = (np.repeat(m, len(states), axis=0) for m in (crashed, valid))
             step_costs = np.where(valid, self.cost.of_states(states, scene.edges_y), 0.0)  # (P, B, H')
+            if self.envelope_cost > 0:
+                controls = action_controls(actions, scene.history[-1, 0, STEERING], self.scenario)  # (B, H', 3)
+                speed = np.hypot(states[..., 0, VX], states[..., 0, VY])  # (P, B, H')
+                excess = demand_excess(controls, speed, self.scenario, self.envelope_margin)
+                step_costs = step_costs + self.envelope_cost * np.where(valid, excess, 0.0)
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
             if self.crash_check:
                 crashed = crashed | predicted_crashes(states, scene.edges_y, self.cost.length_m, self.cost.width_m, DT_S)

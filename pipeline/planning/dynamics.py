@@ -13,6 +13,10 @@ not the backend's business: the agent turns states plus the road geometry into p
   the CAV's actions, so they are predicted once per decision; all B CAV rollouts run as one batch.
 - `TrueDynamics`: copies of the true simulator (`copy.deepcopy` of the env), the oracle
   ceiling; `Rollout.crashed` marks the steps from a collision on.
+- `KnownEgoDynamics`: the CAV on its own vehicle model (copies of its single-track state, as an
+  ego vehicle knows its own dynamics), the HDVs on the learned f_HDV. A diagnostic between the
+  two: it removes the CAV model's error and keeps the HDV prediction's, so the gap between the
+  learned planner and the oracle can be split into the two.
 
 Both are built from the planner's `dynamics` node (`conf/planner/*.yaml`).
 """
@@ -27,6 +31,7 @@ import numpy as np
 
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim.actions import KEEP, action_controls
+from pipeline.sim.env import DT_S
 from pipeline.sim.features import CONTROLS, STATE, STEERING
 
 
@@ -189,3 +194,49 @@ class TrueDynamics:
                     break
             states[0, i, ~valid[0, i]] = last  # defined values where nothing counts
         return Rollout(states, crashed=crashed, valid=valid)
+
+
+class KnownEgoDynamics(LearnedDynamics):
+    """The CAV rolled out on copies of its own `SingleTrack` (yaw, side slip, yaw rate and
+    actuator states included), driven by the same pedal and wheel targets as the env applies;
+    the HDVs predicted by f_HDV as in `LearnedDynamics`. The CAV's states are built as the
+    observation builds them: velocity and acceleration by backward differences of its position.
+
+    Here the vehicle model is exact (it is the simulator's), so this is an upper bound on what a
+    better CAV predictor can give; it needs the true env (`scene.env`) for the CAV alone."""
+
+    def __init__(self, f_hdv: Predictor, scenario, rng: np.random.Generator):
+        self.f_hdv, self.scenario, self.rng = f_hdv, scenario, rng
+        self.hdv_step = f_hdv.stepper()
+        self.members = 1
+
+    def prepare(self, scene: Scene) -> None:
+        history = scene.history
+        self.wheel = history[-1, 0, STEERING]
+        self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
+        self._hdv_future = {}
+        env = scene.env
+        self.car = env.vehicle.dynamics
+        self.velocity0 = np.asarray(env.state_matrix()[0, 2:4], dtype=float)
+
+    def rollout(self, actions: np.ndarray, particles: int = 1, propagation: str = "expectation") -> Rollout:
+        b, h = actions.shape
+        sc = self.scenario
+        controls = action_controls(actions, self.wheel, sc)  # (B, H, 3)
+        steering = controls[..., 1] * sc.max_steering_rad
+        accel = controls[..., 0] * sc.max_accel_mps2 - controls[..., 2] * sc.max_decel_mps2
+        positions = np.empty((b, h + 1, 2))
+        for i in range(b):
+            car = copy.deepcopy(self.car)
+            positions[i, 0] = car.x, car.y
+            for k in range(h):
+                car.step(float(steering[i, k]), float(accel[i, k]), DT_S)
+                positions[i, k + 1] = car.x, car.y
+        velocity = np.diff(positions, axis=1) / DT_S  # (B, H, 2)
+        previous = np.concatenate([np.broadcast_to(self.velocity0, (b, 1, 2)), velocity[:, :-1]], axis=1)
+        cav = np.concatenate([positions[:, 1:], velocity, (velocity - previous) / DT_S], axis=-1)
+        hdv = np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2)  # (Ph, H, M, 6)
+        states = np.empty((len(hdv), b, h, 1 + hdv.shape[2], cav.shape[-1]))
+        states[:, :, :, 0] = cav
+        states[:, :, :, 1:] = hdv[:, None]
+        return Rollout.of(states)

@@ -1,5 +1,7 @@
 """Optimizers (the obj_fun contract), the dynamics backends and the MPC agent."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -10,7 +12,7 @@ from pipeline import components
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
 from pipeline.planning.agents import MPCAgent
-from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene, TrueDynamics
+from pipeline.planning.dynamics import KnownEgoDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
 from pipeline.planning.optimizers import CEM, RandomShooting, constant_sequences
 from pipeline.sim.actions import KEEP, LEFT, RIGHT, action_controls, decompose
 from pipeline.sim.env import CrashImminentEnv
@@ -523,6 +525,32 @@ def test_agent_decisions_are_timed():
         assert 0 <= a < 9 and isinstance(a, int)
         obs, *_ = env.step(a)
     assert len(agent.decision_ms) == 3 and all(0 < ms < 10_000 for ms in agent.decision_ms)
+
+
+def test_known_ego_rollout_is_the_cavs_true_motion_and_the_learned_hdv_future():
+    """KnownEgoDynamics: the CAV row of every candidate is what the env does under that
+    sequence (positions, and velocities and accelerations as the observation builds them);
+    the HDV rows are f_HDV's prediction, as in LearnedDynamics."""
+    env, hist = env_after(6, seed=2, actions=[KEEP, 5, 5, 1, 0, KEEP])  # the wheel is off centre
+    f_cav, f_hdv = fresh_pair(5)
+    dyn = KnownEgoDynamics(f_hdv, env.scenario, np.random.default_rng(0))
+    scene = Scene.observe(env, hist.array())
+    dyn.prepare(scene)
+    before = env.state_matrix().copy(), copy.deepcopy(env.vehicle.dynamics)
+    actions = np.array([[2, 2, 5, 5, 4, 4], [0, 3, 3, 1, 1, 0], [4, 4, 4, 4, 4, 4]])
+    out = dyn.rollout(actions)
+    assert out.states.shape == (1, 3, 6, 4, 6) and out.valid.all()
+    for i, seq in enumerate(actions):
+        sim = copy.deepcopy(env)
+        for k, action in enumerate(seq):
+            sim.step(int(action))
+            np.testing.assert_allclose(out.states[0, i, k, 0], sim.state_matrix()[0, :6], rtol=0, atol=1e-9)
+    learned_dyn = LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
+    learned_dyn.prepare(scene)
+    np.testing.assert_array_equal(out.states[..., 1:, :], learned_dyn.rollout(actions).states[..., 1:, :])
+    np.testing.assert_array_equal(env.state_matrix(), before[0])  # the env is untouched
+    assert all(getattr(env.vehicle.dynamics, k) == getattr(before[1], k) for k in ("x", "y", "psi", "v", "beta", "r", "delta"))
+    assert env.steps == 6
 
 
 # --- TrueDynamics and the MPC agent on it ----------------------------------------------------

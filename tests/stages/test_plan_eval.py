@@ -24,6 +24,8 @@ EVAL_KEYS = {
     "decision_ms_p99",
     "cav_peak_accel_mps2",
     "cav_accel_over_limit_steps",
+    "cav_peak_side_slip_rad",
+    "cav_spin_episodes",
 }
 CRASH_KEYS = ("crashes_at_fault", "crashes_lead", "crashes_follower", "crashes_traffic", "crashes_road_edge")
 
@@ -188,3 +190,22 @@ def test_the_pair_is_a_registered_mlflow_model_loadable_by_version_and_alias(tin
     assert by_version["successes"] == by_alias["successes"]
     with pytest.raises(ArtifactError, match="no such registered model version"):
         plan_eval.run(tiny("plan_eval", "episodes=1", "predictor.source=models:/crash-avoidance-linreg/9", run="bad", tracking=True))
+
+
+def test_side_slip_tracker_counts_the_episodes_that_spin():
+    """`cav_spin_episodes`: episodes whose peak |side slip| passes SPIN_SIDE_SLIP_RAD, from the
+    CAV's vehicle state, closed at the episode's last step (time out or collision)."""
+    from types import SimpleNamespace
+
+    from pipeline.evaluation import SPIN_SIDE_SLIP_RAD, SideSlip
+
+    tracker = SideSlip()
+    env = SimpleNamespace(max_steps=3, collision=None, steps=0, vehicle=SimpleNamespace(dynamics=SimpleNamespace(beta=0.0)))
+    for episode in ([0.01, -0.4, 0.02], [0.0, 0.1, 0.05], [-0.2]):  # spins; stable; spins, then crashes
+        for k, beta in enumerate(episode):
+            env.steps, env.vehicle.dynamics.beta = k + 1, beta
+            env.collision = "road_edge" if len(episode) == 1 else None
+            tracker.on_step(env, None, 4)
+    assert tracker.per_episode == [0.4, 0.1, 0.2]
+    assert tracker.metrics() == {"cav_peak_side_slip_rad": 0.4, "cav_spin_episodes": 2}
+    assert 0.1 < SPIN_SIDE_SLIP_RAD < 0.2

@@ -1,0 +1,38 @@
+"""The stable handling envelope: how far a plan's commands ask the tyres for more than they have.
+
+The CAV's escapes at 25 m/s fail mostly by losing yaw stability: full braking (0.82 g) with the
+wheel at 0.2-0.6 (0.05-0.15 rad) at 20-25 m/s saturates the tyres, the car yaws away from its
+course (side slip up to 1 rad) and its rotated footprint reaches the road edge or the follower.
+Of the 25 failures of the retrained fcn pair's long_horizon_cem (crash_check on) on `mixed` at
+25 m/s, 19 had a side slip above 0.15 rad (README, "Loss of yaw stability"). Neither the learned
+states (x, y, vx, vy, ax, ay) nor the TTC cost can see it: the CoG keeps its course while the
+body turns.
+
+So the commands themselves are checked, as the friction-circle envelope of vehicle MPC does
+(Brown, Funke, Erlien & Gerdes 2017, "Safe driving envelopes for path tracking in autonomous
+vehicles"; Beal & Gerdes 2013): at each step of a plan, the commanded longitudinal acceleration
+(throttle * max_accel - brake * max_decel) and the lateral acceleration that the commanded
+front-wheel angle asks for in steady state at the predicted speed v (the kinematic single
+track: v^2 tan(delta) / wheelbase, an over-estimate since the car understeers) are combined,
+and what exceeds `margin * mu * g` is the excess [m/s^2]. The agent charges
+`planner.envelope_cost` per step per m/s^2 of excess. mu is the scenario's
+`friction_coefficient`: the planner is assumed to know the road's friction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.sim.dynamics import G_MPS2
+
+
+def demand_excess(controls: np.ndarray, speed: np.ndarray, scenario, margin: float) -> np.ndarray:
+    """Excess [m/s^2] of the commanded acceleration over `margin * mu * g`, >= 0.
+
+    controls: (B, H, 3) (throttle, wheel, brake) after each action (`action_controls`);
+    speed: (..., B, H) predicted speed [m/s] at each step. Returns speed's shape."""
+    longitudinal = controls[..., 0] * scenario.max_accel_mps2 - controls[..., 2] * scenario.max_decel_mps2
+    curvature = np.tan(controls[..., 1] * scenario.max_steering_rad) / scenario.vehicle_params().wheelbase_m
+    lateral = speed**2 * curvature
+    limit = margin * scenario.friction_coefficient * G_MPS2
+    return np.maximum(np.hypot(longitudinal, lateral) - limit, 0.0)

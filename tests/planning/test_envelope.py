@@ -1,0 +1,95 @@
+"""The stable handling envelope: the excess of commanded over available acceleration, that it
+marks the commands that spin the car in the simulator, and the agent's charge for it."""
+
+import numpy as np
+import pytest
+
+from pipeline.planning.dynamics import Rollout, Scene
+from pipeline.planning.envelope import demand_excess
+from pipeline.planning.agents import MPCAgent
+from pipeline.sim.actions import KEEP, ControlState, apply_action
+from pipeline.sim.config import ScenarioConfig
+from pipeline.sim.dynamics import G_MPS2, SingleTrack
+from pipeline.sim.env import DT_S
+from tests.planning.test_planner import COST, H, env_after
+
+SC = ScenarioConfig()
+
+
+def controls(throttle=0.0, wheel=0.0, brake=0.0, steps=1):
+    return np.tile([throttle, wheel, brake], (1, steps, 1)).astype(float)
+
+
+def test_excess_by_hand():
+    wheelbase = SC.vehicle_params().wheelbase_m
+    # full braking straight: 8 m/s^2, inside the circle
+    assert demand_excess(controls(brake=1.0), np.array([[25.0]]), SC, 1.0)[0, 0] == 0.0
+    # wheel 0.2 at 25 m/s, pedals off: v^2 tan(delta) / L beyond mu g
+    lateral = 25.0**2 * np.tan(0.2 * SC.max_steering_rad) / wheelbase
+    assert demand_excess(controls(wheel=0.2), np.array([[25.0]]), SC, 1.0)[0, 0] == pytest.approx(lateral - G_MPS2)
+    # the same wheel to the left, braking too: combined in the circle
+    both = demand_excess(controls(wheel=-0.2, brake=1.0), np.array([[25.0]]), SC, 1.0)[0, 0]
+    assert both == pytest.approx(np.hypot(SC.max_decel_mps2, lateral) - G_MPS2)
+    # a smaller margin or a slower car: less room, more speed: more excess
+    assert demand_excess(controls(brake=1.0), np.array([[25.0]]), SC, 0.5)[0, 0] == pytest.approx(8.0 - 0.5 * G_MPS2)
+    assert demand_excess(controls(wheel=0.2), np.array([[10.0]]), SC, 1.0)[0, 0] == 0.0
+    # particles broadcast: speed (P, B, H)
+    assert demand_excess(controls(wheel=0.2, steps=3), np.full((4, 1, 3), 25.0), SC, 1.0).shape == (4, 1, 3)
+
+
+@pytest.mark.parametrize("wheel, spins", [(0.0, False), (0.4, True)])
+def test_commands_beyond_the_envelope_spin_the_simulated_car(wheel, spins):
+    """The simulator's vehicle model (`SingleTrack`, driven as the env drives the CAV): full
+    braking with the wheel turned to 0.4 from 25 m/s yaws the car off its course (side slip
+    > 0.15 rad within 1.5 s), and the envelope flags those commands; braking straight does
+    neither."""
+    car = SingleTrack(SC.vehicle_params(), 0.0, 4.0, 0.0, 25.0)
+    state = ControlState()
+    steps = int(round(10 * wheel))
+    beta, flagged = [], []
+    for action in [2] * steps + [1] * (30 - steps):  # brake + right until the wheel is at `wheel`, then brake
+        state = apply_action(state, action, SC)
+        car.step(state.steering * SC.max_steering_rad, state.throttle * SC.max_accel_mps2 - state.brake * SC.max_decel_mps2, DT_S)
+        beta.append(abs(car.beta))
+        flagged.append(demand_excess(np.array([[state.as_tuple()]]), np.array([[car.v]]), SC, 1.0)[0, 0] > 0)
+    assert (max(beta) > 0.15) is spins
+    assert any(flagged) is spins
+
+
+def test_agent_charges_the_excess_per_step_discounted():
+    """A stub backend holding every vehicle's state: the plan that turns the wheel at 25 m/s
+    pays envelope_cost per m/s^2 of excess at each step, discounted; keep/keep pays nothing."""
+    env, hist = env_after(3)
+
+    class Hold:
+        def prepare(self, scene):
+            self.base = scene.history[-1, :, :6].copy()
+            self.base[1:, 0:2] += [0.0, 40.0]  # the others far away: no TTC cost
+
+        def rollout(self, actions, particles, propagation):
+            b, h = actions.shape
+            states = np.broadcast_to(self.base, (1, b, h, *self.base.shape)).copy()
+            states[..., 0, 2:4] = [25.0, 0.0]
+            return Rollout.of(states)
+
+    def agent(cost, scenario=SC):
+        return MPCAgent(
+            Hold(), None, COST, discount=0.9, tail_steps=0, crash_cost=1e6, warm_start=False, particles=1,
+            propagation="expectation", risk="mean", risk_alpha=0.1, window=5, envelope_cost=cost, scenario=scenario,
+        )  # fmt: skip
+
+    scene = Scene.observe(env, hist.array())
+    wheel0 = scene.history[-1, 0, 7]
+    assert wheel0 == 0.0
+    actions = np.array([[KEEP] * H, [5, 5, KEEP, KEEP]])  # keep; right, right, then hold the wheel at 0.2
+    plain = agent(0.0)
+    plain.dynamics.prepare(scene)
+    charged = agent(10.0)
+    charged.dynamics.prepare(scene)
+    base, cost = plain.objective(scene)(actions), charged.objective(scene)(actions)
+    assert cost[0] == pytest.approx(base[0])
+    excess = demand_excess(np.array([[[0, 0.1, 0], [0, 0.2, 0], [0, 0.2, 0], [0, 0.2, 0]]], float), np.full((1, H), 25.0), SC, 1.0)[0]
+    assert excess[0] == 0.0 and excess[1] > 0  # wheel 0.1 fits, 0.2 does not
+    assert cost[1] == pytest.approx(base[1] + 10.0 * excess @ 0.9 ** np.arange(H))
+    with pytest.raises(ValueError, match="^envelope_cost: needs the scenario"):
+        agent(10.0, scenario=None)
