@@ -58,6 +58,10 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     # a predicted collision (overlap, road edge) costs as a crash (pipeline/planning/collision.py)
     "long_horizon_cc": ["+experiment=long_horizon", "n=30", "planner.crash_check=true"],
     "long_horizon_cem_cc": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true"],
+    # ... and commands beyond the friction circle cost per m/s^2 (pipeline/planning/envelope.py)
+    "long_horizon_env": ["+experiment=long_horizon", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
+    "long_horizon_cem_env": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
+    "paper_env": ["planner=mpc", "n=30", "h=3", "planner.envelope_cost=100"],
 }
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
