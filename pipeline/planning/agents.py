@@ -26,9 +26,7 @@ from pipeline.planning.envelope import demand_excess
 from pipeline.planning.intents import with_intents
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT, action_controls
 from pipeline.sim.env import DT_S
-from pipeline.sim.features import POSITION, STATE, STATE_FEATURES, STEERING, VELOCITY  # the observation's columns start with the state's
-
-VX, VY = STATE_FEATURES.index("vx"), STATE_FEATURES.index("vy")
+from pipeline.sim.features import POSITION, STATE, STEERING, VELOCITY  # the observation's columns start with the state's
 
 
 class TimedPolicy:
@@ -164,7 +162,7 @@ class MPCAgent(TimedPolicy):
             step_costs = np.where(valid, self.cost.of_states(states, scene.edges_y), 0.0)  # (P, B, H')
             if self.envelope_cost > 0:
                 controls = action_controls(actions, scene.history[-1, 0, STEERING], self.scenario)  # (B, H', 3)
-                speed = np.hypot(states[..., 0, VX], states[..., 0, VY])  # (P, B, H')
+                speed = np.linalg.norm(states[..., 0, VELOCITY], axis=-1)  # the CAV's, (P, B, H')
                 excess = demand_excess(controls, speed, self.scenario, self.envelope_margin)
                 step_costs = step_costs + self.envelope_cost * np.where(valid, excess, 0.0)
             total = step_costs @ (self.discount ** np.arange(actions.shape[1]))  # (P, B)
