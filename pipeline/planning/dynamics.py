@@ -32,7 +32,7 @@ import numpy as np
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim.actions import KEEP, action_controls
 from pipeline.sim.env import DT_S
-from pipeline.sim.features import CONTROLS, STATE, STEERING
+from pipeline.sim.features import CONTROLS, STATE, STEERING, VELOCITY
 
 
 class ObservationWindow:
@@ -217,7 +217,7 @@ class KnownEgoDynamics(LearnedDynamics):
         self._hdv_future = {}
         env = scene.env
         self.car = env.vehicle.dynamics
-        self.velocity0 = np.asarray(env.state_matrix()[0, 2:4], dtype=float)
+        self.velocity0 = env.state_matrix()[0, STATE][VELOCITY]  # as observed: a backward difference
 
     def rollout(self, actions: np.ndarray, particles: int = 1, propagation: str = "expectation") -> Rollout:
         b, h = actions.shape
