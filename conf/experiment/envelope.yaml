@@ -6,7 +6,8 @@
 #   python -m stages.plan_eval -m +experiment=envelope speed=15,20,25 episodes=100
 # Measured (README, "Loss of yaw stability"): with the fcn pair retrained twice on planning
 # experience, family mixed, 100 fresh episodes a speed (seed=1): 97 / 98 / 88% at 15 / 20 / 25 m/s
-# against 95 / 95 / 79% without the envelope (pooled +4.7 points, McNemar p = 0.013).
+# against 95 / 95 / 79% without the envelope (pooled +4.7 points, McNemar p = 0.013); with the
+# warm-up-only linreg pair of scripts/main.sh, seeds 0-99: 91 / 87 / 81% (without: 91 / 77 / 52%).
 defaults:
   - long_horizon_cem
 
