@@ -19,6 +19,12 @@ from pipeline.stats import wilson_interval
 COLLISION_KINDS = ("at_fault", "lead", "follower", "traffic", "road_edge")
 
 
+def episode_over(env) -> bool:
+    """Whether the step just taken ended the episode (time out or collision): where the
+    per-episode trackers below close their episode."""
+    return env.steps >= env.max_steps or env.collision is not None
+
+
 class MinTTC:
     """Tracks each episode's minimum TTC [s] from the CAV to any HDV: true states, no cap,
     until the 3-circle footprints touch (the same measure whatever the planner's cost)."""
@@ -31,7 +37,7 @@ class MinTTC:
     def on_step(self, env, obs, action) -> None:
         ttc = self.ttc.vehicle_ttc(obs[0, 0:2], obs[0, 2:4], obs[1:, 0:2], obs[1:, 2:4])
         self._current = min(self._current, float(ttc.min()))
-        if env.steps >= env.max_steps or env.collision is not None:
+        if episode_over(env):
             self.per_episode.append(self._current)
             self._current = np.inf
 
@@ -51,7 +57,7 @@ class SideSlip:
 
     def on_step(self, env, obs, action) -> None:
         self._current = max(self._current, abs(env.vehicle.dynamics.beta))
-        if env.steps >= env.max_steps or env.collision is not None:
+        if episode_over(env):
             self.per_episode.append(self._current)
             self._current = 0.0
 

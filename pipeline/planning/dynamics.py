@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.predictors.predictor import Predictor
-from pipeline.sim.actions import KEEP, action_controls
+from pipeline.sim.actions import KEEP, action_controls, actuator_targets
 from pipeline.sim.env import DT_S
 from pipeline.sim.features import CONTROLS, STATE, STEERING, VELOCITY
 
@@ -134,6 +134,10 @@ class LearnedDynamics:
         self.cav_states = history[:, 0, STATE]  # (w, 6)
         # commands applied after each history step but the last: obs[k+1]'s control columns
         self.past_controls = history[1:, 0, CONTROLS]  # (w-1, 3)
+        self._prepare_hdvs(history)
+
+    def _prepare_hdvs(self, history: np.ndarray) -> None:
+        """The wheel position and the HDVs' windows; their futures are predicted on demand."""
         self.wheel = history[-1, 0, STEERING]
         self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
         self._hdv_future = {}
@@ -159,9 +163,13 @@ class LearnedDynamics:
             propagation=propagation,
             rng=self.rng,
         )  # (Pc, B, H, 6)
+        return self._with_hdvs(cav, particles, propagation)
+
+    def _with_hdvs(self, cav: np.ndarray, particles: int, propagation: str) -> Rollout:
+        """The rollout of CAV states (Pc, B, H, 6) beside the HDV futures, particle by particle."""
+        _, b, h, features = cav.shape
         hdv = np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2)  # (Ph, H, M, 6)
-        p = max(len(cav), len(hdv))
-        states = np.empty((p, b, h, 1 + hdv.shape[2], cav.shape[-1]))
+        states = np.empty((max(len(cav), len(hdv)), b, h, 1 + hdv.shape[2], features))
         states[:, :, :, 0] = cav
         states[:, :, :, 1:] = hdv[:, None]
         return Rollout.of(states)
@@ -211,20 +219,15 @@ class KnownEgoDynamics(LearnedDynamics):
         self.members = 1
 
     def prepare(self, scene: Scene) -> None:
-        history = scene.history
-        self.wheel = history[-1, 0, STEERING]
-        self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
-        self._hdv_future = {}
-        env = scene.env
-        self.car = env.vehicle.dynamics
-        self.velocity0 = env.state_matrix()[0, STATE][VELOCITY]  # as observed: a backward difference
+        self._prepare_hdvs(scene.history)
+        self.car = scene.env.vehicle.dynamics
+        self.velocity0 = scene.env.state_matrix()[0, STATE][VELOCITY]  # as observed: a backward difference
 
     def rollout(self, actions: np.ndarray, particles: int = 1, propagation: str = "expectation") -> Rollout:
         b, h = actions.shape
         sc = self.scenario
         controls = action_controls(actions, self.wheel, sc)  # (B, H, 3)
-        steering = controls[..., 1] * sc.max_steering_rad
-        accel = controls[..., 0] * sc.max_accel_mps2 - controls[..., 2] * sc.max_decel_mps2
+        steering, accel = actuator_targets(controls[..., 0], controls[..., 1], controls[..., 2], sc)
         positions = np.empty((b, h + 1, 2))
         for i in range(b):
             car = copy.deepcopy(self.car)
@@ -235,8 +238,4 @@ class KnownEgoDynamics(LearnedDynamics):
         velocity = np.diff(positions, axis=1) / DT_S  # (B, H, 2)
         previous = np.concatenate([np.broadcast_to(self.velocity0, (b, 1, 2)), velocity[:, :-1]], axis=1)
         cav = np.concatenate([positions[:, 1:], velocity, (velocity - previous) / DT_S], axis=-1)
-        hdv = np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2)  # (Ph, H, M, 6)
-        states = np.empty((len(hdv), b, h, 1 + hdv.shape[2], cav.shape[-1]))
-        states[:, :, :, 0] = cav
-        states[:, :, :, 1:] = hdv[:, None]
-        return Rollout.of(states)
+        return self._with_hdvs(cav[None], particles, propagation)

@@ -11,7 +11,7 @@ body turns.
 So the commands themselves are checked, as the friction-circle envelope of vehicle MPC does
 (Brown, Funke, Erlien & Gerdes 2017, "Safe driving envelopes for path tracking in autonomous
 vehicles"; Beal & Gerdes 2013): at each step of a plan, the commanded longitudinal acceleration
-(throttle * max_accel - brake * max_decel) and the lateral acceleration that the commanded
+(`pipeline.sim.actions.actuator_targets`) and the lateral acceleration that the commanded
 front-wheel angle asks for in steady state at the predicted speed v (the kinematic single
 track: v^2 tan(delta) / wheelbase, an over-estimate since the car understeers) are combined,
 and what exceeds `margin * mu * g` is the excess [m/s^2]. The agent charges
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.sim.actions import actuator_targets
 from pipeline.sim.dynamics import G_MPS2
 
 
@@ -31,8 +32,7 @@ def demand_excess(controls: np.ndarray, speed: np.ndarray, scenario, margin: flo
 
     controls: (B, H, 3) (throttle, wheel, brake) after each action (`action_controls`);
     speed: (..., B, H) predicted speed [m/s] at each step. Returns speed's shape."""
-    longitudinal = controls[..., 0] * scenario.max_accel_mps2 - controls[..., 2] * scenario.max_decel_mps2
-    curvature = np.tan(controls[..., 1] * scenario.max_steering_rad) / scenario.vehicle_params().wheelbase_m
-    lateral = speed**2 * curvature
+    wheel_angle, longitudinal = actuator_targets(controls[..., 0], controls[..., 1], controls[..., 2], scenario)
+    lateral = speed**2 * np.tan(wheel_angle) / scenario.vehicle_params().wheelbase_m
     limit = margin * scenario.friction_coefficient * G_MPS2
     return np.maximum(np.hypot(longitudinal, lateral) - limit, 0.0)

@@ -48,6 +48,15 @@ def apply_action(state: ControlState, action: int, cfg) -> ControlState:
     return ControlState(throttle=throttle, steering=steering, brake=brake)
 
 
+def actuator_targets(throttle, steering, brake, cfg):
+    """What the CAV's actuators are asked for under the commands (floats, or arrays of one
+    shape): (front-wheel angle [rad], longitudinal acceleration [m/s^2]) = (wheel x
+    `max_steering_rad`, throttle x `max_accel_mps2` - brake x `max_decel_mps2`). They then ramp
+    at their rate limits and the tyres deliver what friction allows. `cfg` provides the three
+    limits (the scenario). Plain arithmetic: the env calls it every step."""
+    return steering * cfg.max_steering_rad, throttle * cfg.max_accel_mps2 - brake * cfg.max_decel_mps2
+
+
 def action_controls(actions: np.ndarray, steering0: np.ndarray, cfg) -> np.ndarray:
     """Vectorised transfer logic for batches of action sequences.
 

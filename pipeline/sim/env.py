@@ -22,7 +22,7 @@ from highway_env.envs.common.observation import ObservationType
 from highway_env.road.lane import LineType
 from highway_env.road.road import Road, RoadNetwork
 
-from pipeline.sim.actions import ControlState, N_ACTIONS, apply_action
+from pipeline.sim.actions import ControlState, N_ACTIONS, actuator_targets, apply_action
 from pipeline.errors import ConfigError
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.dynamics import VehicleParams
@@ -287,14 +287,9 @@ class CrashImminentEnv(AbstractEnv):
     def apply_cav_action(self, action: int) -> None:
         """Pedals and wheel after `action`, as targets for the CAV's actuators (which then
         ramp at their rate limits; the tyres deliver what friction allows)."""
-        sc = self.scenario
-        self.controls = apply_action(self.controls, action, sc)
-        self.vehicle.act(
-            {
-                "acceleration": self.controls.throttle * sc.max_accel_mps2 - self.controls.brake * sc.max_decel_mps2,
-                "steering": self.controls.steering * sc.max_steering_rad,
-            }
-        )
+        self.controls = apply_action(self.controls, action, self.scenario)
+        steering, accel = actuator_targets(*self.controls.as_tuple(), self.scenario)
+        self.vehicle.act({"acceleration": accel, "steering": steering})
 
     def _simulate(self, action=None) -> None:
         if action is not None:

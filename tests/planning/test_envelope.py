@@ -7,7 +7,7 @@ import pytest
 from pipeline.planning.dynamics import Rollout, Scene
 from pipeline.planning.envelope import demand_excess
 from pipeline.planning.agents import MPCAgent
-from pipeline.sim.actions import KEEP, ControlState, apply_action
+from pipeline.sim.actions import KEEP, ControlState, actuator_targets, apply_action
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.dynamics import G_MPS2, SingleTrack
 from pipeline.sim.env import DT_S
@@ -49,7 +49,7 @@ def test_commands_beyond_the_envelope_spin_the_simulated_car(wheel, spins):
     beta, flagged = [], []
     for action in [2] * steps + [1] * (30 - steps):  # brake + right until the wheel is at `wheel`, then brake
         state = apply_action(state, action, SC)
-        car.step(state.steering * SC.max_steering_rad, state.throttle * SC.max_accel_mps2 - state.brake * SC.max_decel_mps2, DT_S)
+        car.step(*actuator_targets(*state.as_tuple(), SC), DT_S)
         beta.append(abs(car.beta))
         flagged.append(demand_excess(np.array([[state.as_tuple()]]), np.array([[car.v]]), SC, 1.0)[0, 0] > 0)
     assert (max(beta) > 0.15) is spins
