@@ -36,6 +36,7 @@ from pathlib import Path  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from pipeline.collect import episode_seeds  # noqa: E402
 from pipeline.stats import mcnemar_exact, paired_counts  # noqa: E402
 
 CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
@@ -62,7 +63,12 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "long_horizon_env": ["+experiment=long_horizon", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
     "long_horizon_cem_env": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
     "paper_env": ["planner=mpc", "n=30", "h=3", "planner.envelope_cost=100"],
+    "long_horizon_small_env": ["+experiment=long_horizon", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],
+    "icem_small_env": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
+                       "planner.optimizer.constant_candidates=true", "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
 }
+# random-shooting configurations, each the reference of issue 13's iCEM target (same success, <= 1/3 the evaluations)
+RANDOM_SHOOTING = ("paper", "long_horizon", "long_horizon_small", "paper_env", "long_horizon_env", "long_horizon_small_env")
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
     "ensemble": ["predictor=ensemble"],
@@ -97,11 +103,11 @@ def train(kind: str, root: Path, preset: list[str]) -> Path:
     return root / "outputs" / "models" / FOLDERS.get(kind, kind)
 
 
-def cell(overrides: list[str], speed: float, episodes: int, models: Path | None) -> dict:
+def cell(overrides: list[str], speed: float, episodes: int, models: Path | None, seed: int = 0) -> dict:
     from benchmarks.stage_runs import evaluate_plan
 
     outcomes: list = []
-    metrics = evaluate_plan([*with_experiments(overrides), f"speed={speed}", f"episodes={episodes}", "seed=0"], models, outcomes)
+    metrics = evaluate_plan([*with_experiments(overrides), f"speed={speed}", f"episodes={episodes}", f"seed={seed}"], models, outcomes)
     metrics["outcomes"] = [bool(ok) for _, ok in outcomes]
     metrics["seeds"] = [int(seed) for seed, _ in outcomes]
     return metrics
@@ -140,10 +146,12 @@ def main() -> None:
     parser.add_argument("--references", nargs="*", default=list(REFERENCES))
     parser.add_argument("--preset", default="hard")
     parser.add_argument("--models-root", type=Path, default=None, help="folder with a models/<kind> pair per predictor")
+    parser.add_argument("--seed", type=int, default=0, help="plan_eval's seed (the same for every cell; 0: reset seeds 0..episodes-1)")
     parser.add_argument("--out", type=Path, default=REPO / "outputs" / "planners_benchmark.json")
     args = parser.parse_args()
     preset = preset_overrides(args.preset)
-    print(f"preset: {' '.join(preset)}; {args.episodes} episodes a cell, seeds 0..{args.episodes - 1}")
+    first = int(episode_seeds(args.seed, 1)[0])
+    print(f"preset: {' '.join(preset)}; {args.episodes} episodes a cell, seed={args.seed} (reset seeds {first}..{first + args.episodes - 1})")
     root = args.models_root or Path(tempfile.mkdtemp(prefix="planners-bench-"))
     models = {}
     for kind in args.predictors:
@@ -155,11 +163,11 @@ def main() -> None:
         for name in args.configs:
             for kind in args.predictors:
                 predictor = PREDICTOR_OVERRIDES.get(kind, [f"predictor={kind}"])
-                m = cell([*preset, *CONFIGS[name], *predictor], speed, args.episodes, models[kind])
+                m = cell([*preset, *CONFIGS[name], *predictor], speed, args.episodes, models[kind], args.seed)
                 rows.append({"config": name, "predictor": kind, "speed": speed, **m})
                 print(f"  {speed:g} m/s {name}/{kind}: {100 * m['success_rate']:.1f}%", flush=True)
         for ref in args.references:
-            m = cell([*preset, f"planner={ref}"], speed, args.episodes, None)
+            m = cell([*preset, f"planner={ref}"], speed, args.episodes, None, args.seed)
             rows.append({"config": ref, "predictor": "-", "speed": speed, **m})
             print(f"  {speed:g} m/s {ref}: {100 * m['success_rate']:.1f}%", flush=True)
 
@@ -188,11 +196,10 @@ def main() -> None:
               f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {best['decision_ms_p99']:.1f} ms "
               f"(target <= 20: {'yes' if best['decision_ms_p99'] <= 20 else 'NO'})")  # fmt: skip
         for kind in args.predictors:
-            rs = next((r for r in at if r["config"] == "paper" and r["predictor"] == kind), None)
             icem = [r for r in at if r["config"].startswith("icem") and r["predictor"] == kind]
-            if rs and icem:
+            for rs in (r for r in at if r["config"] in RANDOM_SHOOTING and r["predictor"] == kind and icem):
                 cheap = [r for r in icem if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
-                print(f"  {kind}: iCEM at >= random shooting's {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
+                print(f"  {kind}: iCEM at >= random shooting's ({rs['config']}) {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
                       f"{rs['model_evaluations_per_decision']:.0f} evaluations: {'yes (' + cheap[0]['config'] + ')' if cheap else 'NO'}")  # fmt: skip
         for ref in ("cc_driver", "aeb"):
             r = next((r for r in at if r["config"] == ref), None)

@@ -161,7 +161,7 @@ class MPCAgent(TimedPolicy):
                 crashed, valid = (np.repeat(m, len(states), axis=0) for m in (crashed, valid))
             step_costs = np.where(valid, self.cost.of_states(states, scene.edges_y), 0.0)  # (P, B, H')
             if self.envelope_cost > 0:
-                controls = action_controls(actions, scene.history[-1, 0, STEERING], self.scenario)  # (B, H', 3)
+                controls = out.controls if out.controls is not None else action_controls(actions, scene.history[-1, 0, STEERING], self.scenario)
                 speed = np.linalg.norm(states[..., 0, VELOCITY], axis=-1)  # the CAV's, (P, B, H')
                 excess = demand_excess(controls, speed, self.scenario, self.envelope_margin)
                 step_costs = step_costs + self.envelope_cost * np.where(valid, excess, 0.0)

@@ -79,6 +79,22 @@ def predicted_crashes(states: np.ndarray, edges_y: tuple[float, float], length_m
     pos = states[..., POSITION]
     hit = beyond_edges(pos[..., 0, :], vel[..., 0, :], edges_y, length_m, width_m, dt_s)
     if states.shape[-2] > 1:
-        overlap = rectangles_overlap(pos[..., :1, :], vel[..., :1, :], pos[..., 1:, :], vel[..., 1:, :], length_m, width_m, dt_s)
+        pairs = (pos[..., :1, :], vel[..., :1, :], pos[..., 1:, :], vel[..., 1:, :])  # the CAV against each HDV
+        near = may_overlap(pairs[2] - pairs[0], (pairs[3] - pairs[1]) * dt_s, length_m, width_m)
+        overlap = np.zeros(near.shape, dtype=bool)
+        if near.any():  # the test on the near pairs only, gathered flat: the others are separated
+            overlap[near] = rectangles_overlap(*(np.broadcast_to(a, (*near.shape, 2))[near] for a in pairs), length_m, width_m, dt_s)
         hit = hit | overlap.any(axis=-1)
     return np.logical_or.accumulate(hit, axis=-1)
+
+
+def may_overlap(offset: np.ndarray, sweep: np.ndarray, length_m: float, width_m: float) -> np.ndarray:
+    """(...) bool: False where `rectangles_overlap` provably finds the pair separated, from the
+    centre offset (..., 2) and the relative displacement over the step (..., 2). Along one of a's
+    two axes the offset's projection is at least |offset| / sqrt(2); each footprint reaches at
+    most its half diagonal r along any axis; so |offset| > sqrt(2) (2 r + |sweep|) separates the
+    pair along that axis over the whole sweep (a 1e-6 m margin covers rounding). With
+    background traffic most pairs are that far."""
+    r = float(np.hypot(length_m / 2, width_m / 2))
+    bound = np.sqrt(2.0) * (2 * r + np.abs(sweep[..., 0]) + np.abs(sweep[..., 1])) + 1e-6  # |sweep| <= |sx| + |sy|
+    return offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] <= bound * bound

@@ -95,20 +95,19 @@ class TTCCost:
         return ttc.min(axis=(-1, -2))
 
     def _within_reach(self, cav_pos, cav_vel, hdv_pos, hdv_vel) -> np.ndarray:
-        """(M,) bool: the HDVs whose TTC to the CAV may be below `t_safe_s` somewhere in the
-        batch. For the others it is provably not: a pair's TTC is at least its gap lower bound
-        (centre distance less the circles' offsets and the safety distance) over its relative
-        speed, and that is at or above t_safe_s (with a margin of 1e-6 relative) in every
-        scene and step. Their cost terms are exactly 0, so leaving them out changes no bit:
-        with background traffic most vehicles are far, and the circle pairs of all of them
-        were most of a decision's cost."""
+        """(..., M) bool: the (scene, step, HDV) entries whose TTC to the CAV may be below
+        `t_safe_s`. For the others it is provably not: a pair's TTC is at least its gap lower
+        bound (centre distance less the circles' offsets and the safety distance) over its
+        relative speed, and that is at or above t_safe_s (with a margin of 1e-6 relative).
+        Their cost terms are exactly 0, so leaving them out changes no bit: with background
+        traffic most pairs are far, and the circle pairs of all of them were most of a
+        decision's cost."""
         offsets, d_s = self._circle_geometry() if self.circles > 1 else (np.zeros(1), self.d_s_m)
         d = hdv_pos - cav_pos[..., None, :]
         dv = hdv_vel - cav_vel[..., None, :]
-        gap = np.hypot(d[..., 0], d[..., 1]) - 2 * float(np.abs(offsets).max()) - d_s
-        speed = np.hypot(dv[..., 0], dv[..., 1])
-        far = gap > self.t_safe_s * speed * (1 + 1e-6) + 1e-6
-        return ~far.reshape(-1, far.shape[-1]).all(axis=0)
+        gap = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - 2 * float(np.abs(offsets).max()) - d_s
+        speed = np.sqrt(dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1])
+        return ~(gap > self.t_safe_s * speed * (1 + 1e-6) + 1e-6)
 
     def pair_ttc(self, dx: np.ndarray, dv: np.ndarray, d_s: float) -> np.ndarray:
         """TTC [s] for relative positions dx and velocities dv, (..., 2) -> (...).
@@ -143,9 +142,10 @@ class TTCCost:
         near = self._within_reach(cav_pos, cav_vel, hdv_pos, hdv_vel) if many else None
         if near is None or near.all():
             ttc = self.vehicle_ttc(cav_pos[..., None, :], cav_vel[..., None, :], hdv_pos, hdv_vel)
-        else:  # the others' TTC is infinite everywhere: only the near ones are computed
-            ttc = np.full(np.broadcast_shapes(cav_pos.shape[:-1] + (1,), hdv_pos.shape[:-1]), np.inf)
-            ttc[..., near] = self.vehicle_ttc(cav_pos[..., None, :], cav_vel[..., None, :], hdv_pos[..., near, :], hdv_vel[..., near, :])
+        else:  # the far entries' TTC is infinite: only the near ones are computed, gathered flat
+            ttc = np.full(near.shape, np.inf)
+            pairs = [np.broadcast_to(a, (*near.shape, 2))[near] for a in (cav_pos[..., None, :], cav_vel[..., None, :], hdv_pos, hdv_vel)]
+            ttc[near] = self.vehicle_ttc(*pairs)
         vehicle_term = (1.0 / ttc).sum(axis=-1)
         y, vy = cav_pos[..., 1], cav_vel[..., 1]
         static_term = np.zeros_like(y)

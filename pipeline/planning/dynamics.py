@@ -93,16 +93,19 @@ class Scene:
 class Rollout:
     """Predicted states (P, B, H, V, 6); `crashed` (P, B, H) marks the steps at and after a
     collision (never for a learned model) and `valid` (P, B, H) the steps whose states count
-    (False after a collision or the end of the episode)."""
+    (False after a collision or the end of the episode); `controls` (B, H, 3), when the backend
+    computed them, the commands after each action (`action_controls`), so that the agent need
+    not compute them again."""
 
     states: np.ndarray
     crashed: np.ndarray
     valid: np.ndarray
+    controls: np.ndarray | None = None
 
     @classmethod
-    def of(cls, states: np.ndarray) -> "Rollout":
+    def of(cls, states: np.ndarray, controls: np.ndarray | None = None) -> "Rollout":
         mask = np.zeros(states.shape[:3], dtype=bool)
-        return cls(states, crashed=mask, valid=~mask)
+        return cls(states, crashed=mask, valid=~mask, controls=controls)
 
 
 def with_tail(actions: np.ndarray, tail_steps: int) -> np.ndarray:
@@ -163,16 +166,17 @@ class LearnedDynamics:
             propagation=propagation,
             rng=self.rng,
         )  # (Pc, B, H, 6)
-        return self._with_hdvs(cav, particles, propagation)
+        return self._with_hdvs(cav, particles, propagation, controls)
 
-    def _with_hdvs(self, cav: np.ndarray, particles: int, propagation: str) -> Rollout:
-        """The rollout of CAV states (Pc, B, H, 6) beside the HDV futures, particle by particle."""
+    def _with_hdvs(self, cav: np.ndarray, particles: int, propagation: str, controls: np.ndarray) -> Rollout:
+        """The rollout of CAV states (Pc, B, H, 6) under `controls` beside the HDV futures,
+        particle by particle."""
         _, b, h, features = cav.shape
         hdv = np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2)  # (Ph, H, M, 6)
         states = np.empty((max(len(cav), len(hdv)), b, h, 1 + hdv.shape[2], features))
         states[:, :, :, 0] = cav
         states[:, :, :, 1:] = hdv[:, None]
-        return Rollout.of(states)
+        return Rollout.of(states, controls)
 
 
 class TrueDynamics:
@@ -238,4 +242,4 @@ class KnownEgoDynamics(LearnedDynamics):
         velocity = np.diff(positions, axis=1) / DT_S  # (B, H, 2)
         previous = np.concatenate([np.broadcast_to(self.velocity0, (b, 1, 2)), velocity[:, :-1]], axis=1)
         cav = np.concatenate([positions[:, 1:], velocity, (velocity - previous) / DT_S], axis=-1)
-        return self._with_hdvs(cav[None], particles, propagation)
+        return self._with_hdvs(cav[None], particles, propagation, controls)

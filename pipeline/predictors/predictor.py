@@ -88,41 +88,28 @@ class Predictor(nn.Module):
     def predict(self, states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
         """numpy in, numpy out: next states (B, 6)."""
         self._check_inputs(states, controls)
-        c = None if controls is None else torch.as_tensor(controls, dtype=torch.float64)
-        return self(torch.as_tensor(states, dtype=torch.float64), c).numpy()
+        c = None if controls is None else torch.as_tensor(_writable(controls), dtype=torch.float64)
+        return self(torch.as_tensor(_writable(states), dtype=torch.float64), c).numpy()
 
     @torch.inference_mode()
     def stepper(self):
         """A one-step function for the planner's hot loop, equal to `predict` without checks:
         (B, w, 6) states [, (B, w, 3) commands] -> (B, 6) numpy. linreg and fcn run as plain
-        numpy matrix products (float64); other networks go through torch."""
+        numpy matrix products (float64, a `NumpyChain`, which also rolls out whole horizons);
+        other networks go through torch."""
         layers = numpy_layers(self.net)
         if layers is None:
             return lambda states, controls=None: self.predict(states, controls)
-        inputs, next_states = self.numpy_normalisation()
-
-        def step(states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
-            return next_states(states, run_layers(layers, inputs(states, controls)))
-
-        return step
+        return NumpyChain(layers, *self._numpy_normaliser())
 
     def numpy_normalisation(self):
         """(inputs, next_states) in numpy float64: windows (B, w, 6) [+ (B, w, 3)] -> the
         flattened normalised input (B, w F); (windows, normalised deltas (B, 6)) -> next states."""
-        in_mean, in_std = self.in_mean.numpy().copy(), self.in_std.numpy().copy()
-        out_mean, out_std = self.out_mean.numpy().copy(), self.out_std.numpy().copy()
+        chain = NumpyChain([], *self._numpy_normaliser())
+        return chain.inputs, chain.next_states
 
-        def inputs(states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
-            feats = states.copy()
-            feats[..., 0:2] -= states[:, -1:, 0:2]
-            if controls is not None:
-                feats = np.concatenate([feats, controls], axis=-1)
-            return ((feats - in_mean) / in_std).reshape(len(states), -1)
-
-        def next_states(states: np.ndarray, z: np.ndarray) -> np.ndarray:
-            return states[:, -1] + z * out_std + out_mean
-
-        return inputs, next_states
+    def _numpy_normaliser(self) -> tuple[np.ndarray, ...]:
+        return tuple(b.numpy().copy() for b in (self.in_mean, self.in_std, self.out_mean, self.out_std))
 
     def rollout(
         self,
@@ -147,6 +134,8 @@ class Predictor(nn.Module):
         elif horizon is None:
             raise ValueError("the HDV predictor needs a horizon")
         s = np.asarray(states, dtype=np.float64)
+        if isinstance(step, NumpyChain):
+            return step.rollout(s, c_hist if self.uses_controls else None, future_controls, horizon)
         out = np.empty((len(s), horizon, N_STATE))
         for k in range(horizon):
             c = np.concatenate([c_hist, future_controls[:, k : k + 1]], axis=1) if self.uses_controls else None
@@ -181,6 +170,56 @@ class Predictor(nn.Module):
             raise ValueError(f"cav predictor expects controls (B, {self.window}, {N_CONTROL}), got {got}")
 
 
+class NumpyChain:
+    """A `LINEAR_CHAIN` network (linreg, fcn) with its normalisation, as float64 numpy: calling
+    it is one step, (B, w, 6) states [, (B, w, 3) commands] -> (B, 6) next states; `rollout`
+    rolls a batch out for `horizon` steps on one preallocated buffer of states and normalised
+    features. Each window's inputs are the same numbers as stepping and re-stacking windows
+    gives (the same elementwise operations, the same contiguous (B, w F) matrix into the same
+    products), so both agree bit for bit (tests/predictors/test_predictors.py); the buffer
+    normalises each state and command once instead of w times and needs a third of the numpy
+    calls, which is what a planner's step costs at these batch sizes."""
+
+    def __init__(self, layers, in_mean: np.ndarray, in_std: np.ndarray, out_mean: np.ndarray, out_std: np.ndarray):
+        self.layers, self.in_mean, self.in_std, self.out_mean, self.out_std = layers, in_mean, in_std, out_mean, out_std
+
+    def inputs(self, states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+        feats = states.copy()
+        feats[..., 0:2] -= states[:, -1:, 0:2]
+        if controls is not None:
+            feats = np.concatenate([feats, controls], axis=-1)
+        return ((feats - self.in_mean) / self.in_std).reshape(len(states), -1)
+
+    def next_states(self, states: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Windows (B, w, 6) and normalised deltas (B, 6) -> next states (B, 6)."""
+        return states[:, -1] + z * self.out_std + self.out_mean
+
+    def __call__(self, states: np.ndarray, controls: np.ndarray | None = None) -> np.ndarray:
+        return self.next_states(states, run_layers(self.layers, self.inputs(states, controls)))
+
+    def rollout(self, states: np.ndarray, past_controls: np.ndarray | None, future_controls: np.ndarray | None, horizon: int) -> np.ndarray:
+        """(B, w, 6) windows [, (B, w-1, 3) past and (B, H, 3) future commands] -> (B, H, 6)."""
+        b, w, _ = states.shape
+        mean, std = self.in_mean, self.in_std
+        buf = np.empty((b, w + horizon, N_STATE))  # the windows' states, then the predictions
+        buf[:, :w] = states
+        rest = np.empty((b, w + horizon, N_STATE - 2))  # normalised velocities and accelerations
+        rest[:, :w] = (states[..., 2:] - mean[2:N_STATE]) / std[2:N_STATE]
+        x = np.empty((b, w, len(mean)))  # one window's normalised inputs
+        commands = None
+        if future_controls is not None:
+            commands = (np.concatenate([past_controls, future_controls], axis=1) - mean[N_STATE:]) / std[N_STATE:]
+        for k in range(horizon):
+            last = k + w - 1
+            x[..., 0:2] = ((buf[:, k : k + w, 0:2] - buf[:, last : last + 1, 0:2]) - mean[0:2]) / std[0:2]
+            x[..., 2:N_STATE] = rest[:, k : k + w]
+            if commands is not None:
+                x[..., N_STATE:] = commands[:, k : k + w]
+            buf[:, last + 1] = buf[:, last] + run_layers(self.layers, x.reshape(b, -1)) * self.out_std + self.out_mean
+            rest[:, last + 1] = (buf[:, last + 1, 2:] - mean[2:N_STATE]) / std[2:N_STATE]
+        return buf[:, w:]
+
+
 def numpy_layers(net: nn.Module) -> list[tuple[np.ndarray, np.ndarray]] | None:
     """(W^T, b) float64 of a `LINEAR_CHAIN` network's Linear layers in order; None otherwise."""
     if not getattr(net, "LINEAR_CHAIN", False):
@@ -195,6 +234,11 @@ def run_layers(layers: list[tuple[np.ndarray, np.ndarray]], z: np.ndarray) -> np
         if i < len(layers) - 1:
             np.maximum(z, 0.0, out=z)
     return z
+
+
+def _writable(a: np.ndarray) -> np.ndarray:
+    """`a`, or a copy when it is read-only (a broadcast view): torch warns on read-only arrays."""
+    return a if a.flags.writeable else a.copy()
 
 
 def _safe_std(x: torch.Tensor) -> torch.Tensor:

@@ -69,7 +69,8 @@ def action_controls(actions: np.ndarray, steering0: np.ndarray, cfg) -> np.ndarr
     brake = np.where(longitudinal == BRAKE, cfg.brake_level, 0.0)
     steering = np.empty(actions.shape, dtype=np.float64)
     wheel = np.broadcast_to(np.asarray(steering0, dtype=np.float64), actions.shape[:1]).copy()
-    for t in range(actions.shape[1]):  # the clip makes the wheel path sequential
-        wheel = np.clip(wheel + (lateral[:, t] - 1) * cfg.steering_step, -1.0, 1.0)
+    turns = (lateral - 1) * cfg.steering_step
+    for t in range(actions.shape[1]):  # the clip makes the wheel path sequential (minimum/maximum: np.clip's bits, faster)
+        wheel = np.minimum(np.maximum(wheel + turns[:, t], -1.0), 1.0)
         steering[:, t] = wheel
     return np.stack([throttle, steering, brake], axis=-1)

@@ -4,7 +4,7 @@ cases, and against the simulator's own crashes on random-action episodes."""
 import numpy as np
 import pytest
 
-from pipeline.planning.collision import beyond_edges, predicted_crashes, rectangles_overlap
+from pipeline.planning.collision import beyond_edges, may_overlap, predicted_crashes, rectangles_overlap
 from pipeline.sim.env import DT_S, CrashImminentEnv
 from pipeline.sim.features import STATE
 
@@ -84,6 +84,35 @@ def test_predicted_crashes_latch_from_the_first_collision_on():
     crashed = predicted_crashes(batch, EDGES, L, W, 0.0)
     assert crashed.tolist() == [[False, True, True, True], [False, False, False, False]]
     assert predicted_crashes(batch[:, :, :1], EDGES, L, W, 0.0).tolist() == [[False, False, False, True], [False] * 4]
+
+
+def test_the_distance_prefilter_leaves_out_only_pairs_the_full_test_separates():
+    """`may_overlap` is False only where `rectangles_overlap` finds the pair apart: on random
+    pairs at every heading and relative speed up to 60 m/s (the sweep), including touching ones;
+    and `predicted_crashes` with it equals the test of every pair, on scenes with near and far
+    HDVs (background traffic)."""
+    rng = np.random.default_rng(5)
+    n = 200_000
+    pos_b = rng.uniform(-14, 14, size=(n, 2))
+    vel_a, vel_b = (rng.uniform(1, 30, size=(n, 1)) * unit(rng.uniform(-np.pi, np.pi, size=n)) for _ in range(2))
+    for dt in (0.0, DT_S, 0.1):
+        apart = ~may_overlap(pos_b, (vel_b - vel_a) * dt, L, W)
+        assert apart.mean() > 0.3  # it does leave pairs out
+        assert not rectangles_overlap(np.zeros((n, 2)), vel_a, pos_b, vel_b, L, W, dt)[apart].any()
+    states = np.zeros((39, 20, 12, 6))
+    states[..., 0, 0:2] = rng.normal([0, 4], [2, 1], size=(39, 20, 2))
+    states[..., 1:, 0:2] = rng.normal([0, 4], [12, 4], size=(39, 20, 11, 2))
+    states[..., 2:4] = rng.normal([25, 0], [3, 1], size=(39, 20, 12, 2))
+    states[..., 4:6] = rng.normal(0, 3, size=(39, 20, 12, 2))
+    vel = states[..., 2:4] + DT_S * states[..., 4:6]
+    every = rectangles_overlap(states[..., :1, 0:2], vel[..., :1, :], states[..., 1:, 0:2], vel[..., 1:, :], L, W, DT_S).any(-1)
+    every = np.logical_or.accumulate(every | beyond_edges(states[..., 0, 0:2], vel[..., 0, :], (-50.0, 50.0), L, W, DT_S), axis=-1)
+    assert 0 < every.mean() < 1
+    np.testing.assert_array_equal(predicted_crashes(states, (-50.0, 50.0), L, W, DT_S), every)
+
+
+def unit(angle):
+    return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
 
 
 def test_the_check_agrees_with_the_simulators_crashes():

@@ -251,7 +251,8 @@ def test_three_circles_at_rest_use_the_x_heading():
 @pytest.mark.parametrize("circles", [1, 3])
 def test_far_vehicles_are_left_out_without_changing_a_bit(circles, monkeypatch):
     """The cost with the reach test equals the cost of every vehicle, bit for bit, on scenes
-    with near and far HDVs (background traffic), and the reach test does leave vehicles out."""
+    with near and far HDVs (background traffic), and the reach test does leave vehicles, and
+    far steps of near vehicles, out."""
     from pipeline.planning.cost import TTCCost
 
     rng = np.random.default_rng(0)
@@ -264,12 +265,13 @@ def test_far_vehicles_are_left_out_without_changing_a_bit(circles, monkeypatch):
                               far + rng.normal(0, 1, size=(39, 20, 8, 2))], axis=2)  # fmt: skip
     hdv_vel = rng.normal([25, 0], [3, 1], size=(39, 20, 14, 2))
     hdv_vel[:, :, 3:6, 0] = rng.uniform(16, 19, size=3)
-    near = cost._within_reach(cav_pos, cav_vel, hdv_pos, hdv_vel)
-    assert near[:6].all() and not near[6:].any()
+    near = cost._within_reach(cav_pos, cav_vel, hdv_pos, hdv_vel)  # (39, 20, 14): per scene, step and HDV
+    assert near[..., :6].any(axis=(0, 1)).all() and not near[..., 6:].any()
+    assert not near[..., :6].all()  # some entries of the near vehicles are left out too
     fast = cost(cav_pos, cav_vel, hdv_pos, hdv_vel, (-2.0, 10.0))
     for broadcast in (False, True):  # the HDV futures of one decision, shared by every sequence
         h_pos, h_vel = (hdv_pos[0], hdv_vel[0]) if broadcast else (hdv_pos, hdv_vel)
-        monkeypatch.setattr(TTCCost, "_within_reach", lambda self, *a: np.ones(a[2].shape[-2], dtype=bool))
+        monkeypatch.setattr(TTCCost, "_within_reach", lambda self, *a: np.ones(np.broadcast_shapes(a[0].shape[:-1] + (1,), a[2].shape[:-1]), dtype=bool))
         every = cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0))
         monkeypatch.undo()
         np.testing.assert_array_equal(cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0)), every)

@@ -104,3 +104,29 @@ def test_fast_stepper_equals_torch_forward(kind):
     pred.fit_normaliser(rng.normal(size=(50, W, 6)) * 5, rng.uniform(size=(50, W, 3)), rng.normal(size=(50, 6)))
     states, controls = rng.normal(size=(9, W, 6)) * 5, rng.uniform(size=(9, W, 3))
     np.testing.assert_allclose(pred.stepper()(states, controls), pred.predict(states, controls), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("agent", ["cav", "hdv"])
+@pytest.mark.parametrize("kind", ["linreg", "fcn"])
+def test_buffered_rollout_equals_stepping_window_by_window_bit_for_bit(kind, agent):
+    """`NumpyChain.rollout` (one buffer, each state normalised once) gives the very numbers of
+    the plain loop: one `stepper()` step per horizon step, the window and its commands re-stacked
+    from the predictions (the planner's hot loop before the buffer)."""
+    from pipeline.predictors.predictor import NumpyChain
+
+    pred = make_predictor(kind, agent, W, hidden=16)
+    rng = np.random.default_rng(4)
+    cav = agent == "cav"
+    pred.fit_normaliser(rng.normal(size=(50, W, 6)) * 5, rng.uniform(size=(50, W, 3)) if cav else None, rng.normal(size=(50, 6)))
+    step = pred.stepper()
+    assert isinstance(step, NumpyChain)
+    states = rng.normal(size=(7, W, 6)) * 5
+    past, future = (rng.uniform(size=(7, W - 1, 3)), rng.uniform(size=(7, 12, 3))) if cav else (None, None)
+    fast = pred.rollout(states, past, future, horizon=None if cav else 12, step=step)
+    s, c_hist, loop = states, past, []
+    for k in range(12):
+        c = np.concatenate([c_hist, future[:, k : k + 1]], axis=1) if cav else None
+        loop.append(step(s, c))
+        s = np.concatenate([s[:, 1:], loop[-1][:, None]], axis=1)
+        c_hist = c[:, 1:] if cav else None
+    np.testing.assert_array_equal(fast, np.stack(loop, axis=1))
