@@ -117,6 +117,7 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
         (["planner.intent_duration_s=0"], r"^planner\.intent_duration_s: must be positive"),
         (["planner.intent_probability=0.1", "planner.risk=cvar"], r"^planner\.intent_probability: not defined with risk=cvar"),
         (["planner.intent_probability=0.1", "planner.particles=5"], r"^planner\.intent_probability: intent hypotheses extend one"),
+        (["planner.intent_when=sometimes"], r"^planner\.intent_when: must be one of \('always', 'boxed'\), got 'sometimes'"),
         (["planner.envelope_cost=-1"], r"^planner\.envelope_cost: must be >= 0"),
         (["planner.envelope_margin=0"], r"^planner\.envelope_margin: must be positive"),
         (["planner=cem", "planner.optimizer.iterations=0"], r"^planner\.optimizer\.iterations: must be positive"),

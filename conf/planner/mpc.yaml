@@ -15,6 +15,7 @@ crash_check: false   # a collision in the predicted states (overlap, road edge) 
 intent_probability: 0.0   # > 0: a car alongside in the next lane may come over (pipeline/planning/intents.py); 0: the paper
 intent_duration_s: 2.0    # [s] the hypothesised lane change's duration
 intent_range_m: 15.0      # [m] along the road from the CAV, the drivers considered
+intent_when: always       # always | boxed: only when the CAV has no free lane beside it
 envelope_cost: 0.0        # per step per m/s^2 the commands ask beyond envelope_margin * mu * g (pipeline/planning/envelope.py); 0: the paper
 envelope_margin: 1.0      # [-] share of the friction circle the commands may use
 warm_start: false    # give the optimizer the previous plan shifted by one step

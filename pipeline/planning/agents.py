@@ -23,7 +23,7 @@ from pipeline.planning.collision import predicted_crashes
 from pipeline.planning.cost import TTCCost
 from pipeline.planning.dynamics import PROPAGATIONS, ObservationWindow, Scene, with_tail
 from pipeline.planning.envelope import demand_excess
-from pipeline.planning.intents import with_intents
+from pipeline.planning.intents import boxed, with_intents
 from pipeline.sim.actions import BRAKE, GAS, HOLD, KEEP, LEFT, RIGHT, STRAIGHT, action_controls
 from pipeline.sim.env import DT_S
 from pipeline.sim.features import POSITION, STATE, STEERING, VELOCITY  # the observation's columns start with the state's
@@ -66,12 +66,15 @@ class MPCAgent(TimedPolicy):
     within `intent_range_m` along the road); each such hypothesis is one more particle, and
     with `risk=mean` the nominal future weighs 1 - `intent_probability`, the hypotheses share
     the rest (`max`: the worst of them all). 0 = the paper's one predicted future.
+    `intent_when`: `always`, or `boxed`: only at decisions where the CAV has no free lane beside
+    it (`pipeline.planning.intents.boxed`; needs `scenario`, for the lane width).
     `envelope_cost` > 0: each step whose commands ask the tyres for more than
     `envelope_margin * mu * g` costs `envelope_cost` per m/s^2 of the excess, discounted like the
     TTC cost (`pipeline.planning.envelope`: the stable handling envelope; needs `scenario`).
     """
 
     RISKS = ("mean", "max", "cvar")
+    INTENT_WHEN = ("always", "boxed")
 
     def __init__(
         self,
@@ -91,6 +94,7 @@ class MPCAgent(TimedPolicy):
         intent_probability: float = 0.0,
         intent_duration_s: float = 2.0,
         intent_range_m: float = 15.0,
+        intent_when: str = "always",
         envelope_cost: float = 0.0,
         envelope_margin: float = 1.0,
         scenario=None,
@@ -100,15 +104,18 @@ class MPCAgent(TimedPolicy):
             {"discount": discount, "tail_steps": tail_steps, "crash_cost": crash_cost, "particles": particles,
              "propagation": propagation, "risk": risk, "risk_alpha": risk_alpha, "crash_check": crash_check,
              "intent_probability": intent_probability, "intent_duration_s": intent_duration_s, "intent_range_m": intent_range_m,
-             "envelope_cost": envelope_cost, "envelope_margin": envelope_margin}  # fmt: skip
+             "intent_when": intent_when, "envelope_cost": envelope_cost, "envelope_margin": envelope_margin}  # fmt: skip
         )
         if envelope_cost > 0 and scenario is None:
             raise ValueError("envelope_cost: needs the scenario (its friction coefficient and actuator limits)")
+        if intent_probability > 0 and intent_when == "boxed" and scenario is None:
+            raise ValueError("intent_when: boxed needs the scenario (its lane width)")
         self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
         self.discount, self.tail_steps, self.crash_cost, self.warm_start = discount, tail_steps, crash_cost, warm_start
         self.particles, self.propagation, self.risk, self.risk_alpha = particles, propagation, risk, risk_alpha
         self.crash_check = crash_check
         self.intent_probability, self.intent_duration_s, self.intent_range_m = intent_probability, intent_duration_s, intent_range_m
+        self.intent_when = intent_when
         self.envelope_cost, self.envelope_margin, self.scenario = envelope_cost, envelope_margin, scenario
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
@@ -128,6 +135,8 @@ class MPCAgent(TimedPolicy):
             if key in params and not isinstance(params[key], (bool, np.bool_)):
                 raise ValueError(f"{key}: must be true or false, got {params[key]!r}")
         require(params, FRACTION_BELOW_ONE, "intent_probability")
+        if "intent_when" in params and params["intent_when"] not in cls.INTENT_WHEN:
+            raise ValueError(f"intent_when: must be one of {cls.INTENT_WHEN}, got {params['intent_when']!r}")
         require(params, POSITIVE, "intent_duration_s", "intent_range_m", "envelope_margin")
         require(params, NON_NEGATIVE, "envelope_cost")
         if params.get("intent_probability", 0) > 0:
@@ -144,6 +153,10 @@ class MPCAgent(TimedPolicy):
 
     def objective(self, scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
         """(B, H) action sequences -> (B,) costs, from `scene`."""
+        current = scene.history[-1, :, STATE]
+        hedge = self.intent_probability > 0 and (
+            self.intent_when == "always" or boxed(current, scene.edges_y, self.intent_range_m, self.scenario.lane_width_m)
+        )
 
         def cost_of(actions: np.ndarray) -> np.ndarray:
             actions = with_tail(actions, self.tail_steps)
@@ -154,10 +167,8 @@ class MPCAgent(TimedPolicy):
             nets = particles if particles > 1 else getattr(self.dynamics, "members", 1)
             self._evaluations += nets * actions.shape[0] * actions.shape[1]
             states, crashed, valid, weights = out.states, out.crashed, out.valid, None
-            if self.intent_probability > 0:
-                states, weights = with_intents(
-                    states, scene.history[-1, :, STATE], self.intent_probability, self.intent_duration_s, self.intent_range_m, DT_S
-                )
+            if hedge:
+                states, weights = with_intents(states, current, self.intent_probability, self.intent_duration_s, self.intent_range_m, DT_S)
                 crashed, valid = (np.repeat(m, len(states), axis=0) for m in (crashed, valid))
             step_costs = np.where(valid, self.cost.of_states(states, scene.edges_y), 0.0)  # (P, B, H')
             if self.envelope_cost > 0:

@@ -14,6 +14,11 @@ y now, lasting `duration_s`, on top of the predicted future (its predicted longi
 kept). The nominal future keeps weight 1 - `probability`; the K hypotheses share `probability`
 equally. The agent aggregates the particles' costs with these weights (`planner.risk=mean`) or
 takes the worst (`max`; `cvar` over the weighted particles is not defined here and refused).
+
+`boxed` says when hedging is worth its price (`planner.intent_when=boxed`): only when the CAV
+has no free lane beside it, so that a driver coming over leaves it nowhere to go sideways and
+the escape has to start early, along its lane. With a free lane the CAV can still swerve once
+a lane change shows, and hedging there cost road-edge crashes (README, "Hedging").
 """
 
 from __future__ import annotations
@@ -45,6 +50,22 @@ def candidates(current: np.ndarray, range_m: float) -> np.ndarray:
     rel = current[1:, POSITION] - current[0, POSITION]
     lateral = np.abs(rel[:, 1])
     return np.flatnonzero((lateral >= ADJACENT_MIN_M) & (lateral <= ADJACENT_MAX_M) & (np.abs(rel[:, 0]) <= range_m))
+
+
+def boxed(current: np.ndarray, edges_y: tuple[float, float], range_m: float, lane_width_m: float) -> bool:
+    """Whether the CAV (row 0 of the current states (V, 6)) has no free lane beside it: on each
+    side the next lane's centre (`lane_width_m` over) lies beyond a road edge, or an HDV in that
+    lane (lateral offset `ADJACENT_MIN_M`-`ADJACENT_MAX_M` on that side) is within `range_m` of
+    the CAV along the road."""
+    rel = current[1:, POSITION] - current[0, POSITION]
+    for side in (-1.0, 1.0):
+        lane_y = current[0, Y] + side * lane_width_m
+        if not edges_y[0] < lane_y < edges_y[1]:
+            continue  # no lane on this side
+        offset = side * rel[:, 1]
+        if not np.any((offset >= ADJACENT_MIN_M) & (offset <= ADJACENT_MAX_M) & (np.abs(rel[:, 0]) <= range_m)):
+            return False
+    return True
 
 
 def with_intents(

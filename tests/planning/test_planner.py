@@ -765,3 +765,53 @@ def test_intents_make_the_agent_hedge_against_the_driver_alongside():
     ).objective(scene)(plans)  # fmt: skip
     assert plain[0] <= plain[1]  # nominally keeping on is fine
     assert hedging[0] > hedging[1] + 1e4  # the driver coming over would hit it: brake
+
+
+@pytest.mark.parametrize(
+    "cav_y, hdvs, expected",
+    [
+        (4.0, [], False),  # the middle lane, nobody beside
+        (4.0, [(2.0, 8.0)], False),  # one side taken, the other lane free
+        (4.0, [(2.0, 8.0), (-1.0, 0.0)], True),  # both next lanes taken alongside (`double`)
+        (4.0, [(2.0, 8.0), (30.0, 0.0)], False),  # the other lane's car is beyond range
+        (4.0, [(2.0, 8.0), (5.0, 4.0)], False),  # a car ahead in the CAV's own lane blocks no side
+        (0.0, [(1.0, 4.0)], True),  # the outer lane: the road edge on one side, a car on the other
+        (0.0, [], False),  # the outer lane, the next one free
+        (8.0, [(-14.0, 4.0)], True),  # the other outer lane, the car within range behind
+    ],
+)
+def test_boxed_means_no_free_lane_beside_the_cav(cav_y, hdvs, expected):
+    from pipeline.planning.intents import boxed
+
+    current = np.array([[0.0, cav_y, 25, 0, 0, 0], *[[x, y, 25, 0, 0, 0] for x, y in hdvs]])
+    assert boxed(current, (-2.0, 10.0), range_m=15.0, lane_width_m=4.0) is expected
+
+
+def test_intents_when_boxed_hedge_only_where_the_cav_has_no_free_lane():
+    """`intent_when=boxed`: the objective with a free lane beside the CAV is the one without
+    intents; with both next lanes taken, the one with intents always on."""
+    scenario = CrashImminentEnv().scenario
+    rng = np.random.default_rng(0)
+    cav, hdv = fresh_pair()
+    plans = rng.integers(0, 9, size=(12, 10))
+
+    def costs(scene, **keys):
+        agent = MPCAgent(
+            LearnedDynamics(cav, hdv, scenario, rng), None, COST, discount=0.99, tail_steps=0, crash_cost=1e6,
+            warm_start=False, particles=1, propagation="expectation", risk="mean", risk_alpha=0.1, window=5,
+            crash_check=True, scenario=scenario, **keys,
+        )  # fmt: skip
+        agent.dynamics.prepare(scene)
+        return agent.objective(scene)(plans)
+
+    for others, is_boxed in (([(2.0, 8.0)], False), ([(2.0, 8.0), (-1.0, 0.0)], True)):
+        history = np.zeros((5, 1 + len(others), 9))
+        history[:, 0, :4] = [0.0, 4.0, 25.0, 0.0]
+        for k, (x, y) in enumerate(others, start=1):
+            history[:, k, :4] = [x, y, 25.0, 0.0]
+        history[:, :, 0] += 25.0 * 0.05 * np.arange(-4, 1)[:, None]
+        scene = Scene(history=history, edges_y=(-2.0, 10.0))
+        hedged = dict(intent_probability=0.1, intent_duration_s=2.0, intent_range_m=15.0)
+        when_boxed = costs(scene, intent_when="boxed", **hedged)
+        np.testing.assert_array_equal(when_boxed, costs(scene, **hedged) if is_boxed else costs(scene))
+        assert not np.array_equal(costs(scene, **hedged), costs(scene))  # the hypotheses do change the costs
