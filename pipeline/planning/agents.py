@@ -153,8 +153,8 @@ class MPCAgent(TimedPolicy):
 
     def objective(self, scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
         """(B, H) action sequences -> (B,) costs, from `scene`."""
-        current = scene.history[-1, :, STATE]
-        hedge = self.intent_probability > 0 and (
+        current = None if self.intent_probability == 0 else scene.history[-1, :, STATE]
+        hedge = current is not None and (
             self.intent_when == "always" or boxed(current, scene.edges_y, self.intent_range_m, self.scenario.lane_width_m)
         )
 
