@@ -137,6 +137,38 @@ def pareto_plot(rows: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
+def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -> list[str]:
+    """Issue 13's targets per speed, as far as the rows allow: the best learned configuration
+    against `paper`/linreg (needs that row), iCEM against each random-shooting configuration of
+    the same predictor, and the best learned against cc_driver and aeb per family."""
+    lines = []
+    for speed in speeds:
+        at = [r for r in rows if r["speed"] == speed]
+        learned = [r for r in at if r["predictor"] != "-"]
+        best = max(learned, key=lambda r: r["success_rate"]) if learned else None
+        base = next((r for r in at if r["config"] == "paper" and r["predictor"] == "linreg"), None)
+        if best is not None and base is not None:
+            gain = best["success_rate"] - base["success_rate"]
+            p = mcnemar_exact(*paired_counts(best["outcomes"], base["outcomes"]))
+            lines.append(f"{speed:g} m/s: best {best['config']}/{best['predictor']} {100 * best['success_rate']:.1f}% vs paper "
+                         f"{100 * base['success_rate']:.1f}%: {100 * gain:+.1f} points (target >= +10: {'yes' if gain >= 0.10 else 'NO'}), "
+                         f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {best['decision_ms_p99']:.1f} ms "
+                         f"(target <= 20: {'yes' if best['decision_ms_p99'] <= 20 else 'NO'})")  # fmt: skip
+        for kind in predictors:
+            icem = [r for r in at if r["config"].startswith("icem") and r["predictor"] == kind]
+            for rs in (r for r in at if r["config"] in RANDOM_SHOOTING and r["predictor"] == kind and icem):
+                cheap = [r for r in icem if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
+                lines.append(f"  {speed:g} m/s {kind}: iCEM at >= random shooting's ({rs['config']}) {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
+                             f"{rs['model_evaluations_per_decision']:.0f} evaluations: {'yes (' + cheap[0]['config'] + ')' if cheap else 'NO'}")  # fmt: skip
+        for ref in ("cc_driver", "aeb"):
+            r = next((r for r in at if r["config"] == ref), None)
+            if r and best is not None:
+                fams = [k for k in best if k.startswith("success_rate_")]
+                worse = [k[len("success_rate_"):] for k in fams if best[k] <= r.get(k, 0.0)]
+                lines.append(f"  best learned vs {ref} per family: {'beats it on every family' if not worse else 'NOT better on ' + ', '.join(worse)}")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=300)
@@ -182,31 +214,8 @@ def main() -> None:
               f"{r['decision_ms_p50']:.2f} | {r['decision_ms_p99']:.2f} |")  # fmt: skip
 
     print()
-    for speed in args.speeds:
-        at = [r for r in rows if r["speed"] == speed]
-        base = next((r for r in at if r["config"] == "paper" and r["predictor"] == "linreg"), None)
-        learned = [r for r in at if r["predictor"] != "-"]
-        if base is None or not learned:
-            continue
-        best = max(learned, key=lambda r: r["success_rate"])
-        gain = best["success_rate"] - base["success_rate"]
-        p = mcnemar_exact(*paired_counts(best["outcomes"], base["outcomes"]))
-        print(f"{speed:g} m/s: best {best['config']}/{best['predictor']} {100 * best['success_rate']:.1f}% vs paper "
-              f"{100 * base['success_rate']:.1f}%: {100 * gain:+.1f} points (target >= +10: {'yes' if gain >= 0.10 else 'NO'}), "
-              f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {best['decision_ms_p99']:.1f} ms "
-              f"(target <= 20: {'yes' if best['decision_ms_p99'] <= 20 else 'NO'})")  # fmt: skip
-        for kind in args.predictors:
-            icem = [r for r in at if r["config"].startswith("icem") and r["predictor"] == kind]
-            for rs in (r for r in at if r["config"] in RANDOM_SHOOTING and r["predictor"] == kind and icem):
-                cheap = [r for r in icem if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
-                print(f"  {kind}: iCEM at >= random shooting's ({rs['config']}) {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
-                      f"{rs['model_evaluations_per_decision']:.0f} evaluations: {'yes (' + cheap[0]['config'] + ')' if cheap else 'NO'}")  # fmt: skip
-        for ref in ("cc_driver", "aeb"):
-            r = next((r for r in at if r["config"] == ref), None)
-            if r:
-                fams = [k for k in best if k.startswith("success_rate_")]
-                worse = [k[len("success_rate_"):] for k in fams if best[k] <= r.get(k, 0.0)]
-                print(f"  best learned vs {ref} per family: {'beats it on every family' if not worse else 'NOT better on ' + ', '.join(worse)}")
+    for line in target_lines(rows, args.speeds, args.predictors):
+        print(line)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=1, default=str))
     plot = args.out.with_suffix(".png")

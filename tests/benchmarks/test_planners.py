@@ -1,10 +1,11 @@
-"""benchmarks/planners.py: every named configuration composes with the hard preset."""
+"""benchmarks/planners.py: every named configuration composes with the hard preset; the
+targets are judged from the rows."""
 
 import pytest
 from hydra import compose, initialize_config_dir
 
 import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
-from benchmarks.planners import CONFIGS, preset_overrides, with_experiments
+from benchmarks.planners import CONFIGS, preset_overrides, target_lines, with_experiments
 from tests.conftest import CONF_DIR
 
 
@@ -13,3 +14,25 @@ def test_every_configuration_composes_on_the_hard_preset(name):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("plan_eval", with_experiments([*preset_overrides("hard"), *CONFIGS[name], "predictor=linreg"]))
     assert cfg.scenario.traffic_vehicles == 8 and cfg.planner.name
+
+
+def row(config, predictor, success, evaluations=780.0, p99=10.0, outcomes=None):
+    return {"config": config, "predictor": predictor, "speed": 25.0, "success_rate": success, "decision_ms_p99": p99,
+            "model_evaluations_per_decision": evaluations, "outcomes": outcomes or [True] * 10}  # fmt: skip
+
+
+def test_the_icem_target_is_judged_against_each_random_shooting_row_even_without_the_papers():
+    rows = [row("long_horizon_env", "fcn", 0.60), row("long_horizon_small_env", "fcn", 0.55, 260.0), row("icem_small_env", "fcn", 0.63, 256.0)]
+    lines = target_lines(rows, [25.0], ["fcn"])
+    assert any("(long_horizon_env) 60.0%" in line and line.endswith("yes (icem_small_env)") for line in lines)  # 256 <= 780 / 3
+    assert any("(long_horizon_small_env) 55.0%" in line and line.endswith("evaluations: NO") for line in lines)  # 256 > 260 / 3
+    rows[0]["success_rate"] = 0.64  # better than iCEM: missed
+    assert any("(long_horizon_env) 64.0%" in line and line.endswith("evaluations: NO") for line in target_lines(rows, [25.0], ["fcn"]))
+    assert not any("vs paper" in line for line in lines)  # no paper/linreg row: that target is not judged
+
+
+def test_the_first_target_needs_points_p_value_and_p99():
+    paper = row("paper", "linreg", 0.1, 90.0, 2.0, [True] + [False] * 19)
+    best = row("long_horizon_cem_env", "fcn", 0.9, 1980.0, 24.4, [True] * 18 + [False] * 2)
+    (line,) = target_lines([paper, best], [25.0], ["linreg", "fcn"])
+    assert "+80.0 points (target >= +10: yes)" in line and "(target < 0.01: yes)" in line and "(target <= 20: NO)" in line
