@@ -330,11 +330,19 @@ def test_basic_launcher_sweep_tracks_every_job(tmp_path):
     assert parent["tags.jobs_finished"] == "2" and parent["tags.jobs_failed"] == "0"
 
 
+def interruptible() -> None:
+    """In the child before it starts: Ctrl-C's default action. A test run launched in the
+    background without job control (`cmd &` in a script, some CI runners) inherits SIGINT as
+    ignored, and a Python started so never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
 def test_a_signal_closes_the_run_as_killed_with_one_line(tmp_path, sig, code, word):
     run_dir = tmp_path / "run"
     cmd = stage_cmd(tmp_path, "warmup_collect", "episodes=500", f"hydra.run.dir={run_dir}")
-    proc = subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=interruptible)  # fmt: skip
     deadline = time.time() + 120
     while not (run_dir / "config.resolved.yaml").exists():  # the run is open and episodes are being simulated
         assert proc.poll() is None and time.time() < deadline, proc.communicate()[1][-2000:]
