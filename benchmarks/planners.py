@@ -67,14 +67,25 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "icem_small_env": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
                        "planner.optimizer.constant_candidates=true", "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
 }
-# random-shooting configurations, each the reference of issue 13's iCEM target (same success, <= 1/3 the evaluations)
-RANDOM_SHOOTING = ("paper", "long_horizon", "long_horizon_small", "paper_env", "long_horizon_env", "long_horizon_small_env")
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
     "ensemble": ["predictor=ensemble"],
     "pets": ["predictor=ensemble", "predictor.base=fcn", "predictor.probabilistic=true"],  # PETS: Gaussian fcn members
 }
 FOLDERS = {"ensemble": "ensemble-linreg", "pets": "ensemble-fcn"}  # the pair's folder (predictor.kind) when not the kind's name
+
+
+def optimizer_of(name: str) -> str | None:
+    """The optimizer configuration `name` plans with (`random_shooting`, `cem`, `icem`, `mppi`;
+    None for a reference planner): what issue 13's iCEM target compares (tested against the
+    composed config)."""
+    overrides = CONFIGS.get(name)
+    if overrides is None:
+        return None
+    if "+experiment=long_horizon_cem" in overrides:
+        return "cem"
+    planner = next((o.split("=", 1)[1] for o in overrides if o.startswith("planner=")), "mpc")
+    return "random_shooting" if planner == "mpc" else planner
 
 
 def preset_overrides(preset: str) -> list[str]:
@@ -155,8 +166,8 @@ def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -
                          f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {best['decision_ms_p99']:.1f} ms "
                          f"(target <= 20: {'yes' if best['decision_ms_p99'] <= 20 else 'NO'})")  # fmt: skip
         for kind in predictors:
-            icem = [r for r in at if r["config"].startswith("icem") and r["predictor"] == kind]
-            for rs in (r for r in at if r["config"] in RANDOM_SHOOTING and r["predictor"] == kind and icem):
+            icem = [r for r in at if optimizer_of(r["config"]) == "icem" and r["predictor"] == kind]
+            for rs in (r for r in at if optimizer_of(r["config"]) == "random_shooting" and r["predictor"] == kind and icem):
                 cheap = [r for r in icem if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
                 lines.append(f"  {speed:g} m/s {kind}: iCEM at >= random shooting's ({rs['config']}) {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
                              f"{rs['model_evaluations_per_decision']:.0f} evaluations: {'yes (' + cheap[0]['config'] + ')' if cheap else 'NO'}")  # fmt: skip

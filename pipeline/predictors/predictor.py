@@ -215,7 +215,7 @@ class NumpyChain:
             x[..., 2:N_STATE] = rest[:, k : k + w]
             if commands is not None:
                 x[..., N_STATE:] = commands[:, k : k + w]
-            buf[:, last + 1] = buf[:, last] + run_layers(self.layers, x.reshape(b, -1)) * self.out_std + self.out_mean
+            buf[:, last + 1] = self.next_states(buf[:, k : last + 1], run_layers(self.layers, x.reshape(b, -1)))
             rest[:, last + 1] = (buf[:, last + 1, 2:] - mean[2:N_STATE]) / std[2:N_STATE]
         return buf[:, w:]
 

@@ -5,7 +5,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
-from benchmarks.planners import CONFIGS, preset_overrides, target_lines, with_experiments
+from benchmarks.planners import CONFIGS, optimizer_of, preset_overrides, target_lines, with_experiments
 from tests.conftest import CONF_DIR
 
 
@@ -14,6 +14,8 @@ def test_every_configuration_composes_on_the_hard_preset(name):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("plan_eval", with_experiments([*preset_overrides("hard"), *CONFIGS[name], "predictor=linreg"]))
     assert cfg.scenario.traffic_vehicles == 8 and cfg.planner.name
+    optimizer = cfg.planner.optimizer._target_.rsplit(".", 1)[1]  # RandomShooting, CEM, ICEM, MPPI
+    assert optimizer_of(name) == {"RandomShooting": "random_shooting"}.get(optimizer, optimizer.lower())
 
 
 def row(config, predictor, success, evaluations=780.0, p99=10.0, outcomes=None):

@@ -790,7 +790,9 @@ def test_boxed_means_no_free_lane_beside_the_cav(cav_y, hdvs, expected):
 def test_intents_when_boxed_hedge_only_where_the_cav_has_no_free_lane():
     """`intent_when=boxed`: the objective with a free lane beside the CAV is the one without
     intents; with both next lanes taken, the one with intents always on."""
-    scenario = CrashImminentEnv().scenario
+    from pipeline.sim.config import ScenarioConfig
+
+    scenario = ScenarioConfig()
     rng = np.random.default_rng(0)
     cav, hdv = fresh_pair()
     plans = rng.integers(0, 9, size=(12, 10))
