@@ -2,6 +2,7 @@
 
     python benchmarks/success.py [--episodes 100] [--oracle-episodes 50] [--jobs 2] [--models DIR]
                                  [--scenarios mixed side_left ... hard] [--planners mpc cem ...]
+                                 [--cache DIR]
 
 Family `mixed`, n=30, h=3, linreg, for speeds 15/20/25: `mpc` (random shooting on the learned
 predictors, our cost), `mpc_paper` (the same with the authors' single-circle cost), `cem` (the
@@ -14,11 +15,17 @@ Targets: mpc >= 95% at every speed and within 5 points of the oracle.
 `--scenarios` gives one table each: a family (`scenario=<family>`), `mixed`, or `hard` (the hard
 preset, `+experiment=hard`; its models must be trained on it: pass `--models`). Each rate is
 printed with its Wilson 95% interval.
+
+`--cache DIR`: each cell's metrics are written there (atomically) as soon as the cell ends, and a
+cell found there is not run again, so an interrupted run (an oracle cell takes minutes) resumes
+where it stopped. A cell is keyed by scenario, planner, speed, episodes and the models folder;
+the code is not part of the key: empty the folder after changing it.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import subprocess
 import sys
@@ -48,15 +55,30 @@ def scenario_overrides(scenario: str) -> list[str]:
     return ["+experiment=hard"] if scenario == "hard" else [f"scenario={scenario}"]
 
 
-def cell(planner: str, speed: float, episodes: int, models: Path, scenario: str = "mixed") -> dict:
-    from benchmarks.stage_runs import evaluate_plan
+def cache_file(cache: Path, planner: str, speed: float, episodes: int, models: Path, scenario: str) -> Path:
+    """Where a cell's metrics are kept: named by its settings and a digest of the models folder."""
+    digest = hashlib.sha1(str(Path(models).resolve()).encode()).hexdigest()[:10]
+    return cache / f"{scenario}-{planner}-{speed:g}-{episodes}-{digest}.json"
 
+
+def cell(planner: str, speed: float, episodes: int, models: Path, scenario: str = "mixed", cache: Path | None = None) -> dict:
+    from benchmarks.stage_runs import evaluate_plan
+    from pipeline.io import write_text_atomic
+
+    kept = cache_file(cache, planner, speed, episodes, models, scenario) if cache is not None else None
+    if kept is not None and kept.exists():
+        row = json.loads(kept.read_text())
+        print(f"  {scenario} {planner} {speed:g} m/s: {100 * row['success_rate']:.0f}% of {episodes} (from {kept})", flush=True)
+        return row
     start = time.perf_counter()
     overrides = [f"planner={planner}", f"speed={speed}", f"episodes={episodes}", "n=30", "h=3", *scenario_overrides(scenario)]
     metrics = evaluate_plan(overrides, models)
     seconds = time.perf_counter() - start
     print(f"  {scenario} {planner} {speed:g} m/s: {100 * metrics['success_rate']:.0f}% of {episodes} ({seconds:.0f} s)", flush=True)
-    return {"planner": planner, "speed": speed, "scenario": scenario, "seconds": seconds, **metrics}
+    row = {"planner": planner, "speed": speed, "scenario": scenario, "seconds": seconds, **metrics}
+    if kept is not None:
+        write_text_atomic(kept, json.dumps(row, indent=2, default=str))
+    return row
 
 
 def rate(row: dict) -> str:
@@ -73,13 +95,14 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=REPO / "outputs" / "success_benchmark.json")
     parser.add_argument("--scenarios", nargs="+", default=["mixed"], help="families, mixed, or hard (the preset)")
     parser.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS)
+    parser.add_argument("--cache", type=Path, default=None, help="keep each cell's metrics here; reuse them on a rerun")
     args = parser.parse_args()
     models = args.models or train_models(Path(tempfile.mkdtemp(prefix="success-bench-")))
 
     planners = {p: args.oracle_episodes if p == "oracle" else args.episodes for p in args.planners}
     jobs = [(p, s, e, sc) for sc in args.scenarios for p, e in planners.items() for s in SPEEDS]
     jobs.sort(key=lambda j: j[0] != "oracle")  # the slow ones first
-    rows = Parallel(n_jobs=args.jobs)(delayed(cell)(p, s, e, models, sc) for p, s, e, sc in jobs)
+    rows = Parallel(n_jobs=args.jobs)(delayed(cell)(p, s, e, models, sc, args.cache) for p, s, e, sc in jobs)
     table = {(r["scenario"], r["planner"], r["speed"]): r for r in rows}
 
     for sc in args.scenarios:
