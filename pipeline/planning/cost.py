@@ -52,6 +52,14 @@ class TTCCost:
 
     def __post_init__(self) -> None:
         self.check_params(dataclasses.asdict(self))
+        offsets, d_s = self._circle_geometry() if self.circles > 1 else (np.zeros(1), self.d_s_m)
+        k = len(offsets)
+        # the circle pair axes lead, so that every elementwise operation runs along the pairs (the
+        # last axis) rather than over 3 x 3 blocks; the same numbers either way
+        object.__setattr__(self, "_offsets_i", offsets.reshape(k, 1, 1))  # circle a of vehicle i
+        object.__setattr__(self, "_offsets_j", offsets.reshape(1, k, 1))  # circle b of vehicle j
+        object.__setattr__(self, "_pair_d_s", d_s)
+        object.__setattr__(self, "_reach_offsets", 2 * float(np.abs(offsets).max()))
 
     @staticmethod
     def check_params(params: dict) -> None:
@@ -76,38 +84,39 @@ class TTCCost:
 
     def vehicle_ttc(self, pos_i, vel_i, pos_j, vel_j) -> np.ndarray:
         """TTC [s] between vehicles i and j (positions, velocities (..., 2)) -> (...)."""
+        return self._vehicle_ttc(pos_j - pos_i, vel_j - vel_i, vel_i, vel_j)
+
+    def _vehicle_ttc(self, d, dv, vel_i, vel_j) -> np.ndarray:
+        """`vehicle_ttc` from the centre offsets d = pos_j - pos_i and dv = vel_j - vel_i."""
         if self.circles == 1:
-            return self.pair_ttc(pos_j - pos_i, vel_j - vel_i, self.d_s_m)
-        offsets, d_s = self._circle_geometry()
-        o_i, o_j = offsets[:, None], offsets[None, :]  # (k, 1), (1, k): circle a of i, b of j
+            return self.pair_ttc(d, dv, self.d_s_m)
+        o_i, o_j = self._offsets_i, self._offsets_j
+        shape = np.broadcast_shapes(d.shape, dv.shape, vel_i.shape, vel_j.shape)
+        if len(shape) != 2 or any(a.shape != shape for a in (d, dv, vel_i, vel_j)):  # as (N, 2): the circle pairs lead
+            d, dv, vel_i, vel_j = (np.broadcast_to(a, shape).reshape(-1, 2) for a in (d, dv, vel_i, vel_j))
+            return self._vehicle_ttc(d, dv, vel_i, vel_j).reshape(shape[:-1])
+        uix, uiy = headings(vel_i)
+        ujx, ujy = headings(vel_j)
+        dxx = np.subtract(d[:, 0] + o_j * ujx, o_i * uix)  # (k, k, N) centre offsets of circle pairs
+        dxy = np.subtract(d[:, 1] + o_j * ujy, o_i * uiy)
+        return self._ttc(dxx, dxy, dv[:, 0], dv[:, 1], self._pair_d_s).min(axis=(0, 1))
 
-        def heading(vel):  # unit vector along the velocity, (..., 1, 1) per component
-            ux, uy = headings(vel)
-            return ux[..., None, None], uy[..., None, None]
-
-        uix, uiy = heading(vel_i)
-        ujx, ujy = heading(vel_j)
-        d = pos_j - pos_i
-        dxx = d[..., 0][..., None, None] + o_j * ujx - o_i * uix  # (..., k, k) centre offsets
-        dxy = d[..., 1][..., None, None] + o_j * ujy - o_i * uiy
-        dv = vel_j - vel_i
-        ttc = self._ttc(dxx, dxy, dv[..., 0][..., None, None], dv[..., 1][..., None, None], d_s)
-        return ttc.min(axis=(-1, -2))
-
-    def _within_reach(self, cav_pos, cav_vel, hdv_pos, hdv_vel) -> np.ndarray:
-        """(..., M) bool: the (scene, step, HDV) entries whose TTC to the CAV may be below
+    def _near(self, d: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        """(..., M) bool: the (scene, step, HDV) entries, given as centre offsets d and relative
+        velocities dv (..., M, 2) of each HDV to the CAV, whose TTC to the CAV may be below
         `t_safe_s`. For the others it is provably not: a pair's TTC is at least its gap lower
         bound (centre distance less the circles' offsets and the safety distance) over its
         relative speed, and that is at or above t_safe_s (with a margin of 1e-6 relative).
         Their cost terms are exactly 0, so leaving them out changes no bit: with background
         traffic most pairs are far, and the circle pairs of all of them were most of a
         decision's cost."""
-        offsets, d_s = self._circle_geometry() if self.circles > 1 else (np.zeros(1), self.d_s_m)
-        d = hdv_pos - cav_pos[..., None, :]
-        dv = hdv_vel - cav_vel[..., None, :]
-        gap = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - 2 * float(np.abs(offsets).max()) - d_s
+        gap = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - self._reach_offsets - self._pair_d_s
         speed = np.sqrt(dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1])
         return ~(gap > self.t_safe_s * speed * (1 + 1e-6) + 1e-6)
+
+    def _within_reach(self, cav_pos, cav_vel, hdv_pos, hdv_vel) -> np.ndarray:
+        """`_near` of CAV states (..., 2) and HDV states (..., M, 2)."""
+        return self._near(hdv_pos - cav_pos[..., None, :], hdv_vel - cav_vel[..., None, :])
 
     def pair_ttc(self, dx: np.ndarray, dv: np.ndarray, d_s: float) -> np.ndarray:
         """TTC [s] for relative positions dx and velocities dv, (..., 2) -> (...).
@@ -117,13 +126,24 @@ class TTCCost:
         return self._ttc(dx[..., 0], dx[..., 1], dv[..., 0], dv[..., 1], d_s)
 
     def _ttc(self, dxx, dxy, dvx, dvy, d_s: float) -> np.ndarray:
-        dist = np.sqrt(dxx * dxx + dxy * dxy)
-        closing = -(dvx * dxx + dvy * dxy) / np.maximum(dist, 1e-9)  # -proj(dv, dx) [m/s]
-        gap = dist - d_s
+        # each line is the same operations in the same order as the plain formula
+        #   dist = sqrt(dxx^2 + dxy^2), closing = -(dv . dx) / max(dist, 1e-9), gap = dist - d_s,
+        #   ttc = gap / closing where closing > 0 (else inf), floored, inf from t_safe_s on,
+        # written into fresh buffers (fewer temporaries: this runs on every near circle pair)
+        dist = np.asarray(dxx * dxx)  # an array even for one pair (out= needs one)
+        dist += dxy * dxy
+        np.sqrt(dist, out=dist)
+        closing = np.asarray(dvx * dxx)
+        closing += dvy * dxy
+        np.negative(closing, out=closing)
+        np.divide(closing, np.maximum(dist, 1e-9), out=closing)  # -proj(dv, dx) [m/s]
+        gap = np.subtract(dist, d_s, out=dist)
         with np.errstate(divide="ignore", invalid="ignore"):
             ttc = np.where(closing > 0, gap / closing, np.inf)
-        ttc = np.where(gap <= 0, self.ttc_floor_s, np.maximum(ttc, self.ttc_floor_s))
-        return np.where(ttc >= self.t_safe_s, np.inf, ttc)
+        np.maximum(ttc, self.ttc_floor_s, out=ttc)
+        np.copyto(ttc, self.ttc_floor_s, where=gap <= 0)
+        np.copyto(ttc, np.inf, where=ttc >= self.t_safe_s)
+        return ttc
 
     def __call__(
         self,
@@ -138,14 +158,15 @@ class TTCCost:
         cav_pos, cav_vel: (..., 2); hdv_pos, hdv_vel: (..., M, 2); edges_y: the y [m] of the
         low-y and high-y road edge lines. Returns (...) costs.
         """
-        many = hdv_pos.shape[-2] >= REACH_TEST_MIN_HDVS
-        near = self._within_reach(cav_pos, cav_vel, hdv_pos, hdv_vel) if many else None
+        cav_vel_m = cav_vel[..., None, :]
+        d, dv = hdv_pos - cav_pos[..., None, :], hdv_vel - cav_vel_m  # (..., M, 2)
+        near = self._near(d, dv) if hdv_pos.shape[-2] >= REACH_TEST_MIN_HDVS else None
         if near is None or near.all():
-            ttc = self.vehicle_ttc(cav_pos[..., None, :], cav_vel[..., None, :], hdv_pos, hdv_vel)
+            ttc = self._vehicle_ttc(d, dv, cav_vel_m, hdv_vel)
         else:  # the far entries' TTC is infinite: only the near ones are computed, gathered flat
             ttc = np.full(near.shape, np.inf)
-            pairs = [np.broadcast_to(a, (*near.shape, 2))[near] for a in (cav_pos[..., None, :], cav_vel[..., None, :], hdv_pos, hdv_vel)]
-            ttc[near] = self.vehicle_ttc(*pairs)
+            vel_i, vel_j = (np.broadcast_to(a, (*near.shape, 2))[near] for a in (cav_vel_m, hdv_vel))
+            ttc[near] = self._vehicle_ttc(d[near], dv[near], vel_i, vel_j)
         vehicle_term = (1.0 / ttc).sum(axis=-1)
         y, vy = cav_pos[..., 1], cav_vel[..., 1]
         static_term = np.zeros_like(y)

@@ -143,7 +143,7 @@ class LearnedDynamics:
         """The wheel position and the HDVs' windows; their futures are predicted on demand."""
         self.wheel = history[-1, 0, STEERING]
         self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
-        self._hdv_future = {}
+        self._hdv_future, self._hdv_by_step = {}, {}
 
     def hdv_future(self, horizon: int, particles: int = 1, propagation: str = "expectation") -> np.ndarray:
         """(P', M, H, 6) predicted HDV states, computed once per decision and horizon."""
@@ -172,7 +172,10 @@ class LearnedDynamics:
         """The rollout of CAV states (Pc, B, H, 6) under `controls` beside the HDV futures,
         particle by particle."""
         _, b, h, features = cav.shape
-        hdv = np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2)  # (Ph, H, M, 6)
+        key = (h, particles, propagation)
+        if key not in self._hdv_by_step:  # step-major and contiguous: copied into every rollout
+            self._hdv_by_step[key] = np.ascontiguousarray(np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2))
+        hdv = self._hdv_by_step[key]  # (Ph, H, M, 6)
         states = np.empty((max(len(cav), len(hdv)), b, h, 1 + hdv.shape[2], features))
         states[:, :, :, 0] = cav
         states[:, :, :, 1:] = hdv[:, None]

@@ -271,7 +271,7 @@ def test_far_vehicles_are_left_out_without_changing_a_bit(circles, monkeypatch):
     fast = cost(cav_pos, cav_vel, hdv_pos, hdv_vel, (-2.0, 10.0))
     for broadcast in (False, True):  # the HDV futures of one decision, shared by every sequence
         h_pos, h_vel = (hdv_pos[0], hdv_vel[0]) if broadcast else (hdv_pos, hdv_vel)
-        monkeypatch.setattr(TTCCost, "_within_reach", lambda self, *a: np.ones(np.broadcast_shapes(a[0].shape[:-1] + (1,), a[2].shape[:-1]), dtype=bool))
+        monkeypatch.setattr(TTCCost, "_near", lambda self, d, dv: np.ones(d.shape[:-1], dtype=bool))
         every = cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0))
         monkeypatch.undo()
         np.testing.assert_array_equal(cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0)), every)
