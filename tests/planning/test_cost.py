@@ -276,3 +276,52 @@ def test_far_vehicles_are_left_out_without_changing_a_bit(circles, monkeypatch):
         monkeypatch.undo()
         np.testing.assert_array_equal(cost(cav_pos, cav_vel, h_pos, h_vel, (-2.0, 10.0)), every)
     np.testing.assert_array_equal(fast, cost(cav_pos, cav_vel, hdv_pos, hdv_vel, (-2.0, 10.0)))
+
+
+def plain_vehicle_ttc(c, pos_i, vel_i, pos_j, vel_j):
+    """The cost's TTC as first written: circle pairs as the last two axes, one temporary per
+    operation (`TTCCost` now lays the pairs out first and reuses buffers, for speed)."""
+    from pipeline.planning.collision import headings
+
+    def ttc_of(dxx, dxy, dvx, dvy, d_s):
+        dist = np.sqrt(dxx * dxx + dxy * dxy)
+        closing = -(dvx * dxx + dvy * dxy) / np.maximum(dist, 1e-9)
+        gap = dist - d_s
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ttc = np.where(closing > 0, gap / closing, np.inf)
+        ttc = np.where(gap <= 0, c.ttc_floor_s, np.maximum(ttc, c.ttc_floor_s))
+        return np.where(ttc >= c.t_safe_s, np.inf, ttc)
+
+    d, dv = pos_j - pos_i, vel_j - vel_i
+    if c.circles == 1:
+        return ttc_of(d[..., 0], d[..., 1], dv[..., 0], dv[..., 1], c.d_s_m)
+    offsets, d_s = c._circle_geometry()
+    o_i, o_j = offsets[:, None], offsets[None, :]
+    (uix, uiy), (ujx, ujy) = headings(vel_i), headings(vel_j)
+    dxx = d[..., 0][..., None, None] + o_j * ujx[..., None, None] - o_i * uix[..., None, None]
+    dxy = d[..., 1][..., None, None] + o_j * ujy[..., None, None] - o_i * uiy[..., None, None]
+    return ttc_of(dxx, dxy, dv[..., 0][..., None, None], dv[..., 1][..., None, None], d_s).min(axis=(-1, -2))
+
+
+@pytest.mark.parametrize("circles", [1, 3])
+def test_the_ttc_equals_the_plain_formula_bit_for_bit(circles):
+    """Overlapping, closing, receding, parallel and stopped pairs, batched and broadcast (one CAV
+    against many HDVs, as the cost calls it), and a single pair."""
+    rng = np.random.default_rng(3)
+    n = 4000
+    pos_i = rng.normal(0, 2, (n, 2))
+    vel_i = np.stack([rng.uniform(0, 30, n), rng.normal(0, 2, n)], axis=-1)
+    pos_j = pos_i + rng.normal(0, 10, (n, 2))
+    vel_j = np.stack([rng.uniform(0, 30, n), rng.normal(0, 2, n)], axis=-1)
+    vel_i[:50] = 0.0  # stopped: the x heading
+    vel_j[50:100] = vel_i[50:100]  # parallel: no closing
+    c = paper_cost(circles=circles, d_s_m=0.5)
+    got = c.vehicle_ttc(pos_i, vel_i, pos_j, vel_j)
+    np.testing.assert_array_equal(got, plain_vehicle_ttc(c, pos_i, vel_i, pos_j, vel_j))
+    assert np.isfinite(got).sum() > 200 and (got == c.ttc_floor_s).sum() > 5  # both regimes are exercised
+    cav_p, cav_v = pos_i[:39, None, :], vel_i[:39, None, :]  # (39, 1, 2) against (11, 2): broadcast
+    got = c.vehicle_ttc(cav_p, cav_v, pos_j[:11], vel_j[:11])
+    assert got.shape == (39, 11)
+    np.testing.assert_array_equal(got, plain_vehicle_ttc(c, *np.broadcast_arrays(cav_p, cav_v, pos_j[:11], vel_j[:11])))
+    one = c.vehicle_ttc(pos_i[0], vel_i[0], pos_j[0], vel_j[0])
+    np.testing.assert_array_equal(one, plain_vehicle_ttc(c, pos_i[0], vel_i[0], pos_j[0], vel_j[0]))
