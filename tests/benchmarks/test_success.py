@@ -2,25 +2,12 @@
 instead of running the cell again (an interrupted run resumes); another models folder or other
 settings are another cell."""
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("success_benchmark", REPO / "benchmarks" / "success.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-sb = _load()
+import benchmarks.success as sb
 
 
 def test_a_cached_cell_is_not_run_again(tmp_path, monkeypatch):
