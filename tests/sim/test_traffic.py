@@ -235,10 +235,15 @@ def traffic_episodes(seeds: int = 20) -> list:
     return out
 
 
-def assert_same_episodes(fast: list, slow: list) -> None:
+def assert_same_episodes(fast: list, slow: list, rtol: float = 0.0) -> None:
+    """The same seeds, collisions and traffic target lanes; the same states, byte for byte
+    (`rtol` 0) or within `rtol` (relative, and as much absolute)."""
     assert len(fast) == len(slow) > 300
     for (sa, a, ca, la), (sb, b, cb, lb) in zip(fast, slow):
-        np.testing.assert_array_equal(a, b)
+        if rtol == 0.0:
+            np.testing.assert_array_equal(a, b)
+        else:
+            np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol)
         assert (sa, ca, la) == (sb, cb, lb)
 
 
@@ -257,8 +262,14 @@ def test_the_array_road_gives_highway_envs_answers_with_traffic(monkeypatch):
 
 def test_the_lane_keeping_idm_gives_highway_envs_commands(monkeypatch):
     """`_LaneKeepingIDM` (IDM, MOBIL and lane keeping without numpy's scalar clips) against
-    highway-env's `IDMVehicle` methods it stands in for: the same episodes, byte for byte, and
-    the background drivers do change lanes in them (MOBIL's path is covered)."""
+    highway-env's `IDMVehicle` methods it stands in for: the same episodes (every collision and
+    every lane decision), and the background drivers do change lanes in them (MOBIL's path is
+    covered). The states agree to 1e-9, not byte for byte: highway-env's `np.dot` of two
+    2-vectors and `np.power(x, 4)` round differently on CPUs whose BLAS and SIMD kernels fuse
+    multiply-adds (on an AVX-512 Xeon np.dot differs from a*c + b*d in a quarter of random
+    pairs, np.power from x**4 in 5%), so stock highway-env's last bits depend on the machine;
+    ours are plain IEEE arithmetic, the same everywhere (`test_golden_trajectories.py` pins
+    them). On CPUs without those kernels the two agree byte for byte (measured until session 9)."""
     from pipeline.sim.vehicles import _LaneKeepingIDM
 
     fast = traffic_episodes()
@@ -266,4 +277,4 @@ def test_the_lane_keeping_idm_gives_highway_envs_commands(monkeypatch):
     assert changes >= 5, "too few background lane changes: the test would not cover MOBIL"
     for name in ("act", "steering_control", "acceleration", "desired_gap"):
         monkeypatch.delattr(_LaneKeepingIDM, name)
-    assert_same_episodes(fast, traffic_episodes())
+    assert_same_episodes(fast, traffic_episodes(), rtol=1e-9)
