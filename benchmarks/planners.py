@@ -62,6 +62,9 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     # ... and commands beyond the friction circle cost per m/s^2 (pipeline/planning/envelope.py)
     "long_horizon_env": ["+experiment=long_horizon", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
     "long_horizon_cem_env": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
+    # ... with 2 CEM iterations instead of 3: two thirds of the evaluations (1380), for the 20 ms p99
+    "long_horizon_cem2_env": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true", "planner.envelope_cost=100",
+                              "planner.optimizer.iterations=2"],  # fmt: skip
     "paper_env": ["planner=mpc", "n=30", "h=3", "planner.envelope_cost=100"],
     "long_horizon_small_env": ["+experiment=long_horizon", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],
     "icem_small_env": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
@@ -148,9 +151,23 @@ def pareto_plot(rows: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
+P99_TARGET_MS = 20.0  # issue 13: decision p99 on one core (the step is 50 ms)
+
+
+def first_target(label: str, row: dict, base: dict) -> str:
+    """Issue 13's first target for `row` against the paper's planner `base`: points, p, p99."""
+    gain = row["success_rate"] - base["success_rate"]
+    p = mcnemar_exact(*paired_counts(row["outcomes"], base["outcomes"]))
+    return (f"{label} {row['config']}/{row['predictor']} {100 * row['success_rate']:.1f}% vs paper "
+            f"{100 * base['success_rate']:.1f}%: {100 * gain:+.1f} points (target >= +10: {'yes' if gain >= 0.10 else 'NO'}), "
+            f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {row['decision_ms_p99']:.1f} ms "
+            f"(target <= 20: {'yes' if row['decision_ms_p99'] <= P99_TARGET_MS else 'NO'})")  # fmt: skip
+
+
 def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -> list[str]:
     """Issue 13's targets per speed, as far as the rows allow: the best learned configuration
-    against `paper`/linreg (needs that row), iCEM against each random-shooting configuration of
+    against `paper`/linreg (needs that row) and, when the best's p99 is over 20 ms, the best of
+    those within it (and its paired test against the best), iCEM against each random-shooting configuration of
     the same predictor, and the best learned against cc_driver and aeb per family."""
     lines = []
     for speed in speeds:
@@ -159,12 +176,13 @@ def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -
         best = max(learned, key=lambda r: r["success_rate"]) if learned else None
         base = next((r for r in at if r["config"] == "paper" and r["predictor"] == "linreg"), None)
         if best is not None and base is not None:
-            gain = best["success_rate"] - base["success_rate"]
-            p = mcnemar_exact(*paired_counts(best["outcomes"], base["outcomes"]))
-            lines.append(f"{speed:g} m/s: best {best['config']}/{best['predictor']} {100 * best['success_rate']:.1f}% vs paper "
-                         f"{100 * base['success_rate']:.1f}%: {100 * gain:+.1f} points (target >= +10: {'yes' if gain >= 0.10 else 'NO'}), "
-                         f"McNemar p = {p:.2g} (target < 0.01: {'yes' if p < 0.01 else 'NO'}), p99 {best['decision_ms_p99']:.1f} ms "
-                         f"(target <= 20: {'yes' if best['decision_ms_p99'] <= 20 else 'NO'})")  # fmt: skip
+            lines.append(f"{speed:g} m/s: {first_target('best', best, base)}")
+            in_time = [r for r in learned if r["decision_ms_p99"] <= P99_TARGET_MS and r is not base]
+            fastest_best = max(in_time, key=lambda r: r["success_rate"]) if in_time else None
+            if fastest_best is not None and fastest_best is not best:  # the best is over the time budget
+                p = mcnemar_exact(*paired_counts(fastest_best["outcomes"], best["outcomes"]))
+                lines.append(f"  {first_target('best within p99 <= 20 ms', fastest_best, base)}; against the best: "
+                             f"{100 * (fastest_best['success_rate'] - best['success_rate']):+.1f} points, McNemar p = {p:.2g}")  # fmt: skip
         for kind in predictors:
             icem = [r for r in at if optimizer_of(r["config"]) == "icem" and r["predictor"] == kind]
             for rs in (r for r in at if optimizer_of(r["config"]) == "random_shooting" and r["predictor"] == kind and icem):

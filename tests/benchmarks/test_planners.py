@@ -38,3 +38,20 @@ def test_the_first_target_needs_points_p_value_and_p99():
     best = row("long_horizon_cem_env", "fcn", 0.9, 1980.0, 24.4, [True] * 18 + [False] * 2)
     (line,) = target_lines([paper, best], [25.0], ["linreg", "fcn"])
     assert "+80.0 points (target >= +10: yes)" in line and "(target < 0.01: yes)" in line and "(target <= 20: NO)" in line
+
+
+def test_over_the_time_budget_the_best_within_it_is_judged_too():
+    """The best configuration's p99 is over 20 ms: the best of those within it is judged on the
+    same three conditions, with its paired test against the best; the paper's own row is not
+    a candidate."""
+    paper = row("paper", "linreg", 0.1, 90.0, 2.0, [True] + [False] * 19)
+    best = row("long_horizon_cem_env", "fcn", 0.9, 1980.0, 24.4, [True] * 18 + [False] * 2)
+    fast = row("long_horizon_cem2_env", "fcn", 0.85, 1380.0, 13.0, [True] * 17 + [False] * 3)
+    slow_too = row("long_horizon_cem_env", "lstm", 0.5, 1980.0, 40.0, [True] * 10 + [False] * 10)
+    first, second = target_lines([paper, best, fast, slow_too], [25.0], ["linreg", "fcn", "lstm"])
+    assert "best long_horizon_cem_env/fcn 90.0%" in first and "(target <= 20: NO)" in first
+    assert second.startswith("  best within p99 <= 20 ms long_horizon_cem2_env/fcn 85.0%")
+    assert "+75.0 points (target >= +10: yes)" in second and "(target <= 20: yes)" in second
+    assert second.endswith("against the best: -5.0 points, McNemar p = 1")
+    best["decision_ms_p99"] = 19.0  # the best is within the budget: one line
+    assert len(target_lines([paper, best, fast], [25.0], ["linreg", "fcn"])) == 1
