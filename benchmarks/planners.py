@@ -178,11 +178,11 @@ def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -
         if best is not None and base is not None:
             lines.append(f"{speed:g} m/s: {first_target('best', best, base)}")
             in_time = [r for r in learned if r["decision_ms_p99"] <= P99_TARGET_MS and r is not base]
-            fastest_best = max(in_time, key=lambda r: r["success_rate"]) if in_time else None
-            if fastest_best is not None and fastest_best is not best:  # the best is over the time budget
-                p = mcnemar_exact(*paired_counts(fastest_best["outcomes"], best["outcomes"]))
-                lines.append(f"  {first_target('best within p99 <= 20 ms', fastest_best, base)}; against the best: "
-                             f"{100 * (fastest_best['success_rate'] - best['success_rate']):+.1f} points, McNemar p = {p:.2g}")  # fmt: skip
+            within_budget = max(in_time, key=lambda r: r["success_rate"]) if in_time else None
+            if within_budget is not None and within_budget is not best:  # the best is over the time budget
+                p = mcnemar_exact(*paired_counts(within_budget["outcomes"], best["outcomes"]))
+                lines.append(f"  {first_target('best within p99 <= 20 ms', within_budget, base)}; against the best: "
+                             f"{100 * (within_budget['success_rate'] - best['success_rate']):+.1f} points, McNemar p = {p:.2g}")  # fmt: skip
         for kind in predictors:
             icem = [r for r in at if optimizer_of(r["config"]) == "icem" and r["predictor"] == kind]
             for rs in (r for r in at if optimizer_of(r["config"]) == "random_shooting" and r["predictor"] == kind and icem):

@@ -32,7 +32,7 @@ from pipeline.sim.features import POSITION, VELOCITY
 
 
 REACH_TEST_MIN_HDVS = 5
-"""The far-vehicle test (`TTCCost._within_reach`) runs from this many HDVs (background traffic);
+"""The far-vehicle test (`TTCCost._near`) runs from this many HDVs (background traffic);
 the scenario's own three are near in nearly every scene, where the test would only cost."""
 
 
@@ -113,10 +113,6 @@ class TTCCost:
         gap = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - self._reach_offsets - self._pair_d_s
         speed = np.sqrt(dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1])
         return ~(gap > self.t_safe_s * speed * (1 + 1e-6) + 1e-6)
-
-    def _within_reach(self, cav_pos, cav_vel, hdv_pos, hdv_vel) -> np.ndarray:
-        """`_near` of CAV states (..., 2) and HDV states (..., M, 2)."""
-        return self._near(hdv_pos - cav_pos[..., None, :], hdv_vel - cav_vel[..., None, :])
 
     def pair_ttc(self, dx: np.ndarray, dv: np.ndarray, d_s: float) -> np.ndarray:
         """TTC [s] for relative positions dx and velocities dv, (..., 2) -> (...).

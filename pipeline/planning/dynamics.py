@@ -143,15 +143,20 @@ class LearnedDynamics:
         """The wheel position and the HDVs' windows; their futures are predicted on demand."""
         self.wheel = history[-1, 0, STEERING]
         self.hdv_states = np.transpose(history[:, 1:, STATE], (1, 0, 2))  # (M, w, 6)
-        self._hdv_future, self._hdv_by_step = {}, {}
+        self._hdv_future = {}
 
     def hdv_future(self, horizon: int, particles: int = 1, propagation: str = "expectation") -> np.ndarray:
         """(P', M, H, 6) predicted HDV states, computed once per decision and horizon."""
+        return np.swapaxes(self._hdv_by_step(horizon, particles, propagation), 1, 2)
+
+    def _hdv_by_step(self, horizon: int, particles: int, propagation: str) -> np.ndarray:
+        """`hdv_future` as (P', H, M, 6), kept step-major and contiguous: it is copied into every rollout."""
         key = (horizon, particles, propagation)
         if key not in self._hdv_future:
-            self._hdv_future[key] = self.f_hdv.rollout_particles(
+            future = self.f_hdv.rollout_particles(
                 self.hdv_states, horizon=horizon, step=self.hdv_step, particles=particles, propagation=propagation, rng=self.rng
             )
+            self._hdv_future[key] = np.ascontiguousarray(np.swapaxes(future, 1, 2))
         return self._hdv_future[key]
 
     def rollout(self, actions: np.ndarray, particles: int = 1, propagation: str = "expectation") -> Rollout:
@@ -172,10 +177,7 @@ class LearnedDynamics:
         """The rollout of CAV states (Pc, B, H, 6) under `controls` beside the HDV futures,
         particle by particle."""
         _, b, h, features = cav.shape
-        key = (h, particles, propagation)
-        if key not in self._hdv_by_step:  # step-major and contiguous: copied into every rollout
-            self._hdv_by_step[key] = np.ascontiguousarray(np.swapaxes(self.hdv_future(h, particles, propagation), 1, 2))
-        hdv = self._hdv_by_step[key]  # (Ph, H, M, 6)
+        hdv = self._hdv_by_step(h, particles, propagation)  # (Ph, H, M, 6)
         states = np.empty((max(len(cav), len(hdv)), b, h, 1 + hdv.shape[2], features))
         states[:, :, :, 0] = cav
         states[:, :, :, 1:] = hdv[:, None]

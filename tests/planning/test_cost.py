@@ -265,7 +265,7 @@ def test_far_vehicles_are_left_out_without_changing_a_bit(circles, monkeypatch):
                               far + rng.normal(0, 1, size=(39, 20, 8, 2))], axis=2)  # fmt: skip
     hdv_vel = rng.normal([25, 0], [3, 1], size=(39, 20, 14, 2))
     hdv_vel[:, :, 3:6, 0] = rng.uniform(16, 19, size=3)
-    near = cost._within_reach(cav_pos, cav_vel, hdv_pos, hdv_vel)  # (39, 20, 14): per scene, step and HDV
+    near = cost._near(hdv_pos - cav_pos[..., None, :], hdv_vel - cav_vel[..., None, :])  # (39, 20, 14): per scene, step and HDV
     assert near[..., :6].any(axis=(0, 1)).all() and not near[..., 6:].any()
     assert not near[..., :6].all()  # some entries of the near vehicles are left out too
     fast = cost(cav_pos, cav_vel, hdv_pos, hdv_vel, (-2.0, 10.0))
