@@ -67,7 +67,10 @@ def cell(planner: str, speed: float, episodes: int, models: Path, scenario: str 
 
     kept = cache_file(cache, planner, speed, episodes, models, scenario) if cache is not None else None
     if kept is not None and kept.exists():
-        row = json.loads(kept.read_text())
+        try:
+            row = json.loads(kept.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--cache: {kept} is not a cell's metrics ({e}); delete it to run the cell again") from None
         print(f"  {scenario} {planner} {speed:g} m/s: {100 * row['success_rate']:.0f}% of {episodes} (from {kept})", flush=True)
         return row
     start = time.perf_counter()
@@ -97,6 +100,10 @@ def main() -> None:
     parser.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS)
     parser.add_argument("--cache", type=Path, default=None, help="keep each cell's metrics here; reuse them on a rerun")
     args = parser.parse_args()
+    if args.cache is not None:  # before any cell runs, not after the first one's minutes
+        from pipeline.io import check_writable_dir
+
+        check_writable_dir(args.cache, "--cache")
     models = args.models or train_models(Path(tempfile.mkdtemp(prefix="success-bench-")))
 
     planners = {p: args.oracle_episodes if p == "oracle" else args.episodes for p in args.planners}

@@ -3,6 +3,7 @@ instead of running the cell again (an interrupted run resumes); another models f
 settings are another cell."""
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -57,3 +58,26 @@ def test_a_crash_while_writing_leaves_no_cached_cell(tmp_path, monkeypatch):
         sb.cell("noop", 25.0, 1, tmp_path, "side_left", cache)
     monkeypatch.undo()
     assert not list(cache.glob("*.json"))  # nothing a rerun would take for a result
+
+
+def test_a_corrupt_cached_cell_is_refused_naming_the_file(tmp_path, monkeypatch):
+    import benchmarks.stage_runs as stage_runs
+
+    monkeypatch.setattr(stage_runs, "evaluate_plan", lambda overrides, models: {"success_rate": 1.0})
+    cache = tmp_path / "cache"
+    sb.cell("noop", 25.0, 1, tmp_path, "side_left", cache)
+    (kept,) = cache.glob("*.json")
+    kept.write_text('{"success_ra')
+    with pytest.raises(ValueError, match=f"--cache: {kept}"):
+        sb.cell("noop", 25.0, 1, tmp_path, "side_left", cache)
+
+
+def test_a_cache_that_is_a_file_is_refused_before_any_cell(tmp_path, monkeypatch):
+    from pipeline.io import OutputError
+
+    blocker = tmp_path / "cache"
+    blocker.write_text("")
+    monkeypatch.setattr(sb, "train_models", lambda workdir: pytest.fail("work started before the check"))
+    monkeypatch.setattr(sys, "argv", ["success.py", "--cache", str(blocker)])
+    with pytest.raises(OutputError, match="--cache"):
+        sb.main()
