@@ -125,6 +125,7 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
         (["planner=brake", "planner.ttc_threshold_s=0"], r"^planner\.ttc_threshold_s: must be positive"),
         (["planner=idm", "planner.accel_deadband_mps2=-1"], r"^planner\.accel_deadband_mps2: must be >= 0"),
         (["planner=icem", "planner.optimizer.elites=0"], r"^planner\.optimizer\.elites: must lie in \(0, 1\]"),
+        (["planner=icem", "planner.optimizer.distinct=3"], r"^planner\.optimizer\.distinct: must be a bool, got 3"),
         (["predictor=fcn", "predictor.net.hidden=0"], r"^predictor\.net\.hidden: must be positive"),
         (["~planner.cost"], r"^planner\.cost: missing \(a required argument of pipeline\.planning\.agents\.MPCAgent\)"),
         (["planner.optimizer._target_=pipeline.planning.nothing.Here"], r"^planner\.optimizer\._target_: cannot import"),

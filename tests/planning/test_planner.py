@@ -228,6 +228,46 @@ def test_icem_and_mppi_carry_their_distributions_to_the_next_decision_until_rese
         assert warm > 0.4 and float((cold.batches[0][:, :2] == 6).mean()) < 0.25, name
 
 
+def scored_rows(recorder):
+    return [row.tobytes() for batch in recorder.batches for row in batch]
+
+
+def test_icem_scores_no_sequence_twice_in_a_decision_and_never_more_than_without_distinct():
+    # a peaked warm start (one elite of 8) would make most samples repeat the previous plan
+    target = np.array([6, 6, 2])
+    obj = lambda a: (np.asarray(a) != target).sum(axis=1).astype(float)  # noqa: E731
+    counts = {}
+    for distinct in (True, False):
+        opt = registered("icem", 8, 3, np.random.default_rng(1), iterations=2, constant_candidates=True, distinct=distinct)
+        repeats, evaluations = 0, 0
+        for _ in range(20):  # decisions, each warm-started from the last
+            rec = Recorder(obj)
+            best = opt.optimize(rec, x0=np.array([6, 2, KEEP]))
+            rows = scored_rows(rec)
+            repeats, evaluations = repeats + len(rows) - len(set(rows)), evaluations + len(rows)
+            assert obj(best[None])[0] == min(obj(b).min() for b in rec.batches)  # the best it scored
+        counts[distinct] = repeats, evaluations
+    assert counts[True][0] == 0
+    assert counts[False][0] > counts[False][1] // 3  # the waste it removes
+    assert counts[True][1] <= counts[False][1]
+
+
+def test_icem_scores_each_sequence_once_when_the_horizon_has_fewer_than_asked():
+    rec = Recorder(lambda a: np.abs(np.asarray(a)[:, 0] - 4.0))
+    best = registered("icem", 20, 1, np.random.default_rng(0), iterations=3).optimize(rec)
+    rows = scored_rows(rec)
+    assert sorted(rows) == sorted(np.arange(9, dtype=np.int64).reshape(9, 1)[i].tobytes() for i in range(9))
+    assert best.tolist() == [4]
+
+
+def test_icem_keeps_the_costs_of_the_elites_it_carries_within_a_decision():
+    # iteration 2's population holds iteration 1's kept elites: looked up, not sent again
+    rec = Recorder(non_keep_count)
+    registered("icem", 10, H, np.random.default_rng(2), iterations=3, keep_elites=1.0).optimize(rec)
+    rows = scored_rows(rec)
+    assert len(rec.batches) == 3 and len(rows) == len(set(rows))
+
+
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_every_registered_optimizer_uses_its_warm_start(name):
     # the unique optimum is a sequence uniform sampling essentially never proposes (9^-8):

@@ -6,7 +6,8 @@ horizon: ${h}              # [steps of 0.05 s]
 iterations: 3
 elites: 0.1                # share of n refitted to
 population_decay: 1.25     # iteration i samples n / 1.25^i sequences (at least 2 x elites)
-keep_elites: 0.3           # share of the elites scored again next iteration and next decision
+keep_elites: 0.3           # share of the elites kept for the next iteration and (shifted) the next decision
 correlation: 0.8           # a step repeats the previous action with this probability
 alpha: 0.1                 # weight kept on the previous distribution when refitting
 constant_candidates: false
+distinct: true             # no sequence scored twice in a decision (a repeat is drawn again)
