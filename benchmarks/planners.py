@@ -15,8 +15,8 @@ success against evaluations per decision (the Pareto front) next to it.
 Without `--models-root`, trains each predictor kind on 50 warm-up episodes of the preset first
 (`stages.warmup_collect`, `stages.train_predictors`; tracking off) in a temporary folder.
 Targets of issue 13 (printed at the end): at 25 m/s the best configuration beats `paper` by
->= 10 points with p < 0.01 and decision p99 <= 20 ms; iCEM reaches random shooting's success
-with <= 1/3 of its model evaluations; the learned MPC beats cc_driver and aeb on every family.
+>= 10 points with p < 0.01 and decision p99 <= 20 ms; iCEM reaches the success of random shooting
+with the same objective (`objective_of`) with <= 1/3 of its model evaluations; the learned MPC beats cc_driver and aeb on every family.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # one core, as the targets say
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import json  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -66,6 +67,10 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "long_horizon_cem2_env": ["+experiment=long_horizon_cem", "n=30", "planner.crash_check=true", "planner.envelope_cost=100",
                               "planner.optimizer.iterations=2"],  # fmt: skip
     "paper_env": ["planner=mpc", "n=30", "h=3", "planner.envelope_cost=100"],
+    # a third of paper_env's evaluations (30): random shooting n=10, and iCEM, one iteration of 8 samples + the
+    # kept elite + the mode (distinct sequences, warm-started)
+    "paper_small_env": ["planner=mpc", "n=10", "h=3", "planner.envelope_cost=100"],
+    "icem_third_env": ["planner=icem", "n=8", "h=3", "planner.optimizer.iterations=1", "planner.envelope_cost=100"],
     "long_horizon_small_env": ["+experiment=long_horizon", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],
     "icem_small_env": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
                        "planner.optimizer.constant_candidates=true", "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
@@ -164,11 +169,30 @@ def first_target(label: str, row: dict, base: dict) -> str:
             f"(target <= 20: {'yes' if row['decision_ms_p99'] <= P99_TARGET_MS else 'NO'})")  # fmt: skip
 
 
+# the planner settings besides the search: iCEM is held against random shooting only where these agree (the
+# same objective; the horizon and the tail are the search's to choose)
+OBJECTIVE_KEYS = ("cost", "discount", "crash_cost", "crash_check", "envelope_cost", "envelope_margin", "particles",
+                  "propagation", "risk", "risk_alpha", "intent_probability")  # fmt: skip
+
+
+@functools.lru_cache(maxsize=None)
+def objective_of(name: str) -> str:
+    """Configuration `name`'s objective settings (`OBJECTIVE_KEYS` of its composed planner)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("plan_eval", with_experiments(CONFIGS[name]))
+    return OmegaConf.to_yaml({key: cfg.planner.get(key) for key in OBJECTIVE_KEYS})
+
+
 def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -> list[str]:
     """Issue 13's targets per speed, as far as the rows allow: the best learned configuration
     against `paper`/linreg (needs that row) and, when the best's p99 is over 20 ms, the best of
     those within it (and its paired test against the best), iCEM against each random-shooting configuration of
-    the same predictor, and the best learned against cc_driver and aeb per family."""
+    the same predictor and objective (`objective_of`), and the best learned against cc_driver and aeb per family."""
     lines = []
     for speed in speeds:
         at = [r for r in rows if r["speed"] == speed]
@@ -185,8 +209,11 @@ def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -
                              f"{100 * (within_budget['success_rate'] - best['success_rate']):+.1f} points, McNemar p = {p:.2g}")  # fmt: skip
         for kind in predictors:
             icem = [r for r in at if optimizer_of(r["config"]) == "icem" and r["predictor"] == kind]
-            for rs in (r for r in at if optimizer_of(r["config"]) == "random_shooting" and r["predictor"] == kind and icem):
-                cheap = [r for r in icem if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
+            for rs in (r for r in at if optimizer_of(r["config"]) == "random_shooting" and r["predictor"] == kind):
+                peers = [r for r in icem if objective_of(r["config"]) == objective_of(rs["config"])]
+                if not peers:
+                    continue
+                cheap = [r for r in peers if r["success_rate"] >= rs["success_rate"] and r["model_evaluations_per_decision"] <= rs["model_evaluations_per_decision"] / 3]
                 lines.append(f"  {speed:g} m/s {kind}: iCEM at >= random shooting's ({rs['config']}) {100 * rs['success_rate']:.1f}% with <= 1/3 of its "
                              f"{rs['model_evaluations_per_decision']:.0f} evaluations: {'yes (' + cheap[0]['config'] + ')' if cheap else 'NO'}")  # fmt: skip
         for ref in ("cc_driver", "aeb"):

@@ -5,7 +5,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
-from benchmarks.planners import CONFIGS, optimizer_of, preset_overrides, target_lines, with_experiments
+from benchmarks.planners import CONFIGS, objective_of, optimizer_of, preset_overrides, target_lines, with_experiments
 from tests.conftest import CONF_DIR
 
 
@@ -31,6 +31,15 @@ def test_the_icem_target_is_judged_against_each_random_shooting_row_even_without
     rows[0]["success_rate"] = 0.64  # better than iCEM: missed
     assert any("(long_horizon_env) 64.0%" in line and line.endswith("evaluations: NO") for line in target_lines(rows, [25.0], ["fcn"]))
     assert not any("vs paper" in line for line in lines)  # no paper/linreg row: that target is not judged
+
+
+def test_the_icem_target_holds_icem_only_against_random_shooting_with_the_same_objective():
+    # paper has no envelope (it spins the car): its 0.3% is not what iCEM with the envelope must reach
+    rows = [row("paper", "linreg", 0.003, 90.0), row("paper_env", "linreg", 0.55, 90.0), row("icem_third_env", "linreg", 0.44, 30.0)]
+    lines = [line for line in target_lines(rows, [25.0], ["linreg"]) if "iCEM" in line]
+    assert len(lines) == 1 and "(paper_env) 55.0%" in lines[0] and lines[0].endswith("evaluations: NO")
+    assert objective_of("paper") != objective_of("paper_env") == objective_of("icem_third_env") == objective_of("paper_small_env")
+    assert objective_of("long_horizon_env") == objective_of("icem_small_env") != objective_of("long_horizon")
 
 
 def test_the_first_target_needs_points_p_value_and_p99():
