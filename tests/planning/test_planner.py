@@ -13,7 +13,7 @@ from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
 from pipeline.planning.agents import MPCAgent
 from pipeline.planning.dynamics import KnownEgoDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
-from pipeline.planning.optimizers import CEM, RandomShooting, constant_sequences
+from pipeline.planning.optimizers import CEM, RandomShooting, constant_sequences, sample_sequences
 from pipeline.sim.actions import KEEP, LEFT, RIGHT, action_controls, decompose
 from pipeline.sim.env import CrashImminentEnv
 from tests.conftest import CONF_DIR, make_predictor
@@ -226,6 +226,15 @@ def test_icem_and_mppi_carry_their_distributions_to_the_next_decision_until_rese
         cold = Recorder(obj)
         opt.optimize(cold)
         assert warm > 0.4 and float((cold.batches[0][:, :2] == 6).mean()) < 0.25, name
+
+
+@pytest.mark.parametrize("correlation", [0.0, 0.5, 0.8])
+def test_correlated_sampling_repeats_the_previous_action_as_often_as_asked(correlation):
+    # a step repeats with probability c, else it is drawn uniformly (and repeats by chance, 1/9)
+    draws = sample_sequences(np.full((6, 9), 1 / 9), 20000, np.random.default_rng(0), correlation)
+    repeats = float((draws[:, 1:] == draws[:, :-1]).mean())
+    assert repeats == pytest.approx(correlation + (1 - correlation) / 9, abs=0.01)
+    assert np.bincount(draws.ravel(), minlength=9) / draws.size == pytest.approx(np.full(9, 1 / 9), abs=0.01)
 
 
 def scored_rows(recorder):
