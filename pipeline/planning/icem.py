@@ -118,14 +118,17 @@ class ICEM:
         if self._elites is not None:  # last decision's kept elites, one step on
             carried = np.concatenate([self._elites[:, 1:], np.full((len(self._elites), 1), KEEP)], axis=1)
         scored = Scored(obj_fun, self.distinct)
+        none = np.empty((0, h), dtype=np.int64)
         for it in range(self.iterations):
             size = max(int(self.n / self.decay**it), 2 * self.n_elite)
-            extras = with_extras(np.empty((0, h), dtype=np.int64), h, self.constant_candidates, x0) if it == 0 else np.empty((0, h), dtype=np.int64)
+            # scored besides the samples, in this order: hold-one-action and x0 (first iteration),
+            # the kept elites, the mode (last iteration)
+            extras = with_extras(none, h, self.constant_candidates, x0) if it == 0 else none
             if carried is not None:
                 extras = np.concatenate([extras, carried])
             if it == self.iterations - 1:
                 extras = np.concatenate([extras, probs.argmax(axis=1)[None]])
-            taken = set(scored.costs) | {row.tobytes() for row in extras}
+            taken = set(scored.costs) | {row.tobytes() for row in extras} if self.distinct else set()
             actions, costs = scored.score(np.concatenate([self._samples(probs, size, taken), extras]))
             order = np.argsort(costs, kind="stable")
             elite = actions[order[: self.n_elite]]
