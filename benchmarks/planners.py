@@ -15,8 +15,9 @@ success against evaluations per decision (the Pareto front) next to it.
 Without `--models-root`, trains each predictor kind on 50 warm-up episodes of the preset first
 (`stages.warmup_collect`, `stages.train_predictors`; tracking off) in a temporary folder.
 Targets of issue 13 (printed at the end): at 25 m/s the best configuration beats `paper` by
->= 10 points with p < 0.01 and decision p99 <= 20 ms; iCEM reaches the success of random shooting
-with the same objective (`objective_of`) with <= 1/3 of its model evaluations; the learned MPC beats cc_driver and aeb on every family.
+>= 10 points with p < 0.01 and decision p99 <= 20 ms; iCEM reaches the success of random
+shooting with the same objective (`objective_of`) with <= 1/3 of its model evaluations; the
+learned MPC beats cc_driver and aeb on every family.
 """
 
 from __future__ import annotations
@@ -178,21 +179,20 @@ OBJECTIVE_KEYS = ("cost", "discount", "crash_cost", "crash_check", "envelope_cos
 @functools.lru_cache(maxsize=None)
 def objective_of(name: str) -> str:
     """Configuration `name`'s objective settings (`OBJECTIVE_KEYS` of its composed planner)."""
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
+    from benchmarks.stage_runs import plan_eval_config
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("plan_eval", with_experiments(CONFIGS[name]))
-    return OmegaConf.to_yaml({key: cfg.planner.get(key) for key in OBJECTIVE_KEYS})
+    planner = plan_eval_config(with_experiments(CONFIGS[name])).planner
+    return OmegaConf.to_yaml({key: planner.get(key) for key in OBJECTIVE_KEYS})
 
 
 def target_lines(rows: list[dict], speeds: list[float], predictors: list[str]) -> list[str]:
     """Issue 13's targets per speed, as far as the rows allow: the best learned configuration
     against `paper`/linreg (needs that row) and, when the best's p99 is over 20 ms, the best of
-    those within it (and its paired test against the best), iCEM against each random-shooting configuration of
-    the same predictor and objective (`objective_of`), and the best learned against cc_driver and aeb per family."""
+    those within it (and its paired test against the best), iCEM against each random-shooting
+    configuration of the same predictor and objective (`objective_of`), and the best learned
+    against cc_driver and aeb per family."""
     lines = []
     for speed in speeds:
         at = [r for r in rows if r["speed"] == speed]

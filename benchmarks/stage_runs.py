@@ -13,18 +13,26 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def evaluate_plan(overrides: list[str], models_dir: Path | str | None = None, outcomes: list | None = None) -> dict:
-    """plan_eval's metrics for `overrides` (`planner=...`, `speed=...`, ...), composed as the
-    stage would, evaluated in this process with tracking off and nothing written. `models_dir`:
-    where the predictor pair is, when not the config's; `outcomes` collects (seed, success) per
-    episode (`pipeline.evaluation.evaluate`)."""
+def plan_eval_config(overrides: list[str]):
+    """plan_eval's config for `overrides`, composed as the stage would, with tracking off and no
+    run folder (not validated)."""
     from hydra import compose, initialize_config_dir
 
+    import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return compose("plan_eval", [*overrides, "tracking.enabled=false", "paths.run_dir=/tmp/unused"])
+
+
+def evaluate_plan(overrides: list[str], models_dir: Path | str | None = None, outcomes: list | None = None) -> dict:
+    """plan_eval's metrics for `overrides` (`planner=...`, `speed=...`, ...), composed as the
+    stage would (`plan_eval_config`), evaluated in this process with tracking off and nothing
+    written. `models_dir`: where the predictor pair is, when not the config's; `outcomes`
+    collects (seed, success) per episode (`pipeline.evaluation.evaluate`)."""
     from pipeline.config import validate
     from pipeline.evaluation import evaluate
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("plan_eval", [*overrides, "tracking.enabled=false", "paths.run_dir=/tmp/unused"])
+    cfg = plan_eval_config(overrides)
     models = str(models_dir) if models_dir is not None else None
     metrics, _, _ = evaluate(validate(cfg), models_dir=models, progress=False, outcomes=outcomes)
     return metrics

@@ -2,8 +2,8 @@
 for 9 discrete actions: CEM on per-step categorical distributions with iCEM's improvements.
 
 - population decay: iteration i samples max(n / population_decay**i, 2 * elites) sequences;
-- elites kept: a `keep_elites` share of each iteration's elites is scored again in the next
-  iteration, and (shifted one step) in the first iteration of the next decision;
+- elites kept: a `keep_elites` share of each iteration's elites joins the next iteration's
+  population, and (shifted one step) the first iteration of the next decision;
 - temporally correlated sampling (`correlation`, see `optimizers.sample_sequences`), the
   discrete counterpart of coloured noise;
 - the mode sequence of the final distributions is scored in the last iteration (iCEM adds
