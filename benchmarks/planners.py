@@ -12,6 +12,10 @@ on the same seeds, model evaluations per decision (members x particles x sequenc
 counted by the agent), decision p50/p99 on one core. Writes a JSON of every cell and a plot of
 success against evaluations per decision (the Pareto front) next to it.
 
+Cells measured in separate runs (two cores, two machines) are reported together, as one run's,
+with `--merge A.json B.json [--out C.json]`: the files must hold the same episodes per speed
+(the same `--episodes` and `--seed`), and no cell twice.
+
 Without `--models-root`, trains each predictor kind on 50 warm-up episodes of the preset first
 (`stages.warmup_collect`, `stages.train_predictors`; tracking off) in a temporary folder.
 Targets of issue 13 (printed at the end): at 25 m/s the best configuration beats `paper` by
@@ -75,6 +79,12 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "long_horizon_small_env": ["+experiment=long_horizon", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],
     "icem_small_env": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
                        "planner.optimizer.constant_candidates=true", "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
+    # 4 planned steps + a 12-step tail (session 12): random shooting n=30 (39 x 16 = 624 evaluations), and
+    # iCEM with 2 samples an iteration over 2 iterations (about 221) or 1 (about 204, <= 624 / 3)
+    "short_plan_env": ["+experiment=short_plan", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
+    "icem_short_plan_env": ["+experiment=icem_short_plan", "planner.crash_check=true", "planner.envelope_cost=100"],
+    "icem_short_plan1_env": ["+experiment=icem_short_plan", "planner.optimizer.iterations=1", "planner.crash_check=true",
+                             "planner.envelope_cost=100"],  # fmt: skip
 }
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
@@ -84,17 +94,17 @@ PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
 FOLDERS = {"ensemble": "ensemble-linreg", "pets": "ensemble-fcn"}  # the pair's folder (predictor.kind) when not the kind's name
 
 
+@functools.lru_cache(maxsize=None)
 def optimizer_of(name: str) -> str | None:
-    """The optimizer configuration `name` plans with (`random_shooting`, `cem`, `icem`, `mppi`;
-    None for a reference planner): what issue 13's iCEM target compares (tested against the
-    composed config)."""
-    overrides = CONFIGS.get(name)
-    if overrides is None:
+    """The optimizer configuration `name` plans with (`random_shooting`, `cem`, `icem`, `mppi`, from
+    its composed planner; None for a reference planner): what issue 13's iCEM target compares."""
+    if name not in CONFIGS:
         return None
-    if "+experiment=long_horizon_cem" in overrides:
-        return "cem"
-    planner = next((o.split("=", 1)[1] for o in overrides if o.startswith("planner=")), "mpc")
-    return "random_shooting" if planner == "mpc" else planner
+    from benchmarks.stage_runs import plan_eval_config
+
+    target = plan_eval_config(with_experiments(CONFIGS[name])).planner.optimizer._target_
+    optimizer = target.rsplit(".", 1)[1]  # RandomShooting, CEM, ICEM, MPPI
+    return {"RandomShooting": "random_shooting"}.get(optimizer, optimizer.lower())
 
 
 def preset_overrides(preset: str) -> list[str]:
@@ -236,7 +246,14 @@ def main() -> None:
     parser.add_argument("--models-root", type=Path, default=None, help="folder with a models/<kind> pair per predictor")
     parser.add_argument("--seed", type=int, default=0, help="plan_eval's seed (the same for every cell; 0: reset seeds 0..episodes-1)")
     parser.add_argument("--out", type=Path, default=REPO / "outputs" / "planners_benchmark.json")
+    parser.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
+                        help="no new cells: the table and the targets of earlier runs' --out files together (the same episodes per speed)")  # fmt: skip
     args = parser.parse_args()
+    if args.merge:
+        rows = merged_rows(args.merge)
+        speeds = sorted({float(r["speed"]) for r in rows})
+        report(rows, speeds, sorted({r["predictor"] for r in rows} - {"-"}), args.out)
+        return
     preset = preset_overrides(args.preset)
     first = int(episode_seeds(args.seed, 1)[0])
     print(f"preset: {' '.join(preset)}; {args.episodes} episodes a cell, seed={args.seed} (reset seeds {first}..{first + args.episodes - 1})")
@@ -259,6 +276,37 @@ def main() -> None:
             rows.append({"config": ref, "predictor": "-", "speed": speed, **m})
             print(f"  {speed:g} m/s {ref}: {100 * m['success_rate']:.1f}%", flush=True)
 
+    report(rows, args.speeds, args.predictors, args.out)
+
+
+def merged_rows(files: list[Path]) -> list[dict]:
+    """The rows of earlier runs' JSON files, refused (naming the file) unless every row of a speed
+    was measured on the same episodes and no cell appears twice."""
+    rows: list[dict] = []
+    origin: dict = {}
+    for path in files:
+        try:
+            loaded = json.loads(path.read_text())
+        except (OSError, ValueError) as err:
+            raise SystemExit(f"--merge: cannot read {path}: {err}") from None
+        if not isinstance(loaded, list) or not all(isinstance(r, dict) and {"config", "predictor", "speed", "seeds", "outcomes"} <= r.keys() for r in loaded):
+            raise SystemExit(f"--merge: {path} is not a benchmarks.planners output (a list of rows with config, predictor, speed, seeds, outcomes)")
+        for r in loaded:
+            key = (r["config"], r["predictor"], float(r["speed"]))
+            if key in origin:
+                raise SystemExit(f"--merge: {key[0]}/{key[1]} at {key[2]:g} m/s is in both {origin[key]} and {path}")
+            first = next((q for q in rows if float(q["speed"]) == key[2]), None)
+            if first is not None and first["seeds"] != r["seeds"]:
+                raise SystemExit(f"--merge: {path} ({key[0]}/{key[1]} at {key[2]:g} m/s) was measured on other episodes than "
+                                 f"{origin[(first['config'], first['predictor'], key[2])]}; paired tests need the same seeds")  # fmt: skip
+            origin[key] = path
+            rows.append(r)
+    return rows
+
+
+def report(rows: list[dict], speeds: list[float], predictors: list[str], out: Path) -> None:
+    """Print the table and issue 13's target lines of `rows`; write them to `out` (JSON) and the
+    Pareto plot beside it."""
     print("\n| speed | planner | predictor | success (95% CI) | McNemar p vs paper/linreg | evals/decision | p50 (ms) | p99 (ms) |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
@@ -270,13 +318,13 @@ def main() -> None:
               f"{r['decision_ms_p50']:.2f} | {r['decision_ms_p99']:.2f} |")  # fmt: skip
 
     print()
-    for line in target_lines(rows, args.speeds, args.predictors):
+    for line in target_lines(rows, speeds, predictors):
         print(line)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rows, indent=1, default=str))
-    plot = args.out.with_suffix(".png")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rows, indent=1, default=str))
+    plot = out.with_suffix(".png")
     pareto_plot(rows, plot)
-    print(f"written {args.out} and {plot}")
+    print(f"written {out} and {plot}")
 
 
 if __name__ == "__main__":

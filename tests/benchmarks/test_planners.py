@@ -1,11 +1,13 @@
 """benchmarks/planners.py: every named configuration composes with the hard preset; the
-targets are judged from the rows."""
+targets are judged from the rows; runs merge only when measured on the same episodes."""
+
+import json
 
 import pytest
 from hydra import compose, initialize_config_dir
 
 import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
-from benchmarks.planners import CONFIGS, objective_of, optimizer_of, preset_overrides, target_lines, with_experiments
+from benchmarks.planners import CONFIGS, merged_rows, objective_of, optimizer_of, preset_overrides, target_lines, with_experiments
 from tests.conftest import CONF_DIR
 
 
@@ -64,3 +66,39 @@ def test_over_the_time_budget_the_best_within_it_is_judged_too():
     assert second.endswith("against the best: -5.0 points, McNemar p = 1")
     best["decision_ms_p99"] = 19.0  # the best is within the budget: one line
     assert len(target_lines([paper, best, fast], [25.0], ["linreg", "fcn"])) == 1
+
+
+def written(path, *rows):
+    for r in rows:
+        r.setdefault("seeds", list(range(len(r["outcomes"]))))
+    path.write_text(json.dumps(list(rows)))
+    return path
+
+
+def test_runs_on_the_same_episodes_merge_into_one_report(tmp_path):
+    """Cells run as two jobs are judged together: the iCEM row of one file against the
+    random-shooting row of the other."""
+    a = written(tmp_path / "a.json", row("long_horizon_env", "fcn", 0.60))
+    b = written(tmp_path / "b.json", row("icem_short_plan_env", "fcn", 0.63, 221.0))
+    rows = merged_rows([a, b])
+    assert [r["config"] for r in rows] == ["long_horizon_env", "icem_short_plan_env"]
+    assert any("(long_horizon_env) 60.0%" in line and line.endswith("yes (icem_short_plan_env)") for line in target_lines(rows, [25.0], ["fcn"]))
+
+
+def test_a_merge_of_other_episodes_a_cell_twice_or_a_corrupt_file_is_refused_naming_the_file(tmp_path):
+    a = written(tmp_path / "a.json", row("long_horizon_env", "fcn", 0.60))
+    other = written(tmp_path / "other.json", {**row("icem_short_plan_env", "fcn", 0.63, 221.0), "seeds": list(range(100, 110))})
+    with pytest.raises(SystemExit, match=r"other\.json \(icem_short_plan_env/fcn at 25 m/s\) was measured on other episodes than .*a\.json"):
+        merged_rows([a, other])
+    again = written(tmp_path / "again.json", row("long_horizon_env", "fcn", 0.61))
+    with pytest.raises(SystemExit, match=r"long_horizon_env/fcn at 25 m/s is in both .*a\.json and .*again\.json"):
+        merged_rows([a, again])
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text('[{"config": "paper"')
+    with pytest.raises(SystemExit, match=r"cannot read .*corrupt\.json"):
+        merged_rows([a, corrupt])
+    (tmp_path / "rows.json").write_text(json.dumps([{"config": "paper"}]))
+    with pytest.raises(SystemExit, match=r"rows\.json is not a benchmarks.planners output"):
+        merged_rows([a, tmp_path / "rows.json"])
+    with pytest.raises(SystemExit, match=r"cannot read .*missing\.json"):
+        merged_rows([tmp_path / "missing.json"])

@@ -1,0 +1,12 @@
+# @package _global_
+# long_horizon's look-ahead with fewer free steps: plan 4 steps (0.2 s), score each plan 12 more
+# steps of keep/keep (0.6 s), and also score the 9 hold-one-action sequences. The tail shows the
+# road edge as long_horizon's does, and 9^4 sequences are few enough for a small search to cover
+# (session 12: on the hard preset at 25 m/s it beat long_horizon with fewer evaluations, README
+# "On the hard preset").
+#   python -m stages.plan_eval +experiment=short_plan [speed=25]
+h: 4
+planner:
+  tail_steps: 12
+  optimizer:
+    constant_candidates: true
