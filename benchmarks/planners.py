@@ -82,6 +82,7 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     # 4 planned steps + a 12-step tail (session 12): random shooting n=30 (39 x 16 = 624 evaluations), and
     # iCEM with 2 samples an iteration over 2 iterations (about 221) or 1 (about 204, <= 624 / 3)
     "short_plan_env": ["+experiment=short_plan", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
+    "short_plan_small_env": ["+experiment=short_plan", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],  # 13 x 16 = 208
     "icem_short_plan_env": ["+experiment=icem_short_plan", "planner.crash_check=true", "planner.envelope_cost=100"],
     "icem_short_plan1_env": ["+experiment=icem_short_plan", "planner.optimizer.iterations=1", "planner.crash_check=true",
                              "planner.envelope_cost=100"],  # fmt: skip
@@ -143,26 +144,52 @@ def cell(overrides: list[str], speed: float, episodes: int, models: Path | None,
     return metrics
 
 
+def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The (evaluations, success) points no cheaper-or-equal point matches or beats, cheapest first."""
+    front: list[tuple[float, float]] = []
+    for evals, success in sorted(points, key=lambda q: (q[0], -q[1])):
+        if not front or success > front[-1][1]:
+            front.append((evals, success))
+    return front
+
+
 def pareto_plot(rows: list[dict], path: Path) -> None:
+    """Success (Wilson 95% bars) against model evaluations per decision, one panel a speed: the
+    learned configurations as points, their Pareto front as a step line, the model-free
+    references (no evaluations) as dashed horizontal lines."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     speeds = sorted({r["speed"] for r in rows})
-    fig, axes = plt.subplots(1, len(speeds), figsize=(5 * len(speeds), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(speeds), figsize=(6 * len(speeds), 4.5), squeeze=False)
     for ax, speed in zip(axes[0], speeds):
-        for r in (r for r in rows if r["speed"] == speed and r.get("model_evaluations_per_decision")):
-            lo, hi = r["success_ci_low"], r["success_ci_high"]
-            ax.errorbar(r["model_evaluations_per_decision"], r["success_rate"], yerr=[[max(0.0, r["success_rate"] - lo)], [max(0.0, hi - r["success_rate"])]],
-                        fmt="o", capsize=2)  # fmt: skip
-            ax.annotate(f"{r['config']}/{r['predictor']}", (r["model_evaluations_per_decision"], r["success_rate"]), fontsize=6)
+        at = [r for r in rows if r["speed"] == speed]
+        learned = [r for r in at if r.get("model_evaluations_per_decision")]
+        for i, r in enumerate(sorted(learned, key=lambda r: r["model_evaluations_per_decision"])):
+            x, y, lo, hi = r["model_evaluations_per_decision"], r["success_rate"], r["success_ci_low"], r["success_ci_high"]
+            ax.errorbar(x, y, yerr=[[max(0.0, y - lo)], [max(0.0, hi - y)]], fmt="o", capsize=2)
+            ax.annotate(f"{r['config']}/{r['predictor']}", (x, y), xytext=(5, 8 if i % 2 else -12), textcoords="offset points", fontsize=6)
+        front = pareto_front([(r["model_evaluations_per_decision"], r["success_rate"]) for r in learned])
+        if front:
+            ax.step([q[0] for q in front], [q[1] for q in front], where="post", color="grey", alpha=0.6, lw=1, label="Pareto front")
+        for r in (r for r in at if not r.get("model_evaluations_per_decision")):
+            ax.axhline(r["success_rate"], ls="--", lw=0.8, color="black", alpha=0.5)
+            ax.annotate(r["config"], (1.0, r["success_rate"]), xycoords=("axes fraction", "data"), xytext=(-4, 2),
+                        textcoords="offset points", ha="right", fontsize=6, alpha=0.7)  # fmt: skip
         ax.set_xscale("log")
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("model evaluations per decision")
         ax.set_ylabel("success rate (Wilson 95%)")
         ax.set_title(f"{speed:g} m/s")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(True, alpha=0.3)
+        if front:
+            ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 

@@ -7,7 +7,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
-from benchmarks.planners import CONFIGS, merged_rows, objective_of, optimizer_of, preset_overrides, target_lines, with_experiments
+from benchmarks.planners import CONFIGS, merged_rows, pareto_front, pareto_plot, objective_of, optimizer_of, preset_overrides, target_lines, with_experiments
 from tests.conftest import CONF_DIR
 
 
@@ -102,3 +102,13 @@ def test_a_merge_of_other_episodes_a_cell_twice_or_a_corrupt_file_is_refused_nam
         merged_rows([a, tmp_path / "rows.json"])
     with pytest.raises(SystemExit, match=r"cannot read .*missing\.json"):
         merged_rows([tmp_path / "missing.json"])
+
+
+def test_the_pareto_front_keeps_only_points_no_cheaper_one_matches(tmp_path):
+    points = [(780.0, 0.75), (90.0, 0.02), (221.0, 0.82), (204.0, 0.80), (624.0, 0.83), (221.0, 0.70), (1980.0, 0.83)]
+    assert pareto_front(points) == [(90.0, 0.02), (204.0, 0.80), (221.0, 0.82), (624.0, 0.83)]
+    rows = [{**row(c, "fcn", y, x), "success_ci_low": y - 0.05, "success_ci_high": y + 0.05} for x, y, c in
+            [(90.0, 0.02, "paper"), (221.0, 0.82, "icem_short_plan_env"), (624.0, 0.83, "short_plan_env")]]  # fmt: skip
+    rows.append({**row("brake", "-", 0.38, None), "success_ci_low": 0.33, "success_ci_high": 0.44})
+    pareto_plot(rows, tmp_path / "front.png")
+    assert (tmp_path / "front.png").stat().st_size > 10_000
