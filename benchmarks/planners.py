@@ -79,13 +79,19 @@ CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
     "long_horizon_small_env": ["+experiment=long_horizon", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],
     "icem_small_env": ["planner=icem", "n=2", "h=8", "planner.tail_steps=8", "planner.optimizer.iterations=2",
                        "planner.optimizer.constant_candidates=true", "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
-    # 4 planned steps + a 12-step tail (session 12): random shooting n=30 (39 x 16 = 624 evaluations), and
-    # iCEM with 2 samples an iteration over 2 iterations (about 221) or 1 (about 204, <= 624 / 3)
+    # 4 planned steps + a 12-step tail (session 12): random shooting n=30 (39 x 16 = 624 evaluations) and n=4
+    # (13 x 16 = 208); iCEM as the experiment sets it (10 samples, 1 iteration, no hold-one-action sequences:
+    # about 192, <= 624 / 3), with 5 samples over 2 iterations (about 160), and with the 9 hold-one-action
+    # sequences beside 2 samples over 2 iterations (about 221) or 1 (about 204)
     "short_plan_env": ["+experiment=short_plan", "n=30", "planner.crash_check=true", "planner.envelope_cost=100"],
-    "short_plan_small_env": ["+experiment=short_plan", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],  # 13 x 16 = 208
+    "short_plan_small_env": ["+experiment=short_plan", "n=4", "planner.crash_check=true", "planner.envelope_cost=100"],
     "icem_short_plan_env": ["+experiment=icem_short_plan", "planner.crash_check=true", "planner.envelope_cost=100"],
-    "icem_short_plan1_env": ["+experiment=icem_short_plan", "planner.optimizer.iterations=1", "planner.crash_check=true",
+    "icem_short_plan5_env": ["+experiment=icem_short_plan", "n=5", "planner.optimizer.iterations=2", "planner.crash_check=true",
                              "planner.envelope_cost=100"],  # fmt: skip
+    "icem_short_plan_const_env": ["+experiment=icem_short_plan", "n=2", "planner.optimizer.iterations=2", "planner.optimizer.constant_candidates=true",
+                                  "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
+    "icem_short_plan_const1_env": ["+experiment=icem_short_plan", "n=2", "planner.optimizer.constant_candidates=true",
+                                   "planner.crash_check=true", "planner.envelope_cost=100"],  # fmt: skip
 }
 REFERENCES = ("cc_driver", "aeb", "brake", "idm")
 PREDICTOR_OVERRIDES = {  # others: predictor=<kind>
