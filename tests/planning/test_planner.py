@@ -5,9 +5,10 @@ import copy
 import numpy as np
 import pytest
 import torch
-
+from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+import pipeline.config  # noqa: F401  (registers the config schema Hydra composes against)
 from pipeline import components
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
@@ -866,3 +867,25 @@ def test_intents_when_boxed_hedge_only_where_the_cav_has_no_free_lane():
         when_boxed = costs(scene, intent_when="boxed", **hedged)
         np.testing.assert_array_equal(when_boxed, costs(scene, **hedged) if is_boxed else costs(scene))
         assert not np.array_equal(costs(scene, **hedged), costs(scene))  # the hypotheses do change the costs
+
+
+def test_icem_short_plan_scores_under_a_third_of_short_plans_random_shooting():
+    """Issue 13's iCEM target rests on this budget: the experiment's iCEM scores at most a third
+    of the sequences x steps that short_plan's random shooting (n=30 + the 9 hold-one-action
+    sequences) scores per decision, over warm-started decisions (the agent passes no x0)."""
+    per_decision = {}
+    for experiment in ("short_plan", "icem_short_plan"):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose("plan_eval", [f"+experiment={experiment}"])
+        node = OmegaConf.to_container(cfg.planner.optimizer, resolve=True)
+        opt = components.build(node, "planner.optimizer", {"rng": lambda: np.random.default_rng(0)})
+        steps = cfg.h + cfg.planner.tail_steps
+        rows = []
+        for decision in range(20):
+            target = np.array([(decision + k) % 9 for k in range(cfg.h)])  # the cheapest plan moves each decision
+            rec = Recorder(lambda a, t=target: (np.asarray(a) != t).sum(axis=1).astype(float))
+            opt.optimize(rec)
+            rows.append(len(scored_rows(rec)) * steps)
+        per_decision[experiment] = np.mean(rows)
+    assert per_decision["short_plan"] == (30 + 9) * 16  # 624, as benchmarks/planners.py counts it
+    assert per_decision["icem_short_plan"] <= per_decision["short_plan"] / 3
