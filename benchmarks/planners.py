@@ -43,6 +43,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from pipeline.collect import episode_seeds  # noqa: E402
+from pipeline.io import atomic_path, write_text_atomic  # noqa: E402
 from pipeline.stats import mcnemar_exact, paired_counts  # noqa: E402
 
 CONFIGS = {  # name -> plan_eval overrides (n, h of the paper unless set)
@@ -197,7 +198,8 @@ def pareto_plot(rows: list[dict], path: Path) -> None:
         if front:
             ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
 
 
 P99_TARGET_MS = 20.0  # issue 13: decision p99 on one core (the step is 50 ms)
@@ -312,6 +314,9 @@ def main() -> None:
     report(rows, args.speeds, args.predictors, args.out)
 
 
+ROW_KEYS = {"config", "predictor", "speed", "seeds", "outcomes", "success_rate", "success_ci_low", "success_ci_high", "decision_ms_p50", "decision_ms_p99"}
+
+
 def merged_rows(files: list[Path]) -> list[dict]:
     """The rows of earlier runs' JSON files, refused (naming the file) unless every row of a speed
     was measured on the same episodes and no cell appears twice."""
@@ -322,8 +327,8 @@ def merged_rows(files: list[Path]) -> list[dict]:
             loaded = json.loads(path.read_text())
         except (OSError, ValueError) as err:
             raise SystemExit(f"--merge: cannot read {path}: {err}") from None
-        if not isinstance(loaded, list) or not all(isinstance(r, dict) and {"config", "predictor", "speed", "seeds", "outcomes"} <= r.keys() for r in loaded):
-            raise SystemExit(f"--merge: {path} is not a benchmarks.planners output (a list of rows with config, predictor, speed, seeds, outcomes)")
+        if not isinstance(loaded, list) or not all(isinstance(r, dict) and ROW_KEYS <= r.keys() for r in loaded):
+            raise SystemExit(f"--merge: {path} is not a benchmarks.planners output (a list of rows with {', '.join(sorted(ROW_KEYS))})")
         for r in loaded:
             key = (r["config"], r["predictor"], float(r["speed"]))
             if key in origin:
@@ -353,10 +358,10 @@ def report(rows: list[dict], speeds: list[float], predictors: list[str], out: Pa
     print()
     for line in target_lines(rows, speeds, predictors):
         print(line)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1, default=str))
+    write_text_atomic(out, json.dumps(rows, indent=1, default=str))  # a crash leaves the previous file whole
     plot = out.with_suffix(".png")
-    pareto_plot(rows, plot)
+    with atomic_path(plot) as tmp:
+        pareto_plot(rows, tmp)
     print(f"written {out} and {plot}")
 
 

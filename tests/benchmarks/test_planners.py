@@ -2,6 +2,7 @@
 targets are judged from the rows; runs merge only when measured on the same episodes."""
 
 import json
+from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -71,6 +72,7 @@ def test_over_the_time_budget_the_best_within_it_is_judged_too():
 def written(path, *rows):
     for r in rows:
         r.setdefault("seeds", list(range(len(r["outcomes"]))))
+        r.update({k: r.get(k, 0.0) for k in ("success_ci_low", "success_ci_high", "decision_ms_p50")})
     path.write_text(json.dumps(list(rows)))
     return path
 
@@ -97,7 +99,8 @@ def test_a_merge_of_other_episodes_a_cell_twice_or_a_corrupt_file_is_refused_nam
     corrupt.write_text('[{"config": "paper"')
     with pytest.raises(SystemExit, match=r"cannot read .*corrupt\.json"):
         merged_rows([a, corrupt])
-    (tmp_path / "rows.json").write_text(json.dumps([{"config": "paper"}]))
+    no_ci = {k: v for k, v in row("paper", "linreg", 0.1).items() if k != "success_ci_low"}
+    (tmp_path / "rows.json").write_text(json.dumps([{**no_ci, "seeds": list(range(10))}]))
     with pytest.raises(SystemExit, match=r"rows\.json is not a benchmarks.planners output"):
         merged_rows([a, tmp_path / "rows.json"])
     with pytest.raises(SystemExit, match=r"cannot read .*missing\.json"):
@@ -112,3 +115,23 @@ def test_the_pareto_front_keeps_only_points_no_cheaper_one_matches(tmp_path):
     rows.append({**row("brake", "-", 0.38, None), "success_ci_low": 0.33, "success_ci_high": 0.44})
     pareto_plot(rows, tmp_path / "front.png")
     assert (tmp_path / "front.png").stat().st_size > 10_000
+
+
+def test_a_crash_while_plotting_leaves_the_previous_plot_whole_and_no_temporary_file(tmp_path, monkeypatch, capsys):
+    import benchmarks.planners as bench
+
+    out = tmp_path / "bench.json"
+    rows = [{**row("long_horizon_env", "fcn", 0.6), "seeds": list(range(10)), "success_ci_low": 0.3, "success_ci_high": 0.8, "decision_ms_p50": 1.0}]
+    bench.report(rows, [25.0], ["fcn"], out)
+    before = out.with_suffix(".png").read_bytes()
+
+    def broken(rows, path):
+        Path(path).write_bytes(b"half a png")
+        raise RuntimeError("injected")
+
+    monkeypatch.setattr(bench, "pareto_plot", broken)
+    with pytest.raises(RuntimeError, match="injected"):
+        bench.report(rows, [25.0], ["fcn"], out)
+    assert out.with_suffix(".png").read_bytes() == before
+    assert json.loads(out.read_text())[0]["config"] == "long_horizon_env"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.json", "bench.png"]
