@@ -103,14 +103,19 @@ FOLDERS = {"ensemble": "ensemble-linreg", "pets": "ensemble-fcn"}  # the pair's 
 
 
 @functools.lru_cache(maxsize=None)
+def planner_of(name: str):
+    """Configuration `name`'s planner as plan_eval composes it (once per name)."""
+    from benchmarks.stage_runs import plan_eval_config
+
+    return plan_eval_config(with_experiments(CONFIGS[name])).planner
+
+
 def optimizer_of(name: str) -> str | None:
     """The optimizer configuration `name` plans with (`random_shooting`, `cem`, `icem`, `mppi`, from
     its composed planner; None for a reference planner): what issue 13's iCEM target compares."""
     if name not in CONFIGS:
         return None
-    from benchmarks.stage_runs import plan_eval_config
-
-    target = plan_eval_config(with_experiments(CONFIGS[name])).planner.optimizer._target_
+    target = planner_of(name).optimizer._target_
     optimizer = target.rsplit(".", 1)[1]  # RandomShooting, CEM, ICEM, MPPI
     return {"RandomShooting": "random_shooting"}.get(optimizer, optimizer.lower())
 
@@ -226,9 +231,7 @@ def objective_of(name: str) -> str:
     """Configuration `name`'s objective settings (`OBJECTIVE_KEYS` of its composed planner)."""
     from omegaconf import OmegaConf
 
-    from benchmarks.stage_runs import plan_eval_config
-
-    planner = plan_eval_config(with_experiments(CONFIGS[name])).planner
+    planner = planner_of(name)
     return OmegaConf.to_yaml({key: planner.get(key) for key in OBJECTIVE_KEYS})
 
 
@@ -321,7 +324,8 @@ def merged_rows(files: list[Path]) -> list[dict]:
     """The rows of earlier runs' JSON files, refused (naming the file) unless every row of a speed
     was measured on the same episodes and no cell appears twice."""
     rows: list[dict] = []
-    origin: dict = {}
+    origin: dict = {}  # (config, predictor, speed) -> the file it came from
+    episodes: dict = {}  # speed -> (seeds, the file that set them)
     for path in files:
         try:
             loaded = json.loads(path.read_text())
@@ -333,10 +337,10 @@ def merged_rows(files: list[Path]) -> list[dict]:
             key = (r["config"], r["predictor"], float(r["speed"]))
             if key in origin:
                 raise SystemExit(f"--merge: {key[0]}/{key[1]} at {key[2]:g} m/s is in both {origin[key]} and {path}")
-            first = next((q for q in rows if float(q["speed"]) == key[2]), None)
-            if first is not None and first["seeds"] != r["seeds"]:
+            seeds, source = episodes.setdefault(key[2], (r["seeds"], path))
+            if seeds != r["seeds"]:
                 raise SystemExit(f"--merge: {path} ({key[0]}/{key[1]} at {key[2]:g} m/s) was measured on other episodes than "
-                                 f"{origin[(first['config'], first['predictor'], key[2])]}; paired tests need the same seeds")  # fmt: skip
+                                 f"{source}; paired tests need the same seeds")  # fmt: skip
             origin[key] = path
             rows.append(r)
     return rows

@@ -117,7 +117,7 @@ def test_the_pareto_front_keeps_only_points_no_cheaper_one_matches(tmp_path):
     assert (tmp_path / "front.png").stat().st_size > 10_000
 
 
-def test_a_crash_while_plotting_leaves_the_previous_plot_whole_and_no_temporary_file(tmp_path, monkeypatch, capsys):
+def test_a_crash_while_plotting_leaves_the_previous_plot_whole_and_no_temporary_file(tmp_path, monkeypatch):
     import benchmarks.planners as bench
 
     out = tmp_path / "bench.json"
