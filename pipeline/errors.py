@@ -24,3 +24,12 @@ class NonFiniteError(UserError, ValueError):
 
 class Terminated(BaseException):
     """SIGTERM (e.g. Slurm preemption) arrived: unwind like Ctrl-C so runs and files close."""
+
+
+class Refused(BaseException):
+    """Carries a `UserError` out of a Hydra callback, which would turn an `Exception` into a
+    warning and carry on: the stage entry point prints the error as one line and exits 1."""
+
+    def __init__(self, error: UserError):
+        super().__init__(str(error))
+        self.error = error

@@ -273,3 +273,31 @@ def check_writable_dir(folder: Path | str, key: str) -> Path:
 
 class OutputError(UserError, RuntimeError):
     """An output location cannot be written; names the config key and the folder."""
+
+
+class FolderInUse(OutputError):
+    """Another live process owns the output folder (`claim`)."""
+
+
+def claim(folder: Path | str, key: str):
+    """Own `folder` for as long as the returned handle is open (close it to release): a second
+    live process claiming it is refused, naming the folder and the owner. The lock file sits
+    beside the folder (`.<name>.owner`), so the folder's content (a model pair DVC hashes) is
+    untouched; the lock dies with its process, so a killed owner never blocks the next run."""
+    import fcntl
+
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    fh = open(folder.parent / f".{folder.name}.owner", "a+")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.seek(0)
+        owner = fh.read().strip() or "another process"
+        fh.close()
+        raise FolderInUse(f"{key}: {folder} is in use by a running {owner}; wait for it to end or choose another folder") from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"process {os.getpid()} on {HOST}")
+    fh.flush()
+    return fh

@@ -18,6 +18,7 @@ import json
 import logging
 import math
 import os
+import re
 import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
@@ -28,8 +29,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.components import flatten
 from pipeline.config import REPO_ROOT, AppConfig, validate
-from pipeline.errors import NonFiniteError, Terminated, UserError
-from pipeline.io import check_writable_dir, write_text_atomic
+from pipeline.errors import NonFiniteError, Refused, Terminated, UserError
+from pipeline.io import check_writable_dir, claim, write_text_atomic
 from pipeline.tracking import SWEPT_KEYS_ENV, Tracker
 
 log = logging.getLogger(__name__)
@@ -59,6 +60,7 @@ class StageRun:
     run_dir: Path
     tracker: Tracker
     model: dict | None = None  # the predictors this run uses (see `stage_run`)
+    targets: dict[str, Path] | None = None  # config key -> where this run publishes it (see `stage_run`)
 
     def finish(self, metrics: dict) -> dict:
         """Write the numbers to metrics.json (flat, finite, strict JSON: what DVC and MLflow read
@@ -116,6 +118,35 @@ def run_name(app: AppConfig, model: str | None = None) -> str:
     return " ".join(parts)
 
 
+def _swept_overrides() -> list[str]:
+    """This multirun job's values of the keys its sweep varies (`seed=1`); [] outside a sweep."""
+    swept = [k for k in os.environ.get(SWEPT_KEYS_ENV, "").split(",") if k]
+    if not (swept and _sweep_dir()):
+        return []
+    from hydra.core.hydra_config import HydraConfig
+
+    return [o.lstrip("+~") for o in HydraConfig.get().overrides.task if o.split("=", 1)[0].lstrip("+~") in swept]
+
+
+def job_output(path: Path | str, key: str) -> Path:
+    """Where this run publishes the output `key` names: `path` itself, except in a multirun job
+    that did not set `key`, where the job's swept values are added to the name
+    (`models/fcn` -> `models/fcn-seed1`, `warmup.parquet` -> `warmup-seed1.parquet`), so parallel
+    jobs never publish over each other."""
+    path = Path(path)
+    swept = _swept_overrides()
+    if not swept or _set_on_command_line(key):
+        return path
+    label = "-".join(re.sub(r"[^A-Za-z0-9._]+", "", k.rsplit(".", 1)[-1] + v) for k, v in (o.split("=", 1) for o in swept))
+    return path.with_name(f"{path.stem}-{label}{path.suffix}" if path.suffix == ".parquet" else f"{path.name}-{label}")
+
+
+def _set_on_command_line(key: str) -> bool:
+    from hydra.core.hydra_config import HydraConfig
+
+    return any(o.split("=", 1)[0].lstrip("+~") == key for o in HydraConfig.get().overrides.task)
+
+
 def _sweep_dir() -> str | None:
     """The sweep directory when running as a Hydra multirun job, else None."""
     from hydra.core.hydra_config import HydraConfig
@@ -141,11 +172,14 @@ def stage_run(
     inputs: Callable[[AppConfig], None] | None = None,
     outputs: Callable[[AppConfig], Iterable[tuple[str, str | Path]]] | None = None,
     model: Callable[[AppConfig], dict] | None = None,
+    publishes: Iterable[str] = (),
 ) -> Iterator[StageRun]:
     """Validate `cfg`, check inputs (`inputs(app)` raises if one is unusable), the predictors
     (`model(app)` checks and describes them: {"folder", "pair_id", "source"}, logged as
     `model.*` params and named in the run name) and output folders (`outputs(app)` lists
-    (key, folder)), then open the tracked run of this stage."""
+    (key, folder)), claim what the run publishes (`publishes`: config keys of paths, at
+    `job_output` of their value: a second live run publishing there is refused), then open the
+    tracked run of this stage."""
     app = validate(cfg)
     if inputs is not None:
         inputs(app)
@@ -156,12 +190,16 @@ def stage_run(
     run_dir = Path(app.paths.run_dir)
     check_outputs([("paths.run_dir", run_dir), *(outputs(app) if outputs else [])])
     name = run_name(app, Path(used["folder"]).name if used and not used.get("source") else None)
-    with tracker.run(name=name, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
-        tracker.log_params(params_of(app, {**(extra_params or {}), **{f"model.{k}": v for k, v in (used or {}).items()}}))
-        log.info("%s: inputs checked; run folder %s; MLflow run %s", name, run_dir, tracker.run_id or "(tracking off)")
-        resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))
-        tracker.log_artifact(resolved)
-        yield StageRun(app, run_dir, tracker, used)
+    targets = {key: job_output(OmegaConf.select(cfg, key), key) for key in publishes}
+    with contextlib.ExitStack() as owned:
+        for key, path in targets.items():
+            owned.enter_context(contextlib.closing(claim(path, key)))
+        with tracker.run(name=name, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
+            tracker.log_params(params_of(app, {**(extra_params or {}), **{f"model.{k}": v for k, v in (used or {}).items()}}))
+            log.info("%s: inputs checked; run folder %s; MLflow run %s", name, run_dir, tracker.run_id or "(tracking off)")
+            resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))
+            tracker.log_artifact(resolved)
+            yield StageRun(app, run_dir, tracker, used, targets)
 
 
 def _raise_terminated(signum, frame) -> None:
@@ -198,6 +236,11 @@ def main_of(
         signal.signal(signal.SIGTERM, _raise_terminated)
         try:
             task()
+        except Refused as r:
+            if os.environ.get("HYDRA_FULL_ERROR") == "1":
+                raise r.error from None
+            print(f"error: {r.error}", file=sys.stderr)
+            sys.exit(1)
         except KeyboardInterrupt:
             close_open_sweeps(interrupted=True)
             print(f"{config_name}: interrupted (Ctrl-C); its run is marked KILLED, finished outputs are kept", file=sys.stderr)

@@ -9,8 +9,13 @@ database: a brand-new database hit by several workers at once fails with an alem
 
 The parent run's final status tells the truth: FINISHED only when every job of the grid has a
 FINISHED child run; FAILED otherwise (with `jobs_failed` / `jobs_finished` / `jobs_expected`
-tags); KILLED on Ctrl-C or SIGTERM. Hydra skips `on_multirun_end` when a job raised, so the
-same closing runs from an exit handler.
+tags); KILLED on Ctrl-C or SIGTERM. A job whose process died without closing its run (a killed
+worker) is still RUNNING when the sweep ends: it is closed then, FAILED (KILLED after Ctrl-C),
+with an `ended_by` tag. Hydra skips `on_multirun_end` when a job raised, so the same closing
+runs from an exit handler.
+
+Before any job: a grid with no jobs is refused, and the sweep claims its folder
+(`hydra.sweep.dir`), so a second live sweep into the same folder is refused by name.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from pipeline.errors import ConfigError, Refused, UserError
+from pipeline.io import claim
 from pipeline.tracking import PARENT_RUN_ENV, SWEEP_TAG, SWEPT_KEYS_ENV, Tracker, sweep_experiment_name
 
 log = logging.getLogger(__name__)
@@ -54,12 +61,26 @@ def grid_of(overrides: list[str]) -> tuple[dict[str, str], int | None]:
     return swept, (None if None in counts else math.prod(counts))
 
 
-def child_statuses(tracker: Tracker, exp_id: str, parent_id: str) -> dict[str, int]:
+def close_child_runs(tracker: Tracker, exp_id: str, parent_id: str, interrupted: bool) -> dict[str, int]:
+    """End the sweep's child runs still RUNNING (their process is gone: the sweep is over) and
+    count the children by final status."""
     runs = tracker.search_all_runs([exp_id], filter_string=f"tags.mlflow.parentRunId = '{parent_id}'")
     counts: dict[str, int] = {}
+    client = tracker.client()
     for run in runs:
-        counts[run.info.status] = counts.get(run.info.status, 0) + 1
+        status = run.info.status
+        if status in ("RUNNING", "SCHEDULED"):
+            status = "KILLED" if interrupted else "FAILED"
+            client.set_tag(run.info.run_id, "ended_by", "sweep: its job ended without closing the run")
+            client.set_terminated(run.info.run_id, status=status)
+        counts[status] = counts.get(status, 0) + 1
     return counts
+
+
+def check_not_empty(overrides: list[str], expected: int | None) -> None:
+    if expected == 0:
+        empty = [o for o in overrides if grid_of([o])[1] == 0]
+        raise ConfigError(f"{', '.join(empty) or 'the sweep'}: the grid has no jobs; give each swept key at least one value")
 
 
 class MlflowSweepCallback(Callback):
@@ -68,24 +89,35 @@ class MlflowSweepCallback(Callback):
         self._exp_id: str | None = None
         self._expected: int | None = None
         self._closed = True
+        self._owner = None  # the sweep folder's claim, held until the sweep ends
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            self._start(config)
+        except UserError as e:
+            self._release()
+            raise Refused(e) from e
+
+    def _start(self, config: DictConfig) -> None:
+        overrides = list(config.hydra.overrides.task)
+        grid = overrides + [f"{k}={v}" for k, v in self._search_space(config, overrides).items()]
+        swept, self._expected = grid_of(grid)
+        check_not_empty(grid, self._expected)
+        sweep_dir = str(config.hydra.sweep.dir)
+        self._owner = claim(sweep_dir, "hydra.sweep.dir")
+        atexit.register(self._release)
+        os.environ[SWEPT_KEYS_ENV] = ",".join(swept)  # the jobs' run names and output names
         tracking = config.tracking
         if not tracking.enabled:
             return
-        sweep_dir = str(config.hydra.sweep.dir)
         name = sweep_experiment_name(tracking.experiment, config.stage, sweep_dir)
         tracker = Tracker(tracking.uri, name, tracking.artifact_root)
-        overrides = list(config.hydra.overrides.task)
         self._exp_id = tracker.experiment_id()
         tracker.start(
             f"sweep {Path(sweep_dir).name}",
             tags={"stage": f"{config.stage}-sweep", SWEEP_TAG: sweep_dir, "overrides": " ".join(overrides)},
         )
-        # the sweeper's own params (an experiment's grid, optuna's search space) unless the command line sets the key
-        cli_keys = {o.split("=", 1)[0].lstrip("+~") for o in overrides if "=" in o}
-        space = {str(k): str(v) for k, v in (config.hydra.sweeper.get("params") or {}).items() if str(k) not in cli_keys}
-        swept, self._expected = grid_of(overrides + [f"{k}={v}" for k, v in space.items()])
+        space = self._search_space(config, overrides)
         self._tracker, self._closed = tracker, False
         fixed = {o.split("=", 1)[0].lstrip("+~"): o.split("=", 1)[1] for o in overrides if "=" in o}
         tracker.log_params({**fixed, **space})  # the grid (or search space) and the fixed overrides
@@ -93,11 +125,23 @@ class MlflowSweepCallback(Callback):
             tracker.set_tags({"jobs_expected": self._expected})
         os.environ["MLFLOW_EXPERIMENT_ID"] = self._exp_id
         os.environ[PARENT_RUN_ENV] = tracker.run_id
-        os.environ[SWEPT_KEYS_ENV] = ",".join(swept)
         _OPEN.append(self)
         atexit.register(self._close, interrupted=False)  # Hydra skips on_multirun_end after a failed job
 
+    @staticmethod
+    def _search_space(config: DictConfig, overrides: list[str]) -> dict[str, str]:
+        """The sweeper's own params (an experiment's grid, optuna's search space) unless the
+        command line sets the key."""
+        cli_keys = {o.split("=", 1)[0].lstrip("+~") for o in overrides if "=" in o}
+        return {str(k): str(v) for k, v in (config.hydra.sweeper.get("params") or {}).items() if str(k) not in cli_keys}
+
+    def _release(self) -> None:
+        if self._owner is not None:
+            self._owner.close()
+            self._owner = None
+
     def _close(self, interrupted: bool) -> None:
+        self._release()
         if self._closed or self._tracker is None:
             return
         self._closed = True
@@ -105,7 +149,7 @@ class MlflowSweepCallback(Callback):
             _OPEN.remove(self)
         tracker = self._tracker
         try:
-            counts = child_statuses(tracker, self._exp_id, tracker.run_id)
+            counts = close_child_runs(tracker, self._exp_id, tracker.run_id, interrupted)
         except Exception as e:  # noqa: BLE001 - the store may be gone; close what we can
             log.warning("sweep: cannot read the jobs' runs (%s)", e)
             counts = {}
@@ -127,3 +171,4 @@ class MlflowSweepCallback(Callback):
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         self._close(interrupted=False)
+        self._release()

@@ -22,7 +22,7 @@ from omegaconf import DictConfig
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_physics
 from pipeline.evaluation import success_before_after
-from pipeline.predictors.artifact import load_pair, read_manifest
+from pipeline.predictors.artifact import load_pair, pair_id_of
 from pipeline.predictors.source import describe_models
 from pipeline.retraining import experience_buffers, run_rounds
 from pipeline.stage import main_of, stage_run
@@ -58,7 +58,7 @@ def _model(app: AppConfig) -> dict:
 
 
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg, inputs=_inputs, outputs=_outputs, model=_model) as sr:
+    with stage_run(cfg, inputs=_inputs, outputs=_outputs, publishes=["retrain.artifact"], model=_model) as sr:
         app, rt = sr.cfg, sr.cfg.retrain
         old_dir = Path(sr.model["folder"])
         old = dict(zip(AGENTS, load_pair(old_dir, window=app.window, kind=app.predictor.kind)))
@@ -70,9 +70,9 @@ def run(cfg: DictConfig) -> dict:
         # a new folder (name-2, name-3... if taken): never the model a finished run used;
         # `retrain.replace` (the DVC pipeline's own output): swapped in whole at that name
         meta = {"retrained_from": portable_path(old_dir), "experience_files": len(experience), "rounds": rt.rounds}
-        new_dir = save_artifacts(fit.predictors, Path(rt.artifact), meta, metrics, exclusive=not rt.replace)
+        new_dir = save_artifacts(fit.predictors, sr.targets["retrain.artifact"], meta, metrics, exclusive=not rt.replace)
         log_pair(sr, new_dir)
-        sr.tracker.log_params({"model.retrained_pair_id": read_manifest(new_dir)["pair_id"]})
+        sr.tracker.log_params({"model.retrained_pair_id": pair_id_of(fit.predictors)})
         save_figures(sr, fit, tag="_retrained")
         if rt.eval_episodes > 0:
             log.info("retrained pair -> %s; evaluating before/after on %d episodes", new_dir, rt.eval_episodes)

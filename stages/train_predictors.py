@@ -17,7 +17,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import check_buffer_file, read_buffer
-from pipeline.predictors.artifact import read_manifest
+from pipeline.predictors.artifact import pair_id_of
 from pipeline.stage import main_of, stage_run
 from pipeline.training import AGENTS, fit_agents, log_pair, save_artifacts, save_figures
 
@@ -33,15 +33,16 @@ def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
 
 
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg, inputs=_inputs, outputs=_outputs) as sr:
+    with stage_run(cfg, inputs=_inputs, outputs=_outputs, publishes=["predictor.artifact"]) as sr:
         app = sr.cfg
         frame = read_buffer(app.paths.warmup_buffer, made_by="warmup_collect")
         fit = fit_agents(app.predictor, frame, window=app.window, seed=app.seed, log_metrics=lambda m, epoch: sr.tracker.log_metrics(m, step=epoch))
         metrics = fit.metrics
-        folder = save_artifacts(fit.predictors, Path(app.predictor.artifact), {"buffer": portable_path(app.paths.warmup_buffer), "seed": app.seed}, metrics)
+        meta = {"buffer": portable_path(app.paths.warmup_buffer), "seed": app.seed}
+        folder = save_artifacts(fit.predictors, sr.targets["predictor.artifact"], meta, metrics)
         log.info("model pair -> %s", folder)
         log_pair(sr, folder)
-        sr.tracker.log_params({"model.pair_id": read_manifest(folder)["pair_id"]})  # the id runs that use it log too
+        sr.tracker.log_params({"model.pair_id": pair_id_of(fit.predictors)})  # the pair published; runs that use it log it too
         save_figures(sr, fit)
         metrics.update({"predictor": app.predictor.kind, "artifact": str(folder), "mlflow_run_id": sr.tracker.run_id or ""})
         return sr.finish(metrics)

@@ -25,7 +25,7 @@ def _outputs(app) -> list[tuple[str, Path]]:
 
 
 def run(cfg: DictConfig) -> dict:
-    with stage_run(cfg, outputs=_outputs) as sr:
+    with stage_run(cfg, outputs=_outputs, publishes=["paths.warmup_buffer"]) as sr:
         app = sr.cfg
         rng = np.random.default_rng(app.seed)
         recorder = EpisodeRecorder()
@@ -39,7 +39,7 @@ def run(cfg: DictConfig) -> dict:
             desc="warm-up episodes",
         )
         frame = recorder.frame()
-        out = write_buffer(frame, Path(app.paths.warmup_buffer), config=recorded_config(app, "warmup_collect"))
+        out = write_buffer(frame, sr.targets["paths.warmup_buffer"], config=recorded_config(app, "warmup_collect"))
         log.info("warm-up buffer -> %s (%d episodes, %d rows)", out, len(results), len(frame))
         steps = int(sum(r.steps for r in results))
         return sr.finish(

@@ -218,8 +218,20 @@ def _runs(tracker, exp):
     runs = mlflow.search_runs(experiment_ids=[exp.experiment_id])
     if "tags.mlflow.parentRunId" not in runs:
         return runs, runs.iloc[:0]
+    runs = newest_sweep(runs, exp.name)
     children = runs[runs["tags.mlflow.parentRunId"].notna()]
     return runs, children[children["status"] == "FINISHED"]
+
+
+def newest_sweep(runs: pd.DataFrame, name: str) -> pd.DataFrame:
+    """The runs of the newest sweep in an experiment: a later sweep into the same folder (a
+    rerun by `dvc repro`) lands in the same experiment, and its jobs replace the earlier ones."""
+    parents = runs[runs["tags.mlflow.parentRunId"].isna()]
+    if len(parents) <= 1:
+        return runs
+    newest = parents.sort_values("start_time").iloc[-1]["run_id"]
+    log.warning("report: %s holds %d sweeps of one folder; reporting the newest (parent run %s)", name, len(parents), newest)
+    return runs[(runs["run_id"] == newest) | (runs["tags.mlflow.parentRunId"] == newest)]
 
 
 def find_sweep(tracker, name: str | None):
