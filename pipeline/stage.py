@@ -141,6 +141,14 @@ def job_output(path: Path | str, key: str) -> Path:
     return path.with_name(f"{path.stem}-{label}{path.suffix}" if path.suffix == ".parquet" else f"{path.name}-{label}")
 
 
+def command_of(stage: str) -> str:
+    """The command that reproduces this run: the stage and its command-line overrides."""
+    from hydra.core.hydra_config import HydraConfig
+
+    overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    return " ".join(["python", "-m", f"stages.{stage}", *overrides])
+
+
 def _set_on_command_line(key: str) -> bool:
     from hydra.core.hydra_config import HydraConfig
 
@@ -194,7 +202,7 @@ def stage_run(
     with contextlib.ExitStack() as owned:
         for key, path in targets.items():
             owned.enter_context(contextlib.closing(claim(path, key)))
-        with tracker.run(name=name, tags={"stage": app.stage}, sweep_dir=_sweep_dir()):
+        with tracker.run(name=name, tags={"stage": app.stage, "command": command_of(app.stage)}, sweep_dir=_sweep_dir()):
             tracker.log_params(params_of(app, {**(extra_params or {}), **{f"model.{k}": v for k, v in (used or {}).items()}}))
             log.info("%s: inputs checked; run folder %s; MLflow run %s", name, run_dir, tracker.run_id or "(tracking off)")
             resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))

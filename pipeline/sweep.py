@@ -115,7 +115,8 @@ class MlflowSweepCallback(Callback):
         self._exp_id = tracker.experiment_id()
         tracker.start(
             f"sweep {Path(sweep_dir).name}",
-            tags={"stage": f"{config.stage}-sweep", SWEEP_TAG: sweep_dir, "overrides": " ".join(overrides)},
+            tags={"stage": f"{config.stage}-sweep", SWEEP_TAG: sweep_dir, "overrides": " ".join(overrides),
+                  "command": " ".join(["python", "-m", f"stages.{config.stage}", "-m", *overrides])},  # fmt: skip
         )
         space = self._search_space(config, overrides)
         self._tracker, self._closed = tracker, False

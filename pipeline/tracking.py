@@ -14,6 +14,10 @@ Faults are bounded, and never cost local outputs:
 
 The run ends FINISHED, FAILED (an exception) or KILLED (Ctrl-C, SIGTERM).
 
+Every run carries its provenance as tags: the git commit (`mlflow.source.git.commit`, with
+`git_dirty` saying whether tracked files had uncommitted changes) and the command that made it
+(`command`, set by the stage).
+
 Inside a sweep, the parent process creates the experiment and a parent run first and hands
 their ids to the jobs through MLFLOW_EXPERIMENT_ID / CRASH_AVOIDANCE_PARENT_RUN_ID (see
 `pipeline.sweep`); a job then opens a child run. Jobs on machines that do not inherit the
@@ -24,8 +28,10 @@ the experiment is named after it and the parent run carries it as a tag.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
+import subprocess
 import time
 import urllib.error
 import urllib.parse
@@ -49,6 +55,34 @@ HTTP_LIMITS = {  # MLflow's own defaults retry a lost server for minutes; these 
 PROBE_TIMEOUT_S = 3.0  # one attempt: an unreachable or hung server fails in seconds, before any work
 REFUSED_CODES = {"INVALID_PARAMETER_VALUE", "RESOURCE_ALREADY_EXISTS", "RESOURCE_DOES_NOT_EXIST", "BAD_REQUEST",
                  "INVALID_STATE", "PERMISSION_DENIED"}  # fmt: skip  # the store answered and refused one call
+
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@functools.cache
+def git_state(repo: Path = REPO_ROOT) -> tuple[str, bool] | None:
+    """(commit, whether tracked files have uncommitted changes) of `repo`; None outside a checkout."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return sha, bool(dirty.strip())
+
+
+def git_commit(repo: Path = REPO_ROOT) -> str:
+    """The commit `repo` is at, with ` (dirty)` when tracked files have uncommitted changes;
+    `unknown` outside a git checkout."""
+    state = git_state(repo)
+    return "unknown" if state is None else f"{state[0]}{' (dirty)' if state[1] else ''}"
+
+
+def source_tags() -> dict[str, str]:
+    state = git_state()
+    if state is None:
+        return {"mlflow.source.git.commit": "unknown"}
+    return {"mlflow.source.git.commit": state[0], "git_dirty": str(state[1]).lower()}
 
 
 class TrackingError(UserError, RuntimeError):
@@ -187,7 +221,7 @@ class Tracker:
                 found = self._sweep_parent(sweep_dir, (tags or {}).get("stage", name))
                 exp_id, parent = found if found else (None, None)
             exp_id = exp_id or self.experiment_id()
-            all_tags = dict(tags or {})
+            all_tags = {**source_tags(), **(tags or {})}
             if parent:
                 all_tags["mlflow.parentRunId"] = parent
             run = self.client().create_run(exp_id, run_name=name, tags=all_tags)

@@ -1,0 +1,27 @@
+"""Every tracked run says where it came from: the git commit (and whether the tree was dirty)
+and the command that reproduces it."""
+
+import subprocess
+
+from pipeline.tracking import git_commit, git_state
+from tests.test_reliability import REPO, clean_env, runs_of, stage_cmd
+
+
+def test_runs_carry_the_commit_and_the_command(tmp_path):
+    sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
+    cmd = stage_cmd(tmp_path, "plan_eval", "hydra/launcher=basic", "planner=noop", "episodes=1", "speed=15,20",
+                    f"hydra.sweep.dir={tmp_path}/sweep", multirun=True)  # fmt: skip
+    proc = subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = runs_of(tmp_path)
+    assert set(runs["tags.mlflow.source.git.commit"]) == {sha}
+    assert set(runs["tags.git_dirty"]) <= {"true", "false"} and runs["tags.git_dirty"].notna().all()
+    jobs = runs[runs["tags.mlflow.parentRunId"].notna()].sort_values("params.speed")
+    assert [c.split(" speed=")[1].split()[0] for c in jobs["tags.command"]] == ["15", "20"]  # each job's own command
+    assert all(c.startswith("python -m stages.plan_eval ") and "planner=noop" in c for c in jobs["tags.command"])
+    parent = runs[runs["tags.mlflow.parentRunId"].isna()].iloc[0]
+    assert parent["tags.command"].startswith("python -m stages.plan_eval -m ") and "speed=15,20" in parent["tags.command"]
+
+
+def test_outside_a_checkout_the_commit_is_unknown(tmp_path):
+    assert git_state(tmp_path) is None and git_commit(tmp_path) == "unknown"
