@@ -143,6 +143,41 @@ def _sqlite_lock(uri: str) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+HALF_MADE = ("already exists", "duplicate column", "no such table", "no such column", "Online migration", "alembic")
+
+
+def _create_sqlite_store(uri: str) -> None:
+    """A new sqlite store is made whole or not at all: MLflow builds its schema in a temporary
+    beside the file, which then takes the file's name in one rename. A first use interrupted
+    (Ctrl-C, a kill) leaves no database, only a temporary that the next publish removes."""
+    if not uri.startswith("sqlite:///"):
+        return
+    db = Path(uri.removeprefix("sqlite:///"))
+    if db.exists():
+        return
+    from mlflow.tracking import MlflowClient
+
+    from pipeline.io import clean_stale, temp_name
+
+    clean_stale(db.parent)  # the temporaries of first uses that were killed
+    tmp = temp_name(db)
+    try:
+        MlflowClient(tracking_uri=f"sqlite:///{tmp}").search_experiments(max_results=1)
+        os.replace(tmp, db)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _unusable(uri: str, e: Exception) -> str:
+    text = f"{type(e).__name__}: {' '.join(str(e).split())[:200]}"  # one line, whatever the store printed
+    if uri.startswith("sqlite:///") and any(mark in str(e) for mark in HALF_MADE):
+        db = uri.removeprefix("sqlite:///")
+        return (f"tracking store {db} is not a complete MLflow database ({text}); a first use that was interrupted while "
+                f"creating it leaves it so. If it holds no runs you need, delete it (rm {db}) and run again; "
+                "or point tracking.uri elsewhere, or run with tracking.enabled=false")  # fmt: skip
+    return f"tracking store {uri} cannot be used ({text}); fix MLFLOW_TRACKING_URI (or tracking.uri), or run with tracking.enabled=false"
+
+
 class Tracker:
     """Logs one stage run. With `enabled=False` every call is a no-op."""
 
@@ -169,15 +204,13 @@ class Tracker:
 
             try:
                 with _sqlite_lock(self.uri):
+                    _create_sqlite_store(self.uri)
                     client = MlflowClient(tracking_uri=self.uri)
                     client.search_experiments(max_results=1)
             except TrackingError:
                 raise
             except Exception as e:  # noqa: BLE001 - the store's own error types vary by backend
-                raise TrackingError(
-                    f"tracking store {self.uri} cannot be used ({type(e).__name__}: {str(e)[:300]}); "
-                    "fix MLFLOW_TRACKING_URI (or tracking.uri), or run with tracking.enabled=false"
-                ) from None
+                raise TrackingError(_unusable(self.uri, e)) from None
             self._client = client
         return self._client
 

@@ -1,6 +1,7 @@
 """What is guaranteed, checked by injecting the failures: no lost, partial or mixed output; bad
 input refused before work, naming the key or file; tracking faults bounded; run state true."""
 
+import contextlib
 import hashlib
 import json
 import os
@@ -389,3 +390,41 @@ def test_an_output_folder_that_is_a_file_is_named_as_such(tiny, trained):
     (trained / "data" / "experience").write_text("not a folder")
     with pytest.raises(OutputError, match=r"^paths\.experience_dir: .*experience is a file, expected a folder"):
         plan_eval.run(tiny("plan_eval", "episodes=1"))
+
+
+def test_an_interrupted_first_use_of_a_store_leaves_no_half_made_database(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from pipeline.tracking import Tracker
+
+    db = tmp_path / "mlflow.db"
+    real = MlflowClient.search_experiments
+
+    def interrupted(self, *args, **kwargs):  # Ctrl-C while MLflow creates the tables
+        real(self, *args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(MlflowClient, "search_experiments", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        Tracker(f"sqlite:///{db}", "exp", str(tmp_path / "artifacts")).client()
+    assert not db.exists() and not temporaries(tmp_path)
+    monkeypatch.setattr(MlflowClient, "search_experiments", real)
+    tracker = Tracker(f"sqlite:///{db}", "exp", str(tmp_path / "artifacts"))
+    tracker.start("after")  # the next use makes the store whole
+    tracker.end()
+    assert db.exists()
+
+
+def test_a_half_made_store_is_named_with_the_fix(tmp_path):
+    import sqlite3
+
+    from pipeline.tracking import Tracker
+
+    db = tmp_path / "mlflow.db"
+    with contextlib.closing(sqlite3.connect(db)) as con:  # what a kill in the middle of MLflow's schema leaves
+        con.execute("create table span_metrics(x)")
+        con.commit()
+    with pytest.raises(TrackingError) as error:
+        Tracker(f"sqlite:///{db}", "exp", str(tmp_path / "artifacts")).client()
+    message = str(error.value)
+    assert "\n" not in message and f"{db} is not a complete MLflow database" in message and f"rm {db}" in message
