@@ -101,7 +101,7 @@ def _owner(name: str) -> tuple[str, int] | None:
     return (host, int(pid)) if pid.isdigit() else None
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -127,7 +127,7 @@ def clean_stale(folder: Path | str) -> list[Path]:
             age_s = time.time() - entry.lstat().st_mtime
         except FileNotFoundError:
             continue
-        dead_here = owner is not None and owner[0] == HOST and owner[1] != os.getpid() and not _pid_alive(owner[1])
+        dead_here = owner is not None and owner[0] == HOST and owner[1] != os.getpid() and not pid_alive(owner[1])
         if dead_here or age_s > STALE_AFTER_S:
             if entry.is_dir() and not entry.is_symlink():
                 shutil.rmtree(entry, ignore_errors=True)

@@ -14,6 +14,10 @@ Faults are bounded, and never cost local outputs:
 
 The run ends FINISHED, FAILED (an exception) or KILLED (Ctrl-C, SIGTERM).
 
+A run left RUNNING because its process died or the store was away when it ended is closed
+FAILED (with an `ended_by` tag) by the next run this host opens in the same store: each run
+records its `host` and `pid`, and a RUNNING run whose process is gone has ended.
+
 Every run carries its provenance as tags: the git commit (`mlflow.source.git.commit`, with
 `git_dirty` saying whether tracked files had uncommitted changes) and the command that made it
 (`command`, set by the stage).
@@ -40,6 +44,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from pipeline.errors import Terminated, UserError
+from pipeline.io import HOST, pid_alive
 
 log = logging.getLogger(__name__)
 
@@ -254,7 +259,9 @@ class Tracker:
                 found = self._sweep_parent(sweep_dir, (tags or {}).get("stage", name))
                 exp_id, parent = found if found else (None, None)
             exp_id = exp_id or self.experiment_id()
-            all_tags = {**source_tags(), **(tags or {})}
+            all_tags = {**source_tags(), "host": HOST, "pid": str(os.getpid()), **(tags or {})}
+            with contextlib.suppress(Exception):  # tidying earlier runs never stops this one
+                self.close_orphans()
             if parent:
                 all_tags["mlflow.parentRunId"] = parent
             run = self.client().create_run(exp_id, run_name=name, tags=all_tags)
@@ -267,6 +274,22 @@ class Tracker:
             ) from None
         self.run_id = run.info.run_id
         return self.run_id
+
+    def close_orphans(self) -> list[str]:
+        """End FAILED this host's RUNNING runs whose process is gone; their ids."""
+        client, closed = self.client(), []
+        ids = [e.experiment_id for e in client.search_experiments(max_results=50000)]
+        if not ids:
+            return closed
+        for run in self.search_all_runs(ids, filter_string=f"attributes.status = 'RUNNING' and tags.host = '{HOST}'"):
+            pid = run.data.tags.get("pid", "")
+            if pid.isdigit() and int(pid) != os.getpid() and not pid_alive(int(pid)):
+                client.set_tag(run.info.run_id, "ended_by", f"a later run: its process {pid} on {HOST} had ended without closing it")
+                client.set_terminated(run.info.run_id, status="FAILED")
+                closed.append(run.info.run_id)
+        if closed:
+            log.warning("tracking: closed %d run(s) left RUNNING by processes that ended (FAILED): %s", len(closed), ", ".join(closed))
+        return closed
 
     def end(self, status: str = "FINISHED") -> None:
         if self.enabled and self.run_id:

@@ -25,3 +25,23 @@ def test_runs_carry_the_commit_and_the_command(tmp_path):
 
 def test_outside_a_checkout_the_commit_is_unknown(tmp_path):
     assert git_state(tmp_path) is None and git_commit(tmp_path) == "unknown"
+
+
+def test_a_run_left_running_by_a_dead_process_is_closed_by_the_next_run(tmp_path):
+    """A store away when a run ended (or its process killed) leaves the run RUNNING; the next
+    run this host opens in the store closes it FAILED, and leaves live processes' runs alone."""
+    import sys
+
+    from pipeline.tracking import Tracker
+
+    uri, root = f"sqlite:///{tmp_path}/mlflow.db", str(tmp_path / "artifacts")
+    dead = subprocess.run([sys.executable, "-c", f"from pipeline.tracking import Tracker; t = Tracker({uri!r}, 'exp', {root!r}); "
+                           "print(t.start('never ended'))"], cwd=REPO, capture_output=True, text=True, check=True).stdout.split()[-1]  # fmt: skip
+    alive = Tracker(uri, "exp", root)
+    alive.start("still running")  # this process: alive
+    later = Tracker(uri, "other", root)
+    later.start("next contact")
+    client = later.client()
+    assert client.get_run(dead).info.status == "FAILED"
+    assert "had ended without closing it" in client.get_run(dead).data.tags["ended_by"]
+    assert client.get_run(alive.run_id).info.status == "RUNNING"
