@@ -23,7 +23,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, check_fields
+from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields
 from pipeline.errors import ConfigError
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
 from pipeline.sim.families import FAMILIES
@@ -204,14 +204,19 @@ class RetrainConfig:
             _check(self.eval_episodes >= 0, "retrain.eval_episodes", f"must be 0 (skip) or a positive integer, got {self.eval_episodes}")
 
 
+MAX_SEQUENCES = 10_000  # n: a decision's candidate array is n x h x agents x state
+MAX_HORIZON = 200  # h: 10 s of look-ahead, twice the default episode
+MAX_EPISODES = 1_000_000
+
+
 @dataclass
 class AppConfig:
     """The root config. The paper's names sit at the top; groups interpolate them."""
 
     speed: Annotated[float, POSITIVE] = 20.0  # [m/s] initial average speed (paper: 15, 20, 25)
-    n: Annotated[int, POSITIVE] = 30  # sampled action sequences per decision
-    h: Annotated[int, POSITIVE] = 3  # planning horizon [steps of 0.05 s]
-    episodes: Annotated[int, POSITIVE] = 20  # episodes of the stage (warmup_collect: 50, plan_eval: 20)
+    n: Annotated[int, POSITIVE, at_most(MAX_SEQUENCES, f"{MAX_SEQUENCES} (memory grows with n x h)")] = 30  # sampled action sequences per decision
+    h: Annotated[int, POSITIVE, at_most(MAX_HORIZON, f"{MAX_HORIZON} steps (10 s)")] = 3  # planning horizon [steps of 0.05 s]
+    episodes: Annotated[int, POSITIVE, at_most(MAX_EPISODES)] = 20  # episodes of the stage (warmup_collect: 50, plan_eval: 20)
     seed: Annotated[int, NON_NEGATIVE] = 0
     window: Annotated[int, POSITIVE] = 5  # history window of the predictors [steps] (paper: 5)
     stage: str = MISSING

@@ -36,7 +36,10 @@ def test_scenario_speed_follows_the_top_level_key(tiny):
         ("speed=-5", "speed"),
         ("n=0", "n"),
         ("h=0", "h"),
+        ("n=1000000000", "n: must be at most 10000"),  # refused before any array is made
+        ("h=100000", "h: must be at most 200 steps"),
         ("episodes=0", "episodes"),
+        ("scenario.duration=1000", "scenario.duration: must be at most 120 s"),
         ("predictor.lr=-1", "predictor.lr"),
         ("predictor.kind=trans/former", "predictor.kind"),
         ("scenario.family=head_on", "family"),
