@@ -190,6 +190,7 @@ class RetrainConfig:
     lr: Annotated[float, POSITIVE] = 1e-3  # learning rate when continuing (from scratch: predictor.lr)
     artifact: str = "${predictor.artifact}-retrained"  # new folder; never the model a run used
     replace: bool = False  # true: swap the new pair in at `artifact` (atomically) instead of taking the next free name
+    mix: bool = False  # true: merge experience recorded on another road, sensors or family set (refused otherwise)
     eval_episodes: int = II("episodes")  # success before/after, on the same seeds (0: not measured)
     rounds: Annotated[int, NON_NEGATIVE] = 1  # collect-and-refit rounds (0: refit once on paths.experience_dir)
     collect_episodes: Annotated[int, POSITIVE] = 30  # episodes a round collects at each collection speed

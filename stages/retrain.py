@@ -20,7 +20,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, portable_path
-from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_physics
+from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_scenario
 from pipeline.evaluation import success_before_after
 from pipeline.predictors.artifact import load_pair, pair_id_of
 from pipeline.predictors.source import describe_models
@@ -43,7 +43,7 @@ def _inputs(app: AppConfig) -> None:
     existing = experience_files(app) if app.retrain.rounds == 0 else experience_buffers(app)
     for path in existing:
         check_buffer_file(path, made_by="plan_eval")
-    check_same_physics([app.paths.warmup_buffer, *existing], app.scenario)
+    check_same_scenario([app.paths.warmup_buffer, *existing], app.scenario, mix=app.retrain.mix)
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:

@@ -158,8 +158,9 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
 
 
 def _check_integrity(df: pd.DataFrame, path: Path) -> None:
-    """Each (episode, step, vehicle) has one row, and each episode one `scenario_params` that is
-    a JSON object: duplicated rows or episode ids would train without a word on wrong data."""
+    """Each (episode, step, vehicle) has one row, each episode's steps are contiguous, and each
+    episode has one `scenario_params` that is a JSON object: duplicated rows, repeated episode
+    ids or dropped steps would train without a word on wrong data (a window spanning a gap)."""
     repeated = int(df.duplicated(["episode", "step", "vehicle_id"]).sum())
     if repeated:
         raise BufferFileError(f"{path}: {repeated} rows repeat an (episode, step, vehicle_id) of another row; refused")
@@ -167,6 +168,10 @@ def _check_integrity(df: pd.DataFrame, path: Path) -> None:
     if (per_episode > 1).any():
         raise BufferFileError(f"{path}: episode {int(per_episode[per_episode > 1].index[0])} has several scenario_params "
                               "(two episodes under one id?); refused")  # fmt: skip
+    steps = df.groupby("episode")["step"]
+    gaps = (steps.max() - steps.min() + 1) != steps.nunique()
+    if gaps.any():
+        raise BufferFileError(f"{path}: episode {int(gaps[gaps].index[0])} has missing steps (its steps are not contiguous); refused")
     for text in df["scenario_params"].drop_duplicates():
         try:
             ok = isinstance(json.loads(text), dict)
@@ -212,15 +217,40 @@ PHYSICS_KEYS = ("friction_coefficient", "sensor_noise_pos_m", "sensor_noise_vel_
 """Scenario keys that change what a transition means: buffers merged for training must agree."""
 
 
-def check_same_physics(paths, scenario) -> None:
-    """Every buffer in `paths` was recorded with the scenario's friction and sensor noise (a
-    buffer without a recorded config is taken as it is); refused naming the file and the key."""
+def recorded_families(config: dict) -> set[str] | None:
+    """The families a buffer's episodes were drawn from (a warm-up cycles `warmup.families`,
+    a planning run draws `scenario.family`, all of them for `mixed`); None if not recorded."""
+    from pipeline.sim.families import FAMILIES, MIXED
+
+    if config.get("stage") == "warmup_collect" and "families" in (config.get("warmup") or {}):
+        return set(config["warmup"]["families"])
+    family = (config.get("scenario") or {}).get("family")
+    if family is None:
+        return None
+    return set(FAMILIES) if family == MIXED else {family}
+
+
+def check_same_scenario(paths, scenario, mix: bool = False) -> None:
+    """Every buffer in `paths` was recorded with the scenario's friction and sensor noise and
+    with the families this run draws (a buffer without a recorded config is taken as it is);
+    refused naming the file and the key, unless `mix` (retrain.mix=true) says to merge anyway."""
+    if mix:
+        return
+    from pipeline.sim.families import FAMILIES, MIXED
+
+    families = set(FAMILIES) if scenario.family == MIXED else {scenario.family}
+    hint = "; merge only experience of the same road, sensors and families (or set retrain.mix=true)"
     for path in paths:
-        recorded = buffer_config(path).get("scenario") or {}
+        config = buffer_config(path)
+        recorded = config.get("scenario") or {}
         for key in PHYSICS_KEYS:
             if key in recorded and recorded[key] != getattr(scenario, key):
                 raise BufferFileError(f"{path}: recorded with scenario.{key}={recorded[key]}, but this run has "
-                                      f"scenario.{key}={getattr(scenario, key)}; merge only experience of the same road and sensors")  # fmt: skip
+                                      f"scenario.{key}={getattr(scenario, key)}{hint}")  # fmt: skip
+        theirs = recorded_families(config)
+        if theirs is not None and theirs != families:
+            raise BufferFileError(f"{path}: recorded on the families {sorted(theirs)}, but this run draws "
+                                  f"{sorted(families)} (scenario.family={scenario.family}){hint}")  # fmt: skip
 
 
 def episode_params(df: pd.DataFrame) -> dict[int, dict]:

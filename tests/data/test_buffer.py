@@ -117,8 +117,9 @@ def test_read_buffers_renumbers_episodes(tmp_path, frame):
         (lambda df: df.assign(episode=0), r"(\d+ rows repeat|episode 0 has several scenario_params)"),
         (lambda df: df.assign(scenario_params="not json"), r"scenario_params 'not json' is not a JSON object"),
         (lambda df: df.assign(scenario_params="[1, 2]"), r"scenario_params '\[1, 2\]' is not a JSON object"),
+        (lambda df: df[df["step"] != df["step"].min() + 1], r"episode \d+ has missing steps"),
     ],
-    ids=["every-row-twice", "episode-ids-repeated", "params-not-json", "params-not-an-object"],
+    ids=["every-row-twice", "episode-ids-repeated", "params-not-json", "params-not-an-object", "a-step-dropped"],
 )
 def test_a_buffer_that_lost_its_integrity_is_refused_naming_the_file(tmp_path, frame, corrupt, message):
     path = write_buffer(corrupt(frame), tmp_path / "bad.parquet")
@@ -126,12 +127,26 @@ def test_a_buffer_that_lost_its_integrity_is_refused_naming_the_file(tmp_path, f
         read_buffer(path)
 
 
-def test_experience_of_another_road_or_sensor_is_not_merged(tmp_path, frame):
-    from pipeline.data.buffer import check_same_physics
+def test_experience_of_another_road_sensor_or_family_set_is_not_merged(tmp_path, frame):
+    from pipeline.data.buffer import check_same_scenario
 
     dry = ScenarioConfig(family="lead_brake")
     wet = write_buffer(frame, tmp_path / "wet.parquet", config={"scenario": {"friction_coefficient": 0.6}})
     same = write_buffer(frame, tmp_path / "same.parquet", config={"scenario": {"friction_coefficient": dry.friction_coefficient}})
-    check_same_physics([same], dry)
-    with pytest.raises(BufferFileError, match=r"wet\.parquet: recorded with scenario\.friction_coefficient=0\.6"):
-        check_same_physics([same, wet], dry)
+    check_same_scenario([same], dry)
+    with pytest.raises(BufferFileError, match=r"wet\.parquet: recorded with scenario\.friction_coefficient=0\.6.*retrain\.mix=true"):
+        check_same_scenario([same, wet], dry)
+    cut_in = write_buffer(frame, tmp_path / "cut_in.parquet", config={"stage": "plan_eval", "scenario": {"family": "cut_in"}})
+    with pytest.raises(BufferFileError, match=r"cut_in\.parquet: recorded on the families \['cut_in'\], but this run draws \['lead_brake'\]"):
+        check_same_scenario([same, cut_in], dry)
+    check_same_scenario([same, wet, cut_in], dry, mix=True)  # told to mix
+
+
+def test_a_warm_up_of_every_family_matches_a_mixed_run(tmp_path, frame):
+    from pipeline.data.buffer import check_same_scenario
+    from pipeline.sim.families import FAMILIES
+
+    warm = write_buffer(frame, tmp_path / "warm.parquet", config={"stage": "warmup_collect", "warmup": {"families": list(FAMILIES)}})
+    check_same_scenario([warm], ScenarioConfig(family="mixed"))
+    with pytest.raises(BufferFileError, match=r"warm\.parquet: recorded on the families"):
+        check_same_scenario([warm], ScenarioConfig(family="drift"))
