@@ -262,6 +262,38 @@ def _unknown_keys(node: DictConfig, prefix: str = "") -> None:
             _unknown_keys(child, f"{dotted}.")
 
 
+def unknown_override(arguments: list[str]) -> str | None:
+    """The first command-line override (`key=value`, no `+`) whose key the schema does not
+    declare, as the one-line error `validate` gives (with a did-you-mean), so that it comes
+    before Hydra's own advice to append the key with `+`; None if every key is known. Keys under
+    an untyped node (the planner's) and config groups are left to Hydra."""
+    import typing
+
+    groups = {p.name for p in (REPO_ROOT / "conf").iterdir() if p.is_dir()}
+    top = [f.name for f in dataclasses.fields(AppConfig)]
+    for arg in arguments:
+        if arg.startswith(("-", "+", "~")) or "=" not in arg:
+            continue
+        key = arg.split("=", 1)[0]
+        if key.startswith("hydra") or key in groups:
+            continue
+        schema, done = AppConfig, []
+        for part in key.split("."):
+            hints = typing.get_type_hints(schema)
+            fields = [f.name for f in dataclasses.fields(schema)]
+            if part not in fields:
+                prefix = ".".join(done + [""]) if done else ""
+                hint = difflib.get_close_matches(part, fields, n=1) or ([part] if done and part in top else [])
+                near = f"`{prefix}{hint[0]}`" if hint and not (done and hint[0] == part) else f"`{part}`"
+                text = f"; did you mean {near}?" if hint else f"; valid keys here: {sorted(fields)}"
+                return f"{key}: unknown key (not in the {schema.__name__} schema){text}"
+            done.append(part)
+            schema = typing.get_args(hints[part])[0] if typing.get_origin(hints[part]) is Annotated else hints[part]
+            if not dataclasses.is_dataclass(schema):
+                break
+    return None
+
+
 def _non_finite(value, key: str) -> None:
     """Refuse NaN and infinities anywhere in the validated config tree."""
     if isinstance(value, bool):

@@ -28,7 +28,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.components import flatten
-from pipeline.config import REPO_ROOT, AppConfig, validate
+from pipeline.config import REPO_ROOT, AppConfig, unknown_override, validate
 from pipeline.errors import NonFiniteError, Refused, Terminated, UserError
 from pipeline.io import check_writable_dir, claim, write_text_atomic
 from pipeline.tracking import SWEPT_KEYS_ENV, Tracker
@@ -210,6 +210,31 @@ def stage_run(
             yield StageRun(app, run_dir, tracker, used, targets)
 
 
+def broken_yaml(argv: list[str]) -> str | None:
+    """The first config file that is not valid YAML, under conf/ or a `--config-dir` /
+    `-cd` of `argv`, as `<file>, line L, column C: <problem>`; None if all parse. Hydra would
+    report it as a long traceback."""
+    import yaml
+
+    dirs = [CONF_DIR]
+    for i, arg in enumerate(argv):
+        if arg in ("--config-dir", "-cd") and i + 1 < len(argv):
+            dirs.append(Path(argv[i + 1]))
+        elif arg.startswith("--config-dir="):
+            dirs.append(Path(arg.split("=", 1)[1]))
+    for folder in dirs:
+        for path in sorted(Path(folder).rglob("*.yaml")) if Path(folder).is_dir() else []:
+            try:
+                yaml.safe_load(path.read_text())
+            except yaml.YAMLError as e:
+                mark = getattr(e, "problem_mark", None)
+                where = f", line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+                return f"{path}{where}: not valid YAML ({getattr(e, 'problem', None) or e})"
+            except (OSError, UnicodeDecodeError) as e:
+                return f"{path}: cannot be read ({e})"
+    return None
+
+
 def _raise_terminated(signum, frame) -> None:
     raise Terminated()
 
@@ -242,6 +267,10 @@ def main_of(
         from pipeline.sweep import close_open_sweeps
 
         signal.signal(signal.SIGTERM, _raise_terminated)
+        broken = broken_yaml(sys.argv[1:]) or unknown_override(sys.argv[1:])
+        if broken:
+            print(f"error: {broken}", file=sys.stderr)
+            sys.exit(1)
         try:
             task()
         except Refused as r:

@@ -428,3 +428,20 @@ def test_a_half_made_store_is_named_with_the_fix(tmp_path):
         Tracker(f"sqlite:///{db}", "exp", str(tmp_path / "artifacts")).client()
     message = str(error.value)
     assert "\n" not in message and f"{db} is not a complete MLflow database" in message and f"rm {db}" in message
+
+
+def test_an_unknown_key_gets_the_projects_hint_before_hydras(tmp_path):
+    proc = subprocess.run(stage_cmd(tmp_path, "warmup_collect", "warmup.episodes=3"), cwd=REPO, env=clean_env(),
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == ["error: warmup.episodes: unknown key (not in the WarmupConfig schema); did you mean `episodes`?"]
+
+
+def test_a_broken_yaml_file_is_named_with_its_line(tmp_path):
+    extra = tmp_path / "conf" / "planner"
+    extra.mkdir(parents=True)
+    (extra / "broken.yaml").write_text("name: broken\n_target_: x\n  bad: [1, 2\n")
+    proc = subprocess.run(stage_cmd(tmp_path, "plan_eval", "--config-dir", str(tmp_path / "conf"), "planner=broken"), cwd=REPO,
+                          env=clean_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [f"error: {extra / 'broken.yaml'}, line 3, column 6: not valid YAML (mapping values are not allowed here)"]
