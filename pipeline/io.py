@@ -39,6 +39,7 @@ from pipeline.errors import UserError
 RENAME_NOREPLACE = 1
 RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
+DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG}  # a full, over-quota or read-only disk
 STALE_AFTER_S = 24 * 3600  # a temporary of unknown owner this old is abandoned
 
 
@@ -237,6 +238,11 @@ def publish(path: Path | str, *, directory: bool = False, exclusive: bool = Fals
         while not _commit(tmp, _numbered(path, k) if exclusive else path, exclusive=exclusive):
             k += 1
         out.path = _numbered(path, k) if exclusive else path
+    except OSError as e:
+        _remove(tmp)
+        if e.errno in DISK_ERRORS:  # the disk, not the code: one line naming what could not be written
+            raise OutputError(f"{path}: not written, {os.strerror(e.errno).lower()}; the previous {path.name} (if any) is kept") from e
+        raise
     except BaseException:
         _remove(tmp)
         raise

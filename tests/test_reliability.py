@@ -445,3 +445,20 @@ def test_a_broken_yaml_file_is_named_with_its_line(tmp_path):
                           env=clean_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [f"error: {extra / 'broken.yaml'}, line 3, column 6: not valid YAML (mapping values are not allowed here)"]
+
+
+def test_a_full_disk_names_the_file_and_keeps_the_previous_one(tiny, trained, monkeypatch):
+    import errno
+
+    import pyarrow.parquet as pq
+
+    buffer = trained / "data" / "warmup.parquet"
+    before = buffer.read_bytes()
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", full)
+    with pytest.raises(OutputError, match=rf"^{buffer}: not written, no space left on device; the previous warmup.parquet"):
+        warmup_collect.run(tiny("warmup_collect", "episodes=2"))
+    assert buffer.read_bytes() == before and not temporaries(trained)
