@@ -75,3 +75,20 @@ def test_a_written_page_carries_the_header(tmp_path):
     assert page.read_text().rstrip().endswith("| 1 |")
     with pytest.raises(ValueError, match="plain file name"):
         write_results_page("../escape", "x", "", command="c", episodes="1", folder=tmp_path)
+
+
+def test_every_promise_names_a_test_that_exists():
+    """docs/guarantees.md: each row names tests of the suite, by function or by file (a renamed
+    or deleted test would leave a promise unchecked)."""
+    defined = set()
+    for path in (REPO / "tests").rglob("test_*.py"):
+        defined.update(re.findall(r"^def (test_\w+)", path.read_text(), flags=re.M))
+    rows = [ln for ln in (REPO / "docs" / "guarantees.md").read_text().splitlines() if ln.startswith("| ") and "---" not in ln][1:]
+    assert len(rows) >= 30
+    for row in rows:
+        checked_by = row.split("|")[3]
+        named = re.findall(r"(test_\w+)`", checked_by)
+        files = re.findall(r"`(tests/[\w/]+\.py)`", checked_by)
+        assert named or files, row
+        missing = [n for n in named if n not in defined] + [f for f in files if not (REPO / f).is_file()]
+        assert not missing, f"{missing} in: {row[:80]}"
