@@ -314,6 +314,7 @@ def _non_finite(value, key: str) -> None:
 def validate(cfg: DictConfig) -> AppConfig:
     """Resolve and range-check a composed config; raise ConfigError naming the key."""
     _unknown_keys(cfg)
+    _anchor_paths(cfg)
     try:
         OmegaConf.resolve(cfg)
         obj = OmegaConf.to_object(cfg)
@@ -333,6 +334,21 @@ def validate(cfg: DictConfig) -> AppConfig:
     _check_components(obj)
     _check_labels(obj)
     return obj
+
+
+PATH_KEYS = (*(f"paths.{f.name}" for f in dataclasses.fields(PathsConfig)), "predictor.artifact", "retrain.artifact")
+
+
+def _anchor_paths(cfg: DictConfig) -> None:
+    """A relative location (a path key, or a model folder) is taken from the repo root, as
+    `PathsConfig` says, wherever the command runs; the keys that interpolate it follow."""
+    for key in PATH_KEYS:
+        try:
+            value = OmegaConf.select(cfg, key, throw_on_missing=False)
+        except OmegaConfBaseException:
+            continue  # reported by validate with its key
+        if isinstance(value, str) and value and not os.path.isabs(value):
+            OmegaConf.update(cfg, key, os.path.normpath(REPO_ROOT / value), merge=False)
 
 
 def _check_labels(app: AppConfig) -> None:

@@ -462,3 +462,14 @@ def test_a_full_disk_names_the_file_and_keeps_the_previous_one(tiny, trained, mo
     with pytest.raises(OutputError, match=rf"^{buffer}: not written, no space left on device; the previous warmup.parquet"):
         warmup_collect.run(tiny("warmup_collect", "episodes=2"))
     assert buffer.read_bytes() == before and not temporaries(trained)
+
+
+def test_relative_paths_are_taken_from_the_repo_root_wherever_the_command_runs(tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    relative = os.path.relpath(tmp_path / "data", REPO)  # e.g. ../../tmp/.../data
+    cmd = [sys.executable, "-m", "stages.warmup_collect", "episodes=1", f"paths.data_dir={relative}", f"paths.output_dir={tmp_path}/outputs",
+           "tracking.enabled=false", f"hydra.run.dir={tmp_path}/run"]  # fmt: skip
+    proc = subprocess.run(cmd, cwd=elsewhere, env=clean_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "data" / "warmup.parquet").is_file() and not any(elsewhere.iterdir())
