@@ -57,6 +57,7 @@ HTTP_LIMITS = {  # MLflow's own defaults retry a lost server for minutes; these 
     "MLFLOW_HTTP_REQUEST_BACKOFF_JITTER": "0",
     "MLFLOW_HTTP_REQUEST_TIMEOUT": "8",
 }
+QUIET = {"MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR": "false"}  # a stage's output is its own lines
 PROBE_TIMEOUT_S = 3.0  # one attempt: an unreachable or hung server fails in seconds, before any work
 REFUSED_CODES = {"INVALID_PARAMETER_VALUE", "RESOURCE_ALREADY_EXISTS", "RESOURCE_DOES_NOT_EXIST", "BAD_REQUEST",
                  "INVALID_STATE", "PERMISSION_DENIED"}  # fmt: skip  # the store answered and refused one call
@@ -201,12 +202,13 @@ class Tracker:
         """The `MlflowClient` of this store (mlflow imported on first use: it costs ~1 s).
         The first call proves the store works and creates a sqlite schema under a lock."""
         if self._client is None:
-            for key, value in HTTP_LIMITS.items():
+            for key, value in {**HTTP_LIMITS, **QUIET}.items():
                 os.environ.setdefault(key, value)
             if _is_http(self.uri):
                 probe(self.uri)
             from mlflow.tracking import MlflowClient
 
+            logging.getLogger("mlflow.store.db.utils").setLevel(logging.WARNING)  # "Creating initial MLflow database tables..."
             try:
                 with _sqlite_lock(self.uri):
                     _create_sqlite_store(self.uri)

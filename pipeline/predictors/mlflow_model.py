@@ -15,6 +15,8 @@ package importable (the project installed), as for any model whose code is not v
 
 from __future__ import annotations
 
+import logging
+
 import tempfile
 from pathlib import Path
 
@@ -93,13 +95,19 @@ def log_pair_model(tracker, folder: Path, kind: str) -> str | None:
         model = model_cls()
         model.load_context(type("Ctx", (), {"artifacts": {PAIR_KEY: str(folder)}})())
         signature = infer_signature(example, model.predict(None, example))
-        mlflow.pyfunc.save_model(
-            str(local),
-            python_model=model_cls(),
-            artifacts={PAIR_KEY: str(folder)},
-            signature=signature,
-            input_example=example,
-            pip_requirements=["torch", "pandas", "numpy"],  # explicit: no slow inference run
-        )
+        pyfunc_log = logging.getLogger("mlflow.pyfunc")
+        level = pyfunc_log.level
+        pyfunc_log.setLevel(logging.ERROR)  # not its CloudPickle note: docs/stages.md says what loading a pyfunc means
+        try:
+            mlflow.pyfunc.save_model(
+                str(local),
+                python_model=model_cls(),
+                artifacts={PAIR_KEY: str(folder)},
+                signature=signature,
+                input_example=example,
+                pip_requirements=["torch", "pandas", "numpy"],  # explicit: no slow inference run
+            )
+        finally:
+            pyfunc_log.setLevel(level)
         tracker.log_artifacts(local, MODEL_ARTIFACT)
     return tracker.register(registered_name(kind), MODEL_ARTIFACT)
