@@ -1,6 +1,5 @@
 # @package _global_
 # The paper's method over its grid: speed 15/20/25 x n 5/10/20/30 x h 1/3/5/7/10, 20 episodes a cell.
-#   python -m stages.plan_eval -m +experiment=paper_sweep && python -m stages.report
 defaults:
   - paper
 

@@ -1,8 +1,5 @@
 # @package _global_
 # Tune the TTC cost for success rate with Optuna (TPE), every trial a child run in MLflow.
-#   python -m stages.plan_eval -m +experiment=tune_cost [hydra.sweeper.n_trials=40]
-# Trials are scored on validation seeds (seed=1: episode seeds 10,000,000+), never on the
-# evaluation seeds of seed=0; check the best values on seed=0 afterwards.
 defaults:
   - override /hydra/sweeper: optuna
 
