@@ -1,7 +1,8 @@
 """The main job's table: every planner the DVC pipeline evaluated, on the same episodes.
 
     python -m pipeline.summary [--publish]
-    python -m pipeline.summary --rows LABEL=FOLDER ... [--page NAME]
+    python -m pipeline.summary --rows LABEL=FOLDER ... [--rows ...] [--reference LABEL] [--page NAME]
+    python -m pipeline.summary --rows LABEL=FOLDER ... --metrics KEY ... [--page NAME]
 
 Reads each evaluation stage's folder under `outputs/dvc/` (`metrics.json` and `episodes.csv`
 of each speed's run), prints one table (success with its Wilson 95% interval, per speed, the
@@ -9,6 +10,11 @@ exact McNemar p against the paper's method on the same episodes, crashes by kind
 time, peak CAV acceleration) and the retraining effect, and writes it as markdown to
 `outputs/dvc/summary.md`. `--publish` also writes it as the results page
 `docs/results/main.md` (command, commit, date and machine in its header).
+
+With `--rows`, any evaluation folders (a plan_eval run or the jobs of its sweep) make the table,
+each paired with the row labelled `--reference`; each `--rows` group is a table of its own
+(titled by `--titles`). With `--metrics`, the rows are any stage's runs (e.g. train_predictors)
+and the table holds those keys of each run's metrics.json.
 """
 
 from __future__ import annotations
@@ -96,8 +102,8 @@ def _rate(frame: pd.DataFrame) -> str:
     return f"{k / n:.0%} ({low:.0%}-{high:.0%})"
 
 
-def table(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], reference_stage: str = f"eval_{REFERENCE}") -> pd.DataFrame:
-    """One line per planner; McNemar against the paper's method on the episodes both ran."""
+def table(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], reference_stage: str = f"eval_{REFERENCE}", reference_label: str = REFERENCE) -> pd.DataFrame:
+    """One line per planner; McNemar against the reference (the paper's method) on the episodes both ran."""
     reference = next((v for r, v in rows.items() if r.stage == reference_stage), None)
     speeds = sorted({float(v) for frame, _ in rows.values() for v in frame["speed"]})
     lines = []
@@ -106,7 +112,7 @@ def table(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], reference_stage: str
         for v in speeds:
             at = frame[frame["speed"] == v]
             line[f"{v:g} m/s"] = f"{at['success'].mean():.0%}" if len(at) else "-"
-        line[f"vs {REFERENCE}: points, McNemar p"] = _versus(frame, reference[0]) if reference and row.stage != reference_stage else "-"
+        line[f"vs {reference_label}: points, McNemar p"] = _versus(frame, reference[0]) if reference and row.stage != reference_stage else "-"
         kinds = frame["collision"].dropna().astype(str).value_counts()
         line["crashes (" + " / ".join(COLLISION_KINDS) + ")"] = " / ".join(str(int(kinds.get(k, 0))) for k in COLLISION_KINDS)
         line["decision p50 / p99 ms"] = (f"{max(m['decision_ms_p50'] for m in metrics):.1f} / "
@@ -152,13 +158,14 @@ def retraining_lines(dvc_dir: Path, rows: dict) -> list[str]:
     return lines
 
 
-def render(dvc_dir: Path = DVC_DIR, rows: tuple[Row, ...] = ROWS, reference_stage: str = f"eval_{REFERENCE}") -> tuple[str, int]:
+def render(dvc_dir: Path = DVC_DIR, rows: tuple[Row, ...] = ROWS, reference_stage: str = f"eval_{REFERENCE}",
+           reference_label: str = REFERENCE) -> tuple[str, int]:  # fmt: skip
     """The markdown table and notes, and the number of episodes a planner ran."""
     wanted = rows
     rows = {row: loaded for row in wanted if (loaded := load_row(dvc_dir / row.stage)) is not None}
     if not rows:
         raise SummaryError(f"no evaluation results under {dvc_dir}: run `dvc repro` (or `bash scripts/main.sh`) first")
-    text = markdown_table(table(rows, reference_stage))
+    text = markdown_table(table(rows, reference_stage, reference_label))
     notes = retraining_lines(dvc_dir, rows)
     full = max(len(frame) for frame, _ in rows.values())
     notes += [row.absent for row in wanted if row.absent and row not in rows]
@@ -168,35 +175,82 @@ def render(dvc_dir: Path = DVC_DIR, rows: tuple[Row, ...] = ROWS, reference_stag
     return text + ("\n\n" + "\n".join(f"- {n}" for n in notes) if notes else ""), full
 
 
-def compare(pairs: list[str], page: str | None, command: str | None = None) -> None:
-    """`--rows label=folder ...`: the same table over any sweep folders (the row labelled
-    `paper` is the reference); `--page NAME` publishes it as docs/results/NAME.md."""
+def parse_rows(pairs: list[str]) -> list[Row]:
     rows = []
     for pair in pairs:
         label, _, folder = pair.partition("=")
         if not label or not folder:
             raise SummaryError(f"--rows: expected label=folder, got {pair!r}")
         rows.append(Row(str(Path(folder).resolve()), label))
-    reference = next((r.stage for r in rows if r.label == REFERENCE), "")
-    text, episodes = render(Path("/"), tuple(rows), reference)
+    return rows
+
+
+def metrics_table(rows: list[Row], keys: list[str]) -> tuple[str, int]:
+    """One line per run of each row: its label (and job) and `keys` of its metrics.json."""
+    lines = []
+    for row in rows:
+        runs = _runs(Path(row.stage))
+        if not runs:
+            raise SummaryError(f"{row.stage}: no run with a metrics.json (row {row.label!r})")
+        for run in runs:
+            metrics = json.loads((run / "metrics.json").read_text())
+            missing = [k for k in keys if k not in metrics]
+            if missing:
+                raise SummaryError(f"{run / 'metrics.json'}: no {', '.join(missing)}")
+            label = row.label if len(runs) == 1 else f"{row.label} [{run.name}]"
+            lines.append({"run": label, **{k: _number(metrics[k]) for k in keys}})
+    return markdown_table(pd.DataFrame(lines)), len(lines)
+
+
+def _number(value) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def compare(groups: list[list[str]], page: str | None, command: str | None = None, *, reference: str = REFERENCE,
+            titles: list[str] | None = None, metrics: list[str] | None = None, results_dir: Path | None = None) -> None:
+    """`--rows label=folder ...`: the same table over any sweep folders, each paired with the row
+    labelled `reference`, one table per group (titled by `titles`); `metrics`: a table of those
+    metrics.json keys instead; `--page NAME` publishes it as docs/results/NAME.md."""
+    titles = list(titles or [])
+    if titles and len(titles) != len(groups):
+        raise SummaryError(f"--titles: {len(titles)} given for {len(groups)} --rows groups")
+    texts, episodes = [], 0
+    for i, pairs in enumerate(groups):
+        rows = parse_rows(pairs)
+        if metrics:
+            text, count = metrics_table(rows, metrics)
+        else:
+            ref = next((r.stage for r in rows if r.label == reference), "")
+            text, count = render(Path("/"), tuple(rows), ref, reference)
+        texts.append(f"### {titles[i]}\n\n{text}" if titles else text)
+        episodes = max(episodes, count)
+    text = "\n\n".join(texts)
     print(text)
     if page:
         from pipeline.reporting.results import write_results_page
 
-        command = command or "python -m pipeline.summary --rows " + " ".join(pairs) + f" --page {page}"
-        print(f"results page -> {write_results_page(page, page.replace('_', ' ').capitalize(), text, command=command, episodes=f'{episodes} a planner')}")
+        command = command or "python -m pipeline.summary " + " ".join("--rows " + " ".join(g) for g in groups) + f" --page {page}"
+        counted = f"{episodes} runs" if metrics else f"{episodes} a planner"
+        path = write_results_page(page, page.replace("_", " ").capitalize(), text, command=command, episodes=counted, folder=results_dir)
+        print(f"results page -> {path}")
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--publish", action="store_true", help="also write docs/results/main.md and README's results block")
-    parser.add_argument("--rows", nargs="+", metavar="LABEL=FOLDER", help="tabulate these evaluation folders instead")
+    parser.add_argument("--rows", nargs="+", action="append", metavar="LABEL=FOLDER",
+                        help="tabulate these evaluation folders instead (repeat: one table per group)")  # fmt: skip
+    parser.add_argument("--reference", default=REFERENCE, help="with --rows: the label of the row the others are paired with")
+    parser.add_argument("--titles", nargs="+", help="with --rows: one title per --rows group")
+    parser.add_argument("--metrics", nargs="+", metavar="KEY", help="with --rows: these metrics.json keys of any stage's runs")
     parser.add_argument("--page", help="with --rows: publish as docs/results/PAGE.md")
+    parser.add_argument("--results-dir", type=Path, help="with --page: publish under this folder instead of docs/results")
     parser.add_argument("--command", help="with --page: the command that measured the rows, for the page's header")
     args = parser.parse_args(argv)
     try:
         if args.rows:
-            return compare(args.rows, args.page, args.command)
+            return compare(args.rows, args.page, args.command, reference=args.reference, titles=args.titles,
+                           metrics=args.metrics, results_dir=args.results_dir)  # fmt: skip
         text, episodes = render()
     except SummaryError as err:
         raise SystemExit(str(err)) from err
