@@ -2,8 +2,7 @@
 (a search on copies of the true simulator finds an escape).
 
     python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
-                                     [--families F ...] [--speeds 15 20 25] [--preset hard] [--baselines N]
-                                     [--reactive DELAY_S]
+                                     [--families F ...] [--speeds 15 20 25] [--preset hard] [--reactive DELAY_S]
 
 For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
@@ -14,8 +13,8 @@ seeds only (default: all of `--seeds`).
 
 `--preset hard` calibrates the hard preset instead (`conf/experiment/hard.yaml`: its scenario
 keys, `mixed` over every family, 8 background vehicles, sensor noise) at each speed.
-`--baselines N` adds the success of the `brake` and `idm` baselines (`planner=brake|idm`, N
-plan_eval episodes per cell, plan_eval's own seeds), so a reader sees what each family demands.
+What each family demands of a model-free driver is a plan_eval comparison, not a calibration:
+`EXTRA="scenario=<family>" bash benchmarks/planners.sh brake idm`.
 `--reactive DELAY_S` starts the search only DELAY_S after the error becomes visible (the CAV
 keeps on until then: `pipeline.planning.search.keep_until_error`): whether a driver who reacts
 to what it sees, and does not know the scripted timing, can still escape. The search from the
@@ -40,7 +39,6 @@ from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import FAMILIES
 from pipeline.planning.search import escape_rate
-from benchmarks.stage_runs import evaluate_plan
 
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = ("hard",)
@@ -65,12 +63,6 @@ def keep_crash_rate(family: str, speed: float, seeds, scenario: dict | None = No
     return crashes / len(seeds)
 
 
-def baseline_success(planner: str, family: str, speed: float, episodes: int, overrides: list[str]) -> float:
-    """Success rate of a model-free `planner` over `episodes` plan_eval episodes."""
-    metrics = evaluate_plan([f"planner={planner}", f"scenario={family}", f"speed={speed}", f"episodes={episodes}", *overrides])
-    return float(metrics["success_rate"])
-
-
 def escape_failures(family: str, speed: float, seeds, scenario: dict, reactive_delay_s: float | None = None) -> list[int]:
     """The `seeds` for which no escape is found (one joblib task: a chunk of a cell's seeds)."""
     return escape_rate(family, speed, seeds, scenario, reactive_delay_s)[1]
@@ -81,7 +73,6 @@ def cells(
     n_seeds: int,
     n_escape_seeds: int | None = None,
     preset: str | None = None,
-    baseline_episodes: int = 0,
     jobs: int = 2,
     chunk: int = 5,
     reactive_delay_s: float | None = None,
@@ -112,10 +103,6 @@ def cells(
             "escape_failed_seeds": failed,
             "reactive_delay_s": reactive_delay_s,  # None: the search from the first step
         }
-        if baseline_episodes:
-            overrides = [f"+experiment={preset}"] if preset else []
-            for planner in ("brake", "idm"):
-                row[f"{planner}_success_rate"] = baseline_success(planner, family, speed, baseline_episodes, overrides)
         row["escape_search_seconds"] = seconds  # a cell's share of the parallel search's wall time
         rows.append(row)
     return rows
@@ -134,7 +121,6 @@ def main() -> None:
     parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
     parser.add_argument("--speeds", nargs="+", type=int, choices=[int(s) for s in SPEEDS_MPS], default=[int(s) for s in SPEEDS_MPS])
     parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
-    parser.add_argument("--baselines", type=int, default=0, metavar="N", help="brake and idm success over N episodes")
     parser.add_argument("--reactive", type=float, default=None, metavar="DELAY_S",
                         help="search only DELAY_S after the error becomes visible (keep/keep until then)")  # fmt: skip
     args = parser.parse_args()
@@ -144,17 +130,15 @@ def main() -> None:
     families = [preset_scenario(args.preset)["family"]] if args.preset else args.families
     rows = cells(
         [(family, int(speed)) for family, speed in itertools.product(families, args.speeds)],
-        args.seeds, args.escape_seeds, args.preset, args.baselines, jobs=args.jobs, reactive_delay_s=args.reactive,
+        args.seeds, args.escape_seeds, args.preset, jobs=args.jobs, reactive_delay_s=args.reactive,
     )
-    baselines = " brake | idm |" if args.baselines else ""
     search = "true-sim search" if args.reactive is None else f"search from {args.reactive:g} s after the error shows"
-    print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, {search} (seeds) | failed seeds |{baselines}")
-    print("|---|---|---|---|---|" + ("---|---|" if args.baselines else ""))
+    print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, {search} (seeds) | failed seeds |")
+    print("|---|---|---|---|---|")
     for r in rows:
-        extra = "".join(f" {_percent(r[f'{p}_success_rate'])} |" for p in ("brake", "idm")) if args.baselines else ""
         print(
             f"| {r['family']} | {r['speed']} | {100 * r['keep_crash_rate']:.0f}% ({r['seeds']}) "
-            f"| {_percent(r['escape_rate'])} ({r['escape_seeds']}) | {r['escape_failed_seeds']} |{extra}"
+            f"| {_percent(r['escape_rate'])} ({r['escape_seeds']}) | {r['escape_failed_seeds']} |"
         )
     write_text_atomic(args.out, json.dumps(rows, indent=2))
     print(f"written {args.out}")

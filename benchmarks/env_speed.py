@@ -1,6 +1,6 @@
 """Env steps per second: CrashImminent-v0 against stock highway-v0 configured alike.
 
-    python benchmarks/env_speed.py [--steps 4000] [--traffic 8]
+    python -m benchmarks.env_speed [--steps 4000] [--traffic 8]
 
 Both get 4 vehicles at 20 Hz (simulation and policy), a fixed action and resets when an
 episode ends; measured in the same run, one after the other. Target: >= 2,000 steps/s

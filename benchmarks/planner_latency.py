@@ -1,8 +1,8 @@
 """Decision time of the learned-model MPC planner against a per-sequence Python loop, and of any
 planner configuration against the same configuration at another git revision.
 
-    python benchmarks/planner_latency.py [--models DIR] [--decisions 200] [--loop-decisions 20]
-    python benchmarks/planner_latency.py --against REV [--configs "" "planner=mpc h=3"] [--episodes 4] [--rounds 3]
+    python -m benchmarks.planner_latency [--models DIR] [--decisions 200] [--loop-decisions 20]
+    python -m benchmarks.planner_latency --against REV [--configs "" "planner=mpc h=3"] [--episodes 4] [--rounds 3]
 
 Random shooting with the linreg predictors (f_CAV, f_HDV) and the project's default TTC
 cost, on ONE CPU thread, for n in {5, 10, 20, 30} sequences x h in {1, 3, 5, 10} steps.
@@ -30,32 +30,29 @@ with the same trained pair, on the same episodes, one thread, the two trees alte
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
 
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import numpy as np
+import torch
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+from omegaconf import OmegaConf
+from threadpoolctl import threadpool_limits
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from omegaconf import OmegaConf  # noqa: E402
-
-from pipeline import components  # noqa: E402
-from pipeline.planning.agents import MPCAgent  # noqa: E402
-from pipeline.planning.cost import TTCCost  # noqa: E402
-from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene  # noqa: E402
-from pipeline.planning.objective import Objective  # noqa: E402
-from pipeline.planning.optimizers import RandomShooting  # noqa: E402
-from pipeline.predictors import Predictor, load_pair  # noqa: E402
-from pipeline.sim import N_ACTIONS, ControlState, CrashImminentEnv, apply_action  # noqa: E402
+from pipeline import components
+from pipeline.planning.agents import MPCAgent
+from pipeline.planning.cost import TTCCost
+from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene
+from pipeline.planning.objective import Objective
+from pipeline.planning.optimizers import RandomShooting
+from pipeline.predictors import Predictor, load_pair
+from pipeline.sim import N_ACTIONS, ControlState, CrashImminentEnv, apply_action
 
 REPO = Path(__file__).resolve().parents[1]
 WINDOW = 5
@@ -260,6 +257,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4, help="with --against: episodes per measurement")
     parser.add_argument("--rounds", type=int, default=3, help="with --against: alternating measurements per tree")
     args = parser.parse_args()
+    threadpool_limits(1)  # one BLAS / OpenMP thread, as one core
     torch.set_num_threads(1)
     start = time.perf_counter()
     if args.against:

@@ -1,6 +1,6 @@
 """Our single-track dynamics against CommonRoad's single-track drift model, same inputs.
 
-    python benchmarks/vehicle_dynamics.py [--out outputs/vehicle_dynamics.json]
+    python -m benchmarks.vehicle_dynamics [--out outputs/vehicle_dynamics.json]
 
 Manoeuvres (`pipeline/sim/manoeuvres.py`, built with the paper's action logic): full braking,
 step steer, a single lane change (sine-with-dwell-like), braking in a turn (full braking at
