@@ -43,7 +43,7 @@ import numpy as np
 import torch
 
 from omegaconf import OmegaConf
-from threadpoolctl import threadpool_limits
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from pipeline import components
 from pipeline.planning.agents import MPCAgent
@@ -270,7 +270,7 @@ def main() -> None:
         print(f"training linreg predictors in {workdir} ...", flush=True)
         args.models = train_models(workdir)
     f_cav, f_hdv = load_pair(args.models, window=WINDOW, kind="linreg")
-    print(f"models: {args.models}; threads: torch {torch.get_num_threads()}, OMP {os.environ['OMP_NUM_THREADS']}")
+    print(f"models: {args.models}; threads: torch {torch.get_num_threads()}, BLAS / OpenMP {max((p['num_threads'] for p in threadpool_info()), default=1)}")
 
     rel, count, nonzero, same = check_equal(f_cav, f_hdv, args.seed)
     print(

@@ -176,11 +176,46 @@ def test_the_hard_preset_sets_its_scenario_and_its_own_folders_and_combines_with
     assert both.scenario.traffic_vehicles == 8 and both.h == 10 and both.planner["cost"]["tail_steps"] == 10
 
 
-def test_the_planners_benchmark_merges_experiments_into_one_selection():
-    from benchmarks.planners import with_experiments
+EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+PLANNER_EXPERIMENTS = [e for e in EXPERIMENTS if e not in ("hard", "tune_cost", "paper_sweep")]
 
-    assert with_experiments(["+experiment=hard", "+experiment=long_horizon", "n=30"]) == ["n=30", "+experiment=[hard,long_horizon]"]
-    assert with_experiments(["scenario=mixed", "n=30"]) == ["scenario=mixed", "n=30"]
+
+@pytest.mark.parametrize("experiment", PLANNER_EXPERIMENTS)
+def test_every_planner_experiment_composes_with_the_hard_preset_as_the_planners_benchmark_selects_them(tmp_path, experiment):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        alone = validate(compose("plan_eval", [f"+experiment={experiment}", f"paths.run_dir={tmp_path}"]))
+        hard = validate(compose("plan_eval", [f"+experiment=[hard,{experiment}]", f"paths.run_dir={tmp_path}"]))
+    assert hard.scenario.traffic_vehicles == 8 and (hard.n, hard.h) == (alone.n, alone.h)
+    assert hard.planner == alone.planner
+
+
+@pytest.mark.parametrize("experiment", [e for e in EXPERIMENTS if e.endswith("_env")])
+def test_an_env_experiment_adds_the_envelope_term_to_what_it_names(tmp_path, experiment):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        app = validate(compose("plan_eval", [f"+experiment={experiment}", f"paths.run_dir={tmp_path}"]))
+    terms = app.planner["cost"]["terms"]
+    assert terms["envelope"]["weight"] > 0
+    assert terms["crash"]["predicted"] == (experiment not in ("paper_env", "paper_small_env", "icem_third_env"))
+
+
+def test_the_named_variants_change_only_what_their_names_say(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    def planner_of(*overrides):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            app = validate(compose("plan_eval", [*overrides, f"paths.run_dir={tmp_path}"]))
+        planner = {k: v for k, v in app.planner.items() if k != "name"}
+        return planner, app.n, app.h
+
+    assert planner_of("+experiment=paper_search") == planner_of("planner=mpc", "n=30", "h=3")
+    assert planner_of("+experiment=long_horizon_cem2_env") == planner_of("planner.optimizer.iterations=2")  # the default, escape
+    assert planner_of("+experiment=long_horizon_env") == planner_of("+experiment=long_horizon", "planner.cost.terms.crash.predicted=true",
+                                                                    "+planner/cost/terms=envelope")  # fmt: skip
+    assert planner_of("+experiment=short_plan_small_env") == planner_of("+experiment=short_plan_env", "n=4")
 
 
 @pytest.mark.parametrize("term", sorted(p.stem for p in (CONF_DIR / "planner" / "cost" / "terms").glob("*.yaml")))

@@ -102,3 +102,12 @@ def test_no_function_in_the_package_is_longer_than_60_lines():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 60:
                 long.append(f"{path.relative_to(REPO)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)")
     assert not long, long
+
+
+def test_benchmarks_import_no_other_benchmark_and_edit_no_import_path():
+    for path in sorted((REPO / "benchmarks").glob("*.py")):
+        text = path.read_text()
+        others = {i for i in imports_of(path, top_level_only=False) if i.startswith("benchmarks.")}
+        assert not others, f"{path.relative_to(REPO)} imports {sorted(others)}"
+        assert "sys.path" not in text, f"{path.relative_to(REPO)} edits sys.path"
+        assert "noqa: E402" not in text, f"{path.relative_to(REPO)} imports after code"
