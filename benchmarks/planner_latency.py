@@ -43,7 +43,6 @@ import numpy as np
 import torch
 
 from omegaconf import OmegaConf
-from threadpoolctl import threadpool_info, threadpool_limits
 
 from pipeline import components
 from pipeline.planning.agents import MPCAgent
@@ -257,7 +256,6 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4, help="with --against: episodes per measurement")
     parser.add_argument("--rounds", type=int, default=3, help="with --against: alternating measurements per tree")
     args = parser.parse_args()
-    threadpool_limits(1)  # one BLAS / OpenMP thread, as one core
     torch.set_num_threads(1)
     start = time.perf_counter()
     if args.against:
@@ -270,7 +268,7 @@ def main() -> None:
         print(f"training linreg predictors in {workdir} ...", flush=True)
         args.models = train_models(workdir)
     f_cav, f_hdv = load_pair(args.models, window=WINDOW, kind="linreg")
-    print(f"models: {args.models}; threads: torch {torch.get_num_threads()}, BLAS / OpenMP {max((p['num_threads'] for p in threadpool_info()), default=1)}")
+    print(f"models: {args.models}; threads: torch {torch.get_num_threads()}")
 
     rel, count, nonzero, same = check_equal(f_cav, f_hdv, args.seed)
     print(
