@@ -14,6 +14,10 @@
 # OUT (outputs/benchmarks/$PAGE), PAGE (generalisation), RESULTS_DIR (docs/results).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+settings=""  # the settings given, for the results page's command
+for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED; do
+    [ -z "${!var+set}" ] || settings+="$var='${!var}' "
+done
 ALL=$(python -c "from pipeline.sim.families import FAMILIES; print(' '.join(FAMILIES))")
 FAMILIES=${FAMILIES:-$ALL}
 PREDICTOR=${PREDICTOR:-fcn}
@@ -57,10 +61,6 @@ for speed in ${OOD_SPEEDS//,/ }; do
     test_on "all +$speed m/s" "all-$speed" mixed "$speed"
     GROUPS_ARGS+=(--rows "${ROWS[@]}")
     TITLES+=("mixed, $speed m/s (outside the warm-up speeds)")
-done
-settings=""
-for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED; do
-    [ -z "${!var:-}" ] || settings+="$var='${!var}' "
 done
 python -m pipeline.summary "${GROUPS_ARGS[@]}" --titles "${TITLES[@]}" --reference all --page "$PAGE" \
     --command "${settings}bash benchmarks/generalisation.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}

@@ -16,6 +16,10 @@
 #   OUT          where the sweeps go (outputs/benchmarks/$PAGE); PAGE (planners); RESULTS_DIR (docs/results)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+settings=""  # the settings given, for the results page's command
+for var in PRESET PREDICTORS MODELS EXTRA SPEEDS EPISODES SEED; do
+    [ -z "${!var+set}" ] || settings+="$var='${!var}' "
+done
 CONFIGS=("$@")
 [ ${#CONFIGS[@]} -gt 0 ] || CONFIGS=(paper_search long_horizon_cem long_horizon_env short_plan_env icem_short_plan_env default cc_driver aeb)
 PRESET=${PRESET:-}
@@ -54,10 +58,6 @@ for config in "${CONFIGS[@]}"; do
         [ "$config" = default ] || planner=(planner="$config")
         for kind in $PREDICTORS; do row "$config/$kind" $(selection "") "${planner[@]}" predictor="$kind"; done
     fi
-done
-settings=""
-for var in PRESET PREDICTORS MODELS EXTRA SPEEDS EPISODES SEED; do
-    [ -z "${!var:-}" ] || settings+="$var='${!var}' "
 done
 python -m pipeline.summary --rows "${ROWS[@]}" --reference "${ROWS[0]%%=*}" --page "$PAGE" \
     --command "${settings}bash benchmarks/planners.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}

@@ -12,6 +12,10 @@
 # SEED (evaluation seed, 0), OUT (outputs/benchmarks/$PAGE), PAGE (retraining), RESULTS_DIR (docs/results).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+settings=""  # the settings given, for the results page's command
+for var in ROUNDS PREDICTOR WARMUP_EPISODES COLLECT_EPISODES EPISODES SPEEDS SEED; do
+    [ -z "${!var+set}" ] || settings+="$var='${!var}' "
+done
 ROUNDS=${ROUNDS:-2}
 PREDICTOR=${PREDICTOR:-fcn}
 SPEEDS=${SPEEDS:-15,20,25}
@@ -32,10 +36,6 @@ for ((k = 0; k <= ROUNDS; k++)); do
     python -m stages.plan_eval -m "${PATHS[@]}" predictor.artifact="$(pair $k)" speed="$SPEEDS" episodes="${EPISODES:-100}" \
         seed="${SEED:-0}" paths.experience_dir="$OUT/eval/r$k/experience" hydra.sweep.dir="$OUT/eval/r$k"
     ROWS+=("round $k=$OUT/eval/r$k")
-done
-settings=""
-for var in ROUNDS PREDICTOR WARMUP_EPISODES COLLECT_EPISODES EPISODES SPEEDS SEED; do
-    [ -z "${!var:-}" ] || settings+="$var='${!var}' "
 done
 python -m pipeline.summary --rows "${ROWS[@]}" --reference "round 0" --page "$PAGE" \
     --command "${settings}bash benchmarks/retraining.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
