@@ -10,12 +10,13 @@
 #
 # Settings, from the environment: FAMILIES (to hold out; default every registered family),
 # PREDICTOR (fcn), WARMUP_EPISODES (a row, 50), SPEEDS (warm-up and test speeds, 15,20,25),
-# OOD_SPEEDS (30; empty: none), EPISODES (a speed, 100), SEED (0),
+# OOD_SPEEDS (30; empty: none), EPISODES (a speed, 100), SEED (0), MATRIX (1: every `all but G` row
+# on every family too, the whole train x test matrix; default 0: the held-out row only),
 # OUT (outputs/benchmarks/$PAGE), PAGE (generalisation), RESULTS_DIR (docs/results).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED; do
+for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED MATRIX; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 ALL=$(python -c "from pipeline.sim.families import FAMILIES; print(' '.join(FAMILIES))")
@@ -46,11 +47,17 @@ PLAN=("$@")
 train all "$ALL" "$SPEEDS"
 GROUPS_ARGS=() TITLES=()
 for family in $FAMILIES; do
-    others=$(echo " $ALL " | sed "s/ $family / /" | xargs)
-    train "all-but-$family" "$others" "$SPEEDS"
+    train "all-but-$family" "$(echo " $ALL " | sed "s/ $family / /" | xargs)" "$SPEEDS"
+done
+for family in $FAMILIES; do
     ROWS=()
     test_on all all "$family" "$SPEEDS"
     test_on "all but $family" "all-but-$family" "$family" "$SPEEDS"
+    if [ "${MATRIX:-0}" = 1 ]; then
+        for other in $FAMILIES; do
+            [ "$other" = "$family" ] || test_on "all but $other" "all-but-$other" "$family" "$SPEEDS"
+        done
+    fi
     GROUPS_ARGS+=(--rows "${ROWS[@]}")
     TITLES+=("$family, $SPEEDS m/s")
 done

@@ -13,11 +13,13 @@
 #   MODELS       the folder holding a <kind>/ pair per predictor (default: the preset's paths.models_dir)
 #   EXTRA        overrides for every row (e.g. "scenario=side_left", "n=30 h=3")
 #   SPEEDS EPISODES SEED   swept speeds (15,20,25), episodes a speed (100), plan_eval's seed (0)
+#   EPISODES_<CONFIG>      episodes a speed of that row alone: the first of the same episodes
+#                (e.g. EPISODES_oracle=20; the table pairs it with the first row on those)
 #   OUT          where the sweeps go (outputs/benchmarks/$PAGE); PAGE (planners); RESULTS_DIR (docs/results)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESET PREDICTORS MODELS EXTRA SPEEDS EPISODES SEED; do
+for var in PRESET PREDICTORS MODELS EXTRA SPEEDS EPISODES SEED $(compgen -v EPISODES_ || true); do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 CONFIGS=("$@")
@@ -27,7 +29,7 @@ PREDICTORS=${PREDICTORS:-fcn}
 PAGE=${PAGE:-planners}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
 read -r -a EXTRA_ARGS <<< "${EXTRA:-}"
-COMMON=(speed="${SPEEDS:-15,20,25}" episodes="${EPISODES:-100}" seed="${SEED:-0}" ${MODELS:+paths.models_dir="$MODELS"} "${EXTRA_ARGS[@]}")
+COMMON=(speed="${SPEEDS:-15,20,25}" seed="${SEED:-0}" ${MODELS:+paths.models_dir="$MODELS"} "${EXTRA_ARGS[@]}")
 MODEL_FREE=" cc_driver aeb brake idm noop "
 
 for config in "${CONFIGS[@]}"; do  # every name checked before any run
@@ -39,9 +41,10 @@ done
 
 ROWS=()
 row() {  # row LABEL OVERRIDE...: one multirun over the speeds, one table row
-    local label=$1 dir="$OUT/${1//\//-}"
+    local label=$1 dir="$OUT/${1//\//-}" episodes="EPISODES_${config}"
     shift
-    python -m stages.plan_eval -m "${COMMON[@]}" "$@" hydra.sweep.dir="$dir" paths.experience_dir="$dir/experience"
+    python -m stages.plan_eval -m "${COMMON[@]}" episodes="${!episodes:-${EPISODES:-100}}" "$@" \
+        hydra.sweep.dir="$dir" paths.experience_dir="$dir/experience"
     ROWS+=("$label=$dir")
 }
 selection() {  # the +experiment selection of the preset and an experiment (either may be empty)

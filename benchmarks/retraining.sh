@@ -3,7 +3,8 @@
 # k drives the planner with round k-1's pair (retrain.rounds=1, collection seed 100+k: never an
 # evaluation seed) and refits on the warm-up plus every round's experience so far. Each round's pair
 # is then evaluated on the same episodes (a plan_eval multirun over the speeds, MLflow on), and one
-# table pairs every round with round 0 (`python -m pipeline.summary`), published as docs/results/$PAGE.md.
+# table pairs every round with round 0 (`python -m pipeline.summary`), published as docs/results/$PAGE.md;
+# each refit's prediction errors before and after, as docs/results/${PAGE}_fit.md.
 #
 #   bash benchmarks/retraining.sh [OVERRIDE ...]     (overrides for every stage, e.g. +experiment=hard)
 #
@@ -38,4 +39,10 @@ for ((k = 0; k <= ROUNDS; k++)); do
     ROWS+=("round $k=$OUT/eval/r$k")
 done
 python -m pipeline.summary --rows "${ROWS[@]}" --reference "round 0" --page "$PAGE" \
+    --command "${settings}bash benchmarks/retraining.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
+FITS=()  # each round's prediction errors before and after its refit, on the same validation episodes
+for ((k = 1; k <= ROUNDS; k++)); do FITS+=("round $k=$OUT/runs/retrain-r$k"); done
+KEYS=()
+for key in cav_pos_rmse_1step_m cav_pos_err_10step_m hdv_pos_rmse_1step_m hdv_pos_err_10step_m; do KEYS+=("before_$key" "after_$key"); done
+[ ${#FITS[@]} -eq 0 ] || python -m pipeline.summary --rows "${FITS[@]}" --metrics merged_episodes "${KEYS[@]}" --page "${PAGE}_fit" \
     --command "${settings}bash benchmarks/retraining.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}

@@ -75,3 +75,34 @@ def test_a_written_page_carries_the_header(tmp_path):
     assert page.read_text().rstrip().endswith("| 1 |")
     with pytest.raises(ValueError, match="plain file name"):
         write_results_page("../escape", "x", "", command="c", episodes="1", folder=tmp_path)
+
+
+BENCHMARK_COMMAND = re.compile(r"bash (benchmarks|scripts)/([\w.-]+\.sh)|python -m benchmarks\.(\w+)")
+PLANNERS_ARGS = re.compile(r"bash\s+benchmarks/planners\.sh((?:\s+[\w\[\]<>|]+)*)")
+
+
+def _docs_text() -> str:
+    return "\n".join(p.read_text() for p in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))])
+
+
+def test_every_benchmark_command_the_docs_name_exists_and_every_benchmark_is_documented():
+    text = _docs_text()
+    named = set()
+    for folder, script, module in BENCHMARK_COMMAND.findall(text):
+        path = REPO / folder / script if script else REPO / "benchmarks" / f"{module}.py"
+        assert path.is_file(), f"the docs name {path.relative_to(REPO)}, which does not exist"
+        named.add(path)
+    benchmarks = {p for p in (REPO / "benchmarks").iterdir() if p.suffix in (".sh", ".py") and p.name != "__init__.py"}
+    undocumented = sorted(p.name for p in benchmarks - named)
+    assert not undocumented, f"benchmarks no doc names: {undocumented}"
+
+
+def test_every_configuration_the_docs_give_the_planners_benchmark_exists():
+    conf = REPO / "conf"
+    for args in PLANNERS_ARGS.findall(re.sub(r"\s*\n\s*", " ", _docs_text())):
+        for name in args.split():
+            if name.startswith(("<", "[")) or "|" in name or name.isupper():  # a placeholder
+                continue
+            assert name == "default" or (conf / "experiment" / f"{name}.yaml").is_file() or (conf / "planner" / f"{name}.yaml").is_file(), (
+                f"the docs run `bash benchmarks/planners.sh ... {name}`: no conf/experiment/{name}.yaml or conf/planner/{name}.yaml"
+            )

@@ -92,6 +92,8 @@ def test_the_retraining_benchmark_pairs_each_round_with_round_0(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     page = page_of(tmp_path, "retraining")
     assert "| round 0 | 2 |" in page and "| round 1 | 2 |" in page and "vs round 0: points, McNemar p" in page
+    fit = page_of(tmp_path, "retraining_fit")
+    assert "| run | merged_episodes | before_cav_pos_rmse_1step_m | after_cav_pos_rmse_1step_m |" in fit and "| round 1 | " in fit
 
 
 @pytest.mark.slow
