@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# one BLAS/OpenMP thread in this process and in every stage it starts, whatever subset runs (the
-# benchmarks' modules set the same on import): torch's threads only contend on these small problems
+# one BLAS/OpenMP thread in this process and in every stage it starts, whatever subset runs:
+# torch's threads only contend on these small problems
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
