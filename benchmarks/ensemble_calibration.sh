@@ -13,6 +13,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PAGE=${PAGE:-ensemble_calibration}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
+mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
+export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 PATHS=(paths.data_dir="$OUT/data" paths.output_dir="$OUT/outputs")
 
 python -m stages.warmup_collect "${PATHS[@]}" episodes="${WARMUP_EPISODES:-50}" hydra.run.dir="$OUT/runs/warmup"

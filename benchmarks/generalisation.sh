@@ -26,6 +26,8 @@ SPEEDS=${SPEEDS:-15,20,25}
 OOD_SPEEDS=${OOD_SPEEDS-30}
 PAGE=${PAGE:-generalisation}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
+mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
+export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 
 train() {  # train NAME FAMILIES SPEEDS: a warm-up of those families and speeds, then its pair
     local dir="$OUT/$1" families=${2// /,}

@@ -6,7 +6,7 @@
 #
 #   bash benchmarks/launchers.sh
 #
-# Settings, from the environment: EPISODES (a job, 10), OUT (outputs/benchmarks/$PAGE),
+# Settings, from the environment: EPISODES (a job, 10), WARMUP_EPISODES (for the pair, 50), OUT (outputs/benchmarks/$PAGE),
 # PAGE (launchers), RESULTS_DIR (docs/results). The Ray head gets its own HOME (its auth token),
 # temp dir and port under $OUT, and is stopped on exit.
 set -euo pipefail
@@ -18,7 +18,8 @@ OUT=$(cd "$OUT" && pwd)
 GRID=(speed=15,20,25 seed=0,1,2,3 h=1 predictor=linreg episodes="${EPISODES:-10}" paths.data_dir="$OUT/data")
 export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=token RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0
 
-python -m stages.warmup_collect paths.data_dir="$OUT/data" paths.output_dir="$OUT/train" hydra.run.dir="$OUT/runs/warmup"
+python -m stages.warmup_collect paths.data_dir="$OUT/data" paths.output_dir="$OUT/train" episodes="${WARMUP_EPISODES:-50}" \
+    hydra.run.dir="$OUT/runs/warmup"
 python -m stages.train_predictors paths.data_dir="$OUT/data" paths.output_dir="$OUT/train" predictor=linreg \
     predictor.artifact="$OUT/models/linreg" hydra.run.dir="$OUT/runs/train"
 
@@ -38,4 +39,4 @@ python -m stages.plan_eval -m "${GRID[@]}" paths.models_dir="$OUT/models" paths.
 joblib_s=$((SECONDS - start))
 echo "wall time of the 12 jobs: ray ${ray_s} s, joblib ${joblib_s} s (cluster start excluded)"
 python -m pipeline.summary --rows "joblib=$OUT/joblib/sweep" "ray=$OUT/ray/sweep" --reference joblib --page "$PAGE" \
-    --command "${EPISODES:+EPISODES='$EPISODES' }bash benchmarks/launchers.sh" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
+    --command "${EPISODES:+EPISODES='$EPISODES' }${WARMUP_EPISODES:+WARMUP_EPISODES='$WARMUP_EPISODES' }bash benchmarks/launchers.sh" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}

@@ -13,6 +13,8 @@ KINDS=("$@")
 [ ${#KINDS[@]} -gt 0 ] || KINDS=(linreg fcn lstm)
 PAGE=${PAGE:-predictors}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
+mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
+export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 PATHS=(paths.data_dir="$OUT/data" paths.output_dir="$OUT/outputs")
 
 start=$SECONDS

@@ -22,6 +22,8 @@ PREDICTOR=${PREDICTOR:-fcn}
 SPEEDS=${SPEEDS:-15,20,25}
 PAGE=${PAGE:-retraining}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
+mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
+export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 PATHS=(paths.data_dir="$OUT/data" paths.output_dir="$OUT/outputs" predictor="$PREDICTOR" "$@")
 pair() { echo "$OUT/models/$PREDICTOR-r$1"; }
 
