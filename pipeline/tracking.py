@@ -57,7 +57,11 @@ HTTP_LIMITS = {  # MLflow's own defaults retry a lost server for minutes; these 
     "MLFLOW_HTTP_REQUEST_BACKOFF_JITTER": "0",
     "MLFLOW_HTTP_REQUEST_TIMEOUT": "8",
 }
-QUIET = {"MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR": "false"}  # a stage's output is its own lines
+QUIET = {  # a stage's output is its own lines (it logs its run id itself)
+    "MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR": "false",
+    "MLFLOW_SUPPRESS_PRINTING_URL_TO_STDOUT": "true",
+    "MLFLOW_PRINT_MODEL_URLS_ON_CREATION": "false",
+}
 PROBE_TIMEOUT_S = 3.0  # one attempt: an unreachable or hung server fails in seconds, before any work
 REFUSED_CODES = {"INVALID_PARAMETER_VALUE", "RESOURCE_ALREADY_EXISTS", "RESOURCE_DOES_NOT_EXIST", "BAD_REQUEST",
                  "INVALID_STATE", "PERMISSION_DENIED"}  # fmt: skip  # the store answered and refused one call
