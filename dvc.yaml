@@ -72,6 +72,7 @@ stages:
     cmd: >-
       python -m stages.plan_eval -m speed=15,20,25
       hydra.sweep.dir=outputs/dvc/plan_eval paths.experience_dir=data/dvc-experience/plan_eval
+      tracking.sweep_experiment=crash-avoidance/main-job
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
@@ -168,6 +169,7 @@ stages:
     cmd: >-
       python -m stages.plan_eval -m speed=15,20,25 predictor.artifact=outputs/models/fcn-retrained
       hydra.sweep.dir=outputs/dvc/plan_eval_retrained paths.experience_dir=data/dvc-experience/plan_eval_retrained
+      tracking.sweep_experiment=crash-avoidance/main-job
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
@@ -239,6 +241,7 @@ stages:
     cmd: >-
       python -m stages.plan_eval -m speed=15,20,25 +experiment=paper
       hydra.sweep.dir=outputs/dvc/eval_paper paths.experience_dir=data/dvc-experience/eval_paper
+      tracking.sweep_experiment=crash-avoidance/main-job
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
@@ -280,6 +283,7 @@ stages:
     cmd: >-
       python -m stages.plan_eval -m speed=15,20,25 planner=brake
       hydra.sweep.dir=outputs/dvc/eval_brake paths.experience_dir=data/dvc-experience/eval_brake
+      tracking.sweep_experiment=crash-avoidance/main-job
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
@@ -317,6 +321,7 @@ stages:
     cmd: >-
       python -m stages.plan_eval -m speed=15,20,25 planner=cc_driver
       hydra.sweep.dir=outputs/dvc/eval_cc_driver paths.experience_dir=data/dvc-experience/eval_cc_driver
+      tracking.sweep_experiment=crash-avoidance/main-job
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py

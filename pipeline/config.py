@@ -149,6 +149,7 @@ class TrackingConfig:
     experiment: str = "crash-avoidance"
     uri: str = "${env_or:MLFLOW_TRACKING_URI,sqlite:///${paths.output_dir}/mlflow.db}"
     artifact_root: str = "${paths.output_dir}/mlartifacts"  # for experiments this project creates
+    sweep_experiment: Optional[str] = None  # where a sweep's runs go; null: an experiment per sweep, named after its folder
 
 
 @dataclass

@@ -268,7 +268,7 @@ def main(argv: list[str] | None = None) -> None:
     print("\nwhere to look:")
     print(f"  metrics and figures:  {DVC_DIR}/<stage>/")
     print(f"  models and buffers:   {REPO_ROOT / 'outputs' / 'models'}/, {REPO_ROOT / 'data'}/")
-    print(f"  MLflow runs:          mlflow ui --backend-store-uri sqlite:///{REPO_ROOT / 'outputs' / 'mlflow.db'} --host 127.0.0.1")
+    print(f"  MLflow runs:          mlflow ui --backend-store-uri sqlite:///{REPO_ROOT / 'outputs' / 'mlflow.db'} --host 127.0.0.1  (experiment crash-avoidance/main-job: one child run per row and speed)")
     print("  the default at every speed, 100 fresh episodes each: bash scripts/speeds.sh")
     print("  the paper's grid:     python -m stages.plan_eval -m +experiment=paper_sweep && python -m stages.report")
 

@@ -110,7 +110,7 @@ class MlflowSweepCallback(Callback):
         tracking = config.tracking
         if not tracking.enabled:
             return
-        name = sweep_experiment_name(tracking.experiment, config.stage, sweep_dir)
+        name = sweep_experiment_name(tracking.experiment, config.stage, sweep_dir, tracking.get("sweep_experiment"))
         tracker = Tracker(tracking.uri, name, tracking.artifact_root)
         self._exp_id = tracker.experiment_id()
         tracker.start(

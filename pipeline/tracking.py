@@ -99,8 +99,10 @@ class TrackingError(UserError, RuntimeError):
     """The tracking store cannot be used; says how to fix it or run without it."""
 
 
-def sweep_experiment_name(base: str, stage: str, sweep_dir: str) -> str:
-    return f"{base}/{stage}-sweep/{Path(sweep_dir).name}"
+def sweep_experiment_name(base: str, stage: str, sweep_dir: str, fixed: str | None = None) -> str:
+    """The experiment of a sweep's runs: `fixed` (tracking.sweep_experiment) when set, so several
+    sweeps share one (the main job's rows), else one per sweep, named after its folder."""
+    return fixed or f"{base}/{stage}-sweep/{Path(sweep_dir).name}"
 
 
 def _flatten(d: Mapping, prefix: str = "") -> dict:
@@ -191,8 +193,9 @@ def _unusable(uri: str, e: Exception) -> str:
 class Tracker:
     """Logs one stage run. With `enabled=False` every call is a no-op."""
 
-    def __init__(self, uri: str, experiment: str, artifact_root: str, enabled: bool = True):
+    def __init__(self, uri: str, experiment: str, artifact_root: str, enabled: bool = True, sweep_experiment: str | None = None):
         self.uri, self.experiment, self.artifact_root, self.enabled = uri, experiment, artifact_root, enabled
+        self.sweep_experiment = sweep_experiment
         self._client = None
         self.run_id: str | None = None
         self.lost: str | None = None  # why the store stopped answering mid-run
@@ -200,7 +203,7 @@ class Tracker:
 
     @classmethod
     def from_config(cls, tracking) -> "Tracker":
-        return cls(tracking.uri, tracking.experiment, tracking.artifact_root, tracking.enabled)
+        return cls(tracking.uri, tracking.experiment, tracking.artifact_root, tracking.enabled, tracking.sweep_experiment)
 
     def client(self):
         """The `MlflowClient` of this store (mlflow imported on first use: it costs ~1 s).
@@ -248,7 +251,7 @@ class Tracker:
     def _sweep_parent(self, sweep_dir: str, stage: str) -> tuple[str, str] | None:
         """(experiment id, parent run id) of the sweep that owns `sweep_dir`, if tracked."""
         client = self.client()
-        exp = client.get_experiment_by_name(sweep_experiment_name(self.experiment, stage, sweep_dir))
+        exp = client.get_experiment_by_name(sweep_experiment_name(self.experiment, stage, sweep_dir, self.sweep_experiment))
         if exp is None:
             return None
         runs = client.search_runs([exp.experiment_id], filter_string=f"tags.{SWEEP_TAG} = '{sweep_dir}'")

@@ -112,3 +112,25 @@ def test_a_rerun_into_the_same_sweep_folder_is_reported_alone(tiny, tmp_path):
     assert m["jobs"] == 2 and m["jobs_failed"] == 0  # the second sweep's two jobs, not four
     table = (tmp_path / "report" / "success.csv").read_text()
     assert "2 finished job(s)" in (tmp_path / "report" / "success.md").read_text(), table
+
+
+def test_sweeps_of_several_folders_share_one_experiment_when_told(tiny, tmp_path):
+    """The main job's rows: every plan_eval sweep of dvc.yaml logs into one experiment
+    (tracking.sweep_experiment), each job a child of its own sweep, and a report keeps them all."""
+    from stages import report
+
+    for planner in ("noop", "brake"):
+        cmd = stage_cmd(tmp_path, "plan_eval", "hydra/launcher=basic", f"planner={planner}", "episodes=1", "speed=15,20",
+                        f"hydra.sweep.dir={tmp_path}/sweep-{planner}", "tracking.sweep_experiment=shared", multirun=True)  # fmt: skip
+        proc = subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = runs_of(tmp_path)
+    parents = runs[runs["tags.mlflow.parentRunId"].isna()]
+    jobs = runs[runs["tags.mlflow.parentRunId"].notna()]
+    assert runs["experiment_id"].nunique() == 1 and len(parents) == 2 and len(jobs) == 4
+    for _, parent in parents.iterrows():
+        planner = parent["tags.sweep_dir"].rsplit("-", 1)[1]
+        assert set(jobs[jobs["tags.mlflow.parentRunId"] == parent["run_id"]]["params.planner"]) == {planner}
+    assert report.run(tiny("report", "report.experiment=shared", run="report", tracking=True))["jobs"] == 4
+    dvc = (REPO / "dvc.yaml").read_text()
+    assert dvc.count("tracking.sweep_experiment=crash-avoidance/main-job") == dvc.count("python -m stages.plan_eval -m")

@@ -15,6 +15,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from pipeline.errors import UserError  # noqa: E402
+from pipeline.tracking import SWEEP_TAG  # noqa: E402
 from pipeline.reporting.figures import save_figure  # noqa: E402
 from pipeline.reporting.paper import DECISION_MS, SUCCESS_RANGES  # noqa: E402
 from pipeline.stats import wilson_interval  # noqa: E402
@@ -224,14 +225,17 @@ def _runs(tracker, exp):
 
 
 def newest_sweep(runs: pd.DataFrame, name: str) -> pd.DataFrame:
-    """The runs of the newest sweep in an experiment: a later sweep into the same folder (a
-    rerun by `dvc repro`) lands in the same experiment, and its jobs replace the earlier ones."""
+    """The runs of the newest sweep of each folder in an experiment: a later sweep into the same
+    folder (a rerun by `dvc repro`) lands in the same experiment, and its jobs replace the
+    earlier ones. Sweeps of other folders sharing the experiment (tracking.sweep_experiment) stay."""
     parents = runs[runs["tags.mlflow.parentRunId"].isna()]
-    if len(parents) <= 1:
+    folder = parents[f"tags.{SWEEP_TAG}"] if f"tags.{SWEEP_TAG}" in parents else pd.Series("", index=parents.index)
+    newest = parents.assign(_folder=folder.fillna("")).sort_values("start_time").groupby("_folder").tail(1)
+    if len(newest) == len(parents):
         return runs
-    newest = parents.sort_values("start_time").iloc[-1]["run_id"]
-    log.warning("report: %s holds %d sweeps of one folder; reporting the newest (parent run %s)", name, len(parents), newest)
-    return runs[(runs["run_id"] == newest) | (runs["tags.mlflow.parentRunId"] == newest)]
+    log.warning("report: %s holds %d sweeps of %d folder(s); reporting the newest of each", name, len(parents), len(newest))
+    keep = set(newest["run_id"])
+    return runs[runs["run_id"].isin(keep) | runs["tags.mlflow.parentRunId"].isin(keep)]
 
 
 def find_sweep(tracker, name: str | None):
