@@ -134,3 +134,21 @@ def test_sweeps_of_several_folders_share_one_experiment_when_told(tiny, tmp_path
     assert report.run(tiny("report", "report.experiment=shared", run="report", tracking=True))["jobs"] == 4
     dvc = (REPO / "dvc.yaml").read_text()
     assert dvc.count("tracking.sweep_experiment=crash-avoidance/main-job") == dvc.count("python -m stages.plan_eval -m")
+
+
+def test_sigterm_to_a_parallel_sweep_ends_every_run_killed(tmp_path):
+    import signal
+
+    sweep = tmp_path / "sweep"
+    cmd = stage_cmd(tmp_path, "plan_eval", "planner=noop", "episodes=400", "speed=15,20", f"hydra.sweep.dir={sweep}", multirun=True)
+    proc = subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 240
+    while len(list(sweep.glob("*/config.resolved.yaml"))) < 2:  # both parallel jobs have opened their runs
+        assert proc.poll() is None and time.time() < deadline, proc.communicate()[0][-2000:]
+        time.sleep(0.3)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)  # to the sweep's own process only: its workers are left to it
+    out = proc.communicate(timeout=120)[0]
+    assert proc.returncode == 143, out[-2000:]
+    runs = runs_of(tmp_path)
+    assert sorted(runs["status"]) == ["KILLED"] * 3, runs[["tags.mlflow.runName", "status"]]
