@@ -77,6 +77,17 @@ def close_child_runs(tracker: Tracker, exp_id: str, parent_id: str, interrupted:
     return counts
 
 
+def protect_local_ray(config: DictConfig) -> None:
+    """A Ray instance the sweep starts itself (the ray launcher with no address) is a
+    single-machine one: every Ray service listens on 127.0.0.1 (Ray's single-machine mode), and
+    it requires Ray's token (made by Ray in ~/.ray/auth_token, readable by its owner only). With
+    an address, the cluster's own settings apply."""
+    launcher = config.hydra.get("launcher") or {}
+    if str(launcher.get("_target_", "")).endswith("RayLauncher") and not (launcher.get("ray") or {}).get("init", {}).get("address"):
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+        os.environ.setdefault("RAY_AUTH_MODE", "token")
+
+
 def check_not_empty(overrides: list[str], expected: int | None) -> None:
     if expected == 0:
         empty = [o for o in overrides if grid_of([o])[1] == 0]
@@ -105,6 +116,7 @@ class MlflowSweepCallback(Callback):
         check_not_empty(grid, self._expected)
         sweep_dir = str(config.hydra.sweep.dir)
         self._owner = claim(sweep_dir, "hydra.sweep.dir")
+        protect_local_ray(config)
         atexit.register(self._release)
         os.environ[SWEPT_KEYS_ENV] = ",".join(swept)  # the jobs' run names and output names
         tracking = config.tracking
