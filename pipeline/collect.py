@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -65,18 +65,23 @@ def run_episodes(
     progress: bool | None = None,
     desc: str = "episodes",
     render_mode: str | None = None,
+    configs: Sequence[Mapping] | None = None,
 ) -> list[EpisodeResult]:
     """Run one episode per seed. Episode k uses speeds[k % S] and families[(k // S) % F]
-    when given (else the scenario's own speed and family)."""
+    when given (else the scenario's own speed and family), and `configs[k]` on top when given
+    (the cell of a grid family, `{"<family>": {"cell": id}}`)."""
     speeds = list(speeds or [scenario.speed])
     families = list(families or [scenario.family])
-    base = scenario.to_dict()
+    if configs is not None and len(configs) != len(seeds):
+        raise ValueError(f"configs: one per seed, got {len(configs)} for {len(seeds)} seeds")
+    base = scenario.merged(configs[0]).to_dict() if configs else scenario.to_dict()
     env = CrashImminentEnv(config=base, render_mode=render_mode)
     results = []
     for k, seed in enumerate(tqdm(seeds, desc=desc, disable=(not progress) if progress is not None else None)):
         speed = float(speeds[k % len(speeds)])
         family = families[(k // len(speeds)) % len(families)]
-        obs, info = env.reset(seed=int(seed), options={"config": {"speed": speed, "family": family}})
+        episode_config = {"speed": speed, "family": family, **(configs[k] if configs else {})}
+        obs, info = env.reset(seed=int(seed), options={"config": episode_config})
         policy.reset(env, obs)
         if recorder is not None:
             recorder.start(

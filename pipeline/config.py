@@ -26,7 +26,7 @@ from omegaconf.errors import OmegaConfBaseException
 from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, check_fields
 from pipeline.errors import ConfigError
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
-from pipeline.sim.families import FAMILIES
+from pipeline.sim.families import grid_families, stochastic_families
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")
@@ -154,16 +154,16 @@ class TrackingConfig:
 @dataclass
 class WarmupConfig:
     """warmup_collect: which speeds and families its random-action episodes cycle through
-    (default: the paper's speeds and every registered family, in registry order)."""
+    (default: the paper's speeds and every stochastic family, in registry order)."""
 
     speeds: list[float] = field(default_factory=lambda: list(SPEEDS_MPS))
-    families: list[str] = field(default_factory=lambda: list(FAMILIES))
+    families: list[str] = field(default_factory=lambda: list(stochastic_families()))
 
     def __post_init__(self) -> None:
         _check_speeds(self.speeds, "warmup.speeds")
         _check(len(self.families) > 0, "warmup.families", "must not be empty")
         for f in self.families:
-            _check(f in FAMILIES, "warmup.families", f"must be among {tuple(FAMILIES)}, got {f!r}")
+            _check(f in stochastic_families(), "warmup.families", f"must be among {stochastic_families()}, got {f!r}")
 
 
 def _check_speeds(speeds: list, key: str) -> None:
@@ -222,6 +222,7 @@ class AppConfig:
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
     planner: Any = None  # a `_target_` node (conf/planner/<name>.yaml) plus its `name`; required
     record: bool = False  # plan_eval: save an animated GIF of the first episode
+    configuration: Optional[str] = None  # the named configuration this run is (conf/configuration/<name>.yaml); reports group runs by it
     report: ReportConfig = field(default_factory=ReportConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
 
@@ -352,4 +353,7 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
         for key in ("base", "members", "probabilistic"):
             values["predictor"].pop(key)
     values["retrain"].pop("artifact", None)
+    for name in grid_families():  # a grid shapes only its own runs' data
+        if name != app.scenario.family:
+            values["scenario"].pop(name, None)
     return {**values, "stage": stage}

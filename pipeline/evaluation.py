@@ -1,6 +1,7 @@
 """Evaluating a planner: seeded episodes of the scenario, success rate, crash counts by what was
-hit, the episodes' minimum TTC and the decision-time percentiles (Algorithm 1, #3). Used by the
-plan_eval and retrain stages and by the benchmarks."""
+hit, the episodes' minimum TTC, their criticality measures (`pipeline.criticality`) and the
+decision-time percentiles (Algorithm 1, #3). A grid family runs one episode per cell
+(`grid_cells`). Used by the plan_eval and retrain stages and by the benchmarks."""
 
 from __future__ import annotations
 
@@ -11,11 +12,13 @@ import torch
 
 from pipeline.collect import episode_seeds, results_frame, run_episodes
 from pipeline.config import AppConfig
+from pipeline.criticality import Criticality, distribution_metrics
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner, needs_models
 from pipeline.planning.cost import TTCCost
 from pipeline.predictors.artifact import ensemble_expected, load_pair
 from pipeline.predictors.source import models_folder
+from pipeline.sim.families import FAMILIES, GRID
 from pipeline.sim.motion import cav_acceleration_metrics
 from pipeline.stats import wilson_interval
 from pipeline.episodes import COLLISION_KINDS, EPISODES_FILE  # noqa: F401 - re-exported for the stages
@@ -37,8 +40,9 @@ class MinTTC:
         self._current = np.inf
 
     def on_step(self, env, obs, action) -> None:
-        ttc = self.ttc.vehicle_ttc(obs[0, 0:2], obs[0, 2:4], obs[1:, 0:2], obs[1:, 2:4])
-        self._current = min(self._current, float(ttc.min()))
+        if len(obs) > 1:  # an HDV in sensing range (a grid cell may leave none)
+            ttc = self.ttc.vehicle_ttc(obs[0, 0:2], obs[0, 2:4], obs[1:, 0:2], obs[1:, 2:4])
+            self._current = min(self._current, float(ttc.min()))
         if episode_over(env):
             self.per_episode.append(self._current)
             self._current = np.inf
@@ -71,6 +75,33 @@ class SideSlip:
         }
 
 
+def grid_cells(scenario) -> list[str] | None:
+    """The cells an evaluation of a grid family runs (the selected one, else every cell, one
+    episode each); None for a stochastic family or `mixed`."""
+    family = FAMILIES.get(scenario.family)
+    if family is None or family.params.KIND != GRID:
+        return None
+    return list(scenario.family_params(scenario.family).cell_ids())
+
+
+def episode_records(table, criticality: list[dict], min_ttc: list[float], scenario, cells: list[str] | None) -> list[dict]:
+    """One dict per episode: seed, family, speed, cell (grid families; else empty), success, what
+    was hit, steps, `must_avoid` (the regulation's rule for the cell, if it has one), the episode's
+    criticality measures and its minimum TTC on the cost's 3-circle geometry."""
+    rows = []
+    for k, r in enumerate(table.itertuples(index=False)):
+        row = {"seed": int(r.seed), "family": r.family, "speed": float(r.speed), "cell": cells[k] if cells else "",
+               "success": bool(r.success), "collision": r.collision, "steps": int(r.steps)}  # fmt: skip
+        if cells:
+            params = scenario.family_params(r.family)
+            cell = params.cell_of(cells[k])
+            rule = params.must_avoid(cell.values, scenario)
+            row["must_avoid"] = "" if rule is None else bool(rule)
+            row.update({f"cell.{name}": value for name, value in cell.values.items()})
+        rows.append({**row, **criticality[k], "ttc_cost_min_s": min_ttc[k]})
+    return rows
+
+
 def evaluate(
     app: AppConfig,
     *,
@@ -81,11 +112,11 @@ def evaluate(
     episode_rows: list | None = None,
     first_episode: int = 0,
 ):
-    """Run the evaluation episodes; returns (metrics, transitions frame, rgb frames).
-    `outcomes`, if given, receives one (seed, success) per episode, in seed order (for paired
-    comparisons of planners on the same seeds); `episode_rows` one dict per episode (seed,
-    family, speed, success, collision, steps). `first_episode`: start at that episode of the
-    seed's sequence (a share of a run's episodes, for parallel workers)."""
+    """Run the evaluation episodes (a grid family: one per cell, whatever `app.episodes`);
+    returns (metrics, transitions frame, rgb frames). `outcomes`, if given, receives one (seed,
+    success) per episode, in seed order (for paired comparisons of planners on the same seeds);
+    `episode_rows` one dict per episode (`episode_records`). `first_episode`: start at that
+    episode of the seed's sequence (a share of a run's episodes, for parallel workers)."""
     torch.set_num_threads(1)  # batches of a few dozen sequences: threads cost more than they give
     rng = np.random.default_rng(app.seed)
 
@@ -95,34 +126,40 @@ def evaluate(
 
     policy = build_planner(app.planner, rng=rng, window=app.window, scenario=app.scenario, load_models=load_models)
     recorder = EpisodeRecorder()
-    min_ttc, side_slip = MinTTC(), SideSlip()
+    min_ttc, side_slip, criticality = MinTTC(), SideSlip(), Criticality()
     frames: list[np.ndarray] = []
 
     def on_step(env, obs, action):
         first_episode = len(min_ttc.per_episode) == 0
         min_ttc.on_step(env, obs, action)
         side_slip.on_step(env, obs, action)
+        criticality.on_step(env, obs, action)
         if record and first_episode:  # up to and including the crash frame
             frames.append(env.render())
 
     render_mode = "rgb_array" if record else None
+    cells = grid_cells(app.scenario)
     results = run_episodes(
         app.scenario,
         policy,
-        episode_seeds(app.seed, app.episodes, offset=first_episode),
+        episode_seeds(app.seed, len(cells) if cells else app.episodes, offset=first_episode),
         recorder=recorder,
         on_step=on_step,
         progress=progress,
         desc=f"{app.planner['name']} v={app.speed} n={app.n} h={app.h}",
         render_mode=render_mode,
+        configs=[{app.scenario.family: {"cell": cell}} for cell in cells] if cells else None,
     )
     table = results_frame(results)
     if outcomes is not None:
         outcomes.extend(zip(table["seed"].astype(int), table["success"].astype(bool)))
     if episode_rows is not None:
-        episode_rows.extend(table.to_dict("records"))
+        episode_rows.extend(episode_records(table, criticality.per_episode, min_ttc.per_episode, app.scenario, cells))
     metrics = run_metrics(table, policy, min_ttc, side_slip)
     metrics.update(cav_acceleration_metrics(recorder.frame(), app.scenario.friction_coefficient))
+    metrics.update(distribution_metrics(criticality.per_episode))
+    if cells:
+        metrics["grid_cells"] = len(cells)
     return metrics, recorder.frame(), frames
 
 

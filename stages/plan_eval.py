@@ -3,10 +3,11 @@
     python -m stages.plan_eval [planner=<name>] [predictor=<name>] [+experiment=<name>]
                                [speed=20] [n=30] [h=3] [episodes=20] [scenario=mixed] [record=true]
 
-Runs `episodes` seeded episodes (Algorithm 1, #3), writes `metrics.json` (success rate, crash
-counts by what was hit, median of the episodes' minimum TTC, decision-time percentiles) and
-`episodes.csv` (one row per episode), and adds the executed transitions to the experience
-buffer for `retrain`.
+Runs `episodes` seeded episodes (Algorithm 1, #3; a grid family: one per cell), writes
+`metrics.json` (success rate, crash counts by what was hit, median of the episodes' minimum TTC,
+the criticality measures' distributions, decision-time percentiles) and `episodes.csv` (one row
+per episode: outcome, cell, criticality), logs both to MLflow, and adds the executed transitions
+to the experience buffer for `retrain`.
 """
 
 from __future__ import annotations
@@ -42,13 +43,16 @@ def run(cfg: DictConfig) -> dict:
     # offscreen SDL renders real frames without a display and without SDL's XDG_RUNTIME_DIR
     # complaint ("dummy" would give black frames)
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
-    with stage_run(cfg, extra_params={"planner": cfg.planner["name"]}, outputs=_outputs, model=_model) as sr:
+    extra = {"planner": cfg.planner["name"], "configuration": cfg.get("configuration") or ""}
+    with stage_run(cfg, extra_params=extra, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
         rows: list[dict] = []
         metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows)
-        # one row per episode (seed, family, speed, success, collision): paired tests across runs
+        # one row per episode (seed, family, speed, cell, success, collision, criticality): paired
+        # tests across runs, and what the regulatory report reads back from MLflow
         episodes = write_text_atomic(sr.run_dir / EPISODES_FILE, pd.DataFrame(rows).to_csv(index=False))
         sr.tracker.log_artifact(episodes)
+        metrics["episodes_table"] = str(episodes)
         # a repeated run gets name-2.parquet, name-3.parquet...: experience is never overwritten
         config = recorded_config(app, "plan_eval")
         experience = write_buffer(transitions, Path(app.paths.experience_file), config=config, exclusive=True)

@@ -208,6 +208,11 @@ class CrashImminentEnv(AbstractEnv):
         speeds = dict(zip(ROLES, sc.speed + noise))
         family_params = sc.family_params(self.family).drawn(rng)
         follower_params = sc.drawn_follower(rng)
+        fixed = family_params.fixed_scene(sc)  # a grid cell: exact speeds, follower out of reach, its length
+        if fixed is not None:
+            speeds = dict(fixed.speeds_mps)
+            follower_params["follower_behind_m"] = fixed.follower_behind_m
+        self._duration_s = fixed.duration_s if fixed is not None else sc.duration
 
         cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"], params=params)
         scene = Scene(road=road, scenario=sc, speeds=speeds, rng=rng, vehicle_params=params, cav_lane=CAV_LANE)
@@ -374,7 +379,8 @@ class CrashImminentEnv(AbstractEnv):
 
     @property
     def max_steps(self) -> int:
-        return int(round(self.scenario.duration * SIMULATION_HZ))
+        """Steps of the episode: `duration`, or the grid cell's own length."""
+        return int(round(getattr(self, "_duration_s", self.scenario.duration) * SIMULATION_HZ))
 
     def _info(self, obs, action=None) -> dict:
         collision = self.collision

@@ -8,9 +8,11 @@ highway-env's separating-axis test (`RoadObject.handle_collisions`), after a sca
 clearly separated pairs (`clearly_apart`). Behaviours:
 
 - `CAV`: the ego vehicle, driven by the environment's discrete pedal/steering actions.
-- `AtFaultVehicle`: the HDV that makes a scripted aggressive lane change into the CAV's lane.
+- `AtFaultVehicle`: the HDV that makes a scripted aggressive lane change into the CAV's lane
+  (`CatalogueLaneChanger`: the same, tuned for a regulation test's lane changes up to 36 m/s).
 - `LeadVehicle`: the slower HDV the at-fault one overtakes (IDM, no lane changes).
 - `FollowerVehicle`: a tailgating IDM driver whose reaction is delayed.
+- `ParkedVehicle`: a stationary vehicle (the obstacle of the regulation's cut-out test).
 - `TrafficVehicle`: background traffic, highway-env's IDM with MOBIL lane changes.
 - `RoadEdge`: a static, solid object along each outer lane line.
 """
@@ -277,6 +279,16 @@ class AtFaultVehicle(_ScenarioVehicle, ControlledVehicle):
         super().step(dt)
 
 
+class CatalogueLaneChanger(AtFaultVehicle):
+    """The scripted lane change of a regulation test's vehicle (`pipeline.sim.families.r157`):
+    `AtFaultVehicle`'s, with its tracking gains lowered (natural frequency 2.0 instead of 2.5
+    rad/s) so that a 3 m/s lateral-speed lane change at 33 m/s stays stable instead of
+    overshooting into a spin (the stochastic families' drivers keep theirs)."""
+
+    KP_LATERAL = 2.0**2
+    KD_LATERAL = 2 * 2.0
+
+
 def _clip(x: float, low: float, high: float) -> float:
     """`np.clip` of one float (the same value; numpy's call costs ~4 us, ten times the rest)."""
     return low if x < low else high if x > high else x
@@ -355,6 +367,18 @@ class LeadVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):
     def __init__(self, road, position, heading: float, speed: float, *, params: VehicleParams):
         super().__init__(road, position, heading, speed, target_speed=speed, enable_lane_change=False)
         self._init_scenario("lead", params)
+
+
+class ParkedVehicle(_ScenarioVehicle, Vehicle):
+    """A stationary vehicle in a lane (role `lead`: the obstacle a cut-out reveals): holds its
+    brake, never moves."""
+
+    def __init__(self, road, position, *, params: VehicleParams):
+        super().__init__(road, position, 0.0, 0.0)
+        self._init_scenario("lead", params)
+
+    def act(self, action=None) -> None:
+        Vehicle.act(self, {"steering": 0.0, "acceleration": -self.dynamics.p.max_decel_mps2})
 
 
 class FollowerVehicle(_ScenarioVehicle, _LaneKeepingIDM, IDMVehicle):

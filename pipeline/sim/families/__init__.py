@@ -13,8 +13,18 @@ family goes last, or every `mixed` episode of a seed changes.
 
 from __future__ import annotations
 
-from pipeline.sim.families.base import FAMILY_ROLES, Builder, Family, FamilyParams, Scene
-from pipeline.sim.families.registry import FAMILIES, MIXED, draw_family, family_choices, register_family
+from pipeline.sim.families.base import FAMILY_ROLES, Builder, Family, FamilyParams, FixedScene, Scene
+from pipeline.sim.families.registry import (
+    FAMILIES,
+    GRID,
+    MIXED,
+    STOCHASTIC,
+    draw_family,
+    family_choices,
+    grid_families,
+    register_family,
+    stochastic_families,
+)
 
 # the families, in the order `mixed` draws from (append new ones at the end)
 from pipeline.sim.families import side  # noqa: E402,F401  (side_left, side_right)
@@ -23,6 +33,10 @@ from pipeline.sim.families import lead_brake  # noqa: E402,F401
 from pipeline.sim.families import drift  # noqa: E402,F401
 from pipeline.sim.families import double  # noqa: E402,F401
 
+# the deterministic grids (never drawn by `mixed`): UN R157 ALKS and Euro NCAP CCRb test catalogues
+from pipeline.sim.families import r157  # noqa: E402,F401  (r157_cut_in, r157_cut_out, r157_lead_brake)
+from pipeline.sim.families import ncap  # noqa: E402,F401  (ncap_ccrb)
+
 __all__ = [
     "FAMILIES",
     "FAMILY_ROLES",
@@ -30,8 +44,13 @@ __all__ = [
     "Builder",
     "Family",
     "FamilyParams",
+    "FixedScene",
+    "GRID",
+    "STOCHASTIC",
     "Scene",
     "draw_family",
     "family_choices",
+    "grid_families",
     "register_family",
+    "stochastic_families",
 ]

@@ -64,6 +64,7 @@ class FamilyParams:
     env's generator by `drawn` (booleans are switches, never drawn)."""
 
     FAMILY: ClassVar[str] = ""  # the registered family name; set by every registered class
+    KIND: ClassVar[str] = "stochastic"  # the registry's kind (`registry.KINDS`): grids set "grid"
 
     def key(self, name: str) -> str:
         """The dotted config key of field `name`, e.g. `scenario.cut_in.brake_mps2`."""
@@ -92,6 +93,22 @@ class FamilyParams:
     def flat(self) -> dict[str, Any]:
         """`{"<family>.<field>": value}` of every field (for `info["scenario_params"]`)."""
         return {f"{self.FAMILY}.{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def fixed_scene(self, scenario: "ScenarioConfig") -> "FixedScene | None":
+        """What this episode fixes of the shared scene (speeds, follower, length): None for a
+        stochastic family (the env draws them); a grid cell fixes all three."""
+        return None
+
+
+@dataclass(frozen=True)
+class FixedScene:
+    """The shared parts of a scene that a deterministic grid cell fixes instead of the env's
+    draws: every role's initial speed (no noise), where the follower starts (out of reach: the
+    regulation's tests have no following traffic) and how long the episode lasts."""
+
+    speeds_mps: Mapping[str, float]  # [m/s] initial speed of each role (ROLES)
+    follower_behind_m: float  # [m] the follower's start behind the CAV (centre to centre)
+    duration_s: float  # [s] the episode's length
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,4 @@
+# CrashImminent-v0 keys (pipeline/sim/config.py:ScenarioConfig holds all, with units).
+# A deterministic grid (pipeline/sim/families/grid.py): one episode per cell; scenario.r157_lead_brake.cell=<id> runs one.
+family: r157_lead_brake
+speed: ${speed}
