@@ -5,7 +5,7 @@
                                      [--families F ...] [--speeds 15 20 25] [--preset hard] [--baselines N]
                                      [--reactive DELAY_S]
 
-For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
+For every stochastic family (pipeline.sim.families.stochastic_families(): a new one is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
 of seeds 0..N-1 that crash under keep/keep, and the share for which `find_escape` finds an
 action sequence that, replayed on a fresh reset, reaches the end with no collision.
@@ -38,7 +38,7 @@ from pipeline.io import write_text_atomic
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.families import FAMILIES
+from pipeline.sim.families import stochastic_families
 from pipeline.planning.search import escape_rate
 from benchmarks.stage_runs import evaluate_plan
 
@@ -131,7 +131,7 @@ def main() -> None:
     parser.add_argument("--escape-seeds", type=int, default=None)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("outputs/calibration.json"))
-    parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
+    parser.add_argument("--families", nargs="+", choices=list(stochastic_families()), default=list(stochastic_families()))
     parser.add_argument("--speeds", nargs="+", type=int, choices=[int(s) for s in SPEEDS_MPS], default=[int(s) for s in SPEEDS_MPS])
     parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
     parser.add_argument("--baselines", type=int, default=0, metavar="N", help="brake and idm success over N episodes")

@@ -54,7 +54,9 @@ sys.path.insert(0, str(REPO))
 
 from benchmarks.stage_runs import run_stage  # noqa: E402
 from pipeline.io import publish, write_text_atomic  # noqa: E402
-from pipeline.sim.families import FAMILIES, MIXED  # noqa: E402
+from pipeline.sim.families import MIXED, stochastic_families  # noqa: E402
+
+FAMILIES = stochastic_families()  # the suite this benchmark holds out from (grids are tests, not training data)
 from pipeline.stats import paired_difference, rate_fields  # noqa: E402
 
 REFERENCE = "all"  # the row trained on every registered family

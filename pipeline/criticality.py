@@ -24,8 +24,8 @@ at every recorded step; an episode keeps the minimum (the maximum for DRAC).
   The prediction: the CAV at its current velocity (run-time: its own future is unknown), every
   HDV along its recorded future (CriMe predicts with the recorded trajectories), footprints of
   5 m x 2 m along the velocities, a collision being an overlap now or within the next step as the
-  simulator decides (`pipeline.planning.collision`), within `HORIZON_S`, for the HDVs within
-  the sensor's range (`scenario.sensor_range_m`). Collisions in which an HDV comes from behind
+  simulator decides (`pipeline.planning.collision`), within `HORIZON_S` (the truth: the sensor's
+  range plays no part). Collisions in which an HDV comes from behind
   the CAV's rear bumper are not counted: the recorded drivers behind would have reacted to a
   CAV that braked. The manoeuvres are the project's own car (`pipeline.sim.dynamics`), from the
   current speed, brake and wheel (its actuators ramp from there): full braking (the full brake
@@ -261,12 +261,11 @@ def episode_criticality(
     brake: Profile,
     swerves: list[Profile],
     horizon_s: float = HORIZON_S,
-    sensor_range_m: float = math.inf,
     actuators: np.ndarray | None = None,
 ) -> dict[str, float]:
     """An episode's `MEASURES` from its truth: pos, vel, acc (T, V, 2) and heading (T, V), the CAV
     in vehicle column 0; `actuators` (T, 2): the CAV's brake [m/s^2] and wheel angle [rad] (zero
-    if not given). TTB and TTS consider the HDVs within `sensor_range_m` of the CAV."""
+    if not given). TTB and TTS skip the HDVs too far away to be reached within the horizon."""
     if actuators is None:
         actuators = np.zeros((len(heading), 2))
     steps, vehicles = heading.shape
@@ -288,7 +287,9 @@ def episode_criticality(
             ttc = min(ttc, ttc_s(gap, evx, vel[t, j, 0], eax, acc[t, j, 0]))
             drac = max(drac, drac_mps2(gap, evx, vel[t, j, 0], acc[t, j, 0]))
         future = slice(t + 1, min(t + 1 + horizon, steps))
-        near = 1 + np.flatnonzero(np.hypot(*(pos[t, 1:] - pos[t, 0]).T) <= sensor_range_m)
+        speeds = np.hypot(*vel[t].T)
+        reach = horizon_s * (speeds[0] + speeds[1:]) + 2 * LENGTH_M  # farther, no collision within the horizon is possible
+        near = 1 + np.flatnonzero(np.hypot(*(pos[t, 1:] - pos[t, 0]).T) <= reach)
         if len(near) and (ttb > -math.inf or tts > -math.inf):  # once -inf, the episode's minimum is known
             others_pos, others_vel = pos[future][:, near], vel[future][:, near]
             if ttb > -math.inf:
@@ -375,7 +376,7 @@ class Criticality:
         m = self._manoeuvres
         sc = env.scenario
         return episode_criticality(pos, vel, acc, heading, DT_S, sc.lane_width_m, m.brake, [m.swerve_left, m.swerve_right],
-                                   sensor_range_m=sc.sensor_range_m, actuators=actuators)  # fmt: skip
+                                   actuators=actuators)  # fmt: skip
 
 
 def distribution_metrics(per_episode: list[dict[str, float]]) -> dict[str, float]:

@@ -211,8 +211,9 @@ class CrashImminentEnv(AbstractEnv):
         fixed = family_params.fixed_scene(sc)  # a grid cell: exact speeds, follower out of reach, its length
         if fixed is not None:
             speeds = dict(fixed.speeds_mps)
-            follower_params["follower_behind_m"] = fixed.follower_behind_m
+            follower_params.update(fixed.follower)
         self._duration_s = fixed.duration_s if fixed is not None else sc.duration
+        self._sensor_range_m = fixed.sensor_range_m if fixed is not None else sc.sensor_range_m
 
         cav = CAV(road, [0.0, CAV_LANE * w], 0.0, speeds["cav"], params=params)
         scene = Scene(road=road, scenario=sc, speeds=speeds, rng=rng, vehicle_params=params, cav_lane=CAV_LANE)
@@ -334,14 +335,16 @@ class CrashImminentEnv(AbstractEnv):
 
     def observed_matrix(self) -> np.ndarray:
         """`state_matrix` as the CAV's sensors report it: the CAV's row (exact), then the HDVs
-        within `sensor_range_m` of it (centre to centre, true positions), nearest first, with
+        within `sensor_range_m` (a grid cell: its own range) of it (centre to centre, true
+        positions), nearest first, with
         N(0, `sensor_noise_pos_m`) on each one's x, y and N(0, `sensor_noise_vel_mps`) on its vx,
         vy, drawn anew every step. `observed_ids` holds the rows' vehicle ids. The simulation and
         the success check use the truth."""
         truth = self.state_matrix()
         distance = np.hypot(*(truth[1:, 0:2] - truth[0, 0:2]).T)
         order = np.argsort(distance, kind="stable")
-        ids = np.concatenate([[0], 1 + order[distance[order] <= self.scenario.sensor_range_m]])
+        reach = getattr(self, "_sensor_range_m", self.scenario.sensor_range_m)  # a grid cell's own range
+        ids = np.concatenate([[0], 1 + order[distance[order] <= reach]])
         out = truth[ids]
         if self._sensor_rng is not None:
             sc, n = self.scenario, len(out) - 1

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline.sim.families import FAMILIES
+from pipeline.sim.families import stochastic_families
 from pipeline.stats import mcnemar_exact, wilson_interval
 
 REPO = Path(__file__).resolve().parents[2]
@@ -25,7 +25,7 @@ def _load():
 
 
 gen = _load()
-FAMS = list(FAMILIES)
+FAMS = list(stochastic_families())
 
 
 def fake_outcomes(columns, rows, fail):

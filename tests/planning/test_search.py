@@ -3,11 +3,11 @@ import pytest
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.families import FAMILIES, MIXED
+from pipeline.sim.families import FAMILIES, MIXED, stochastic_families
 from pipeline.planning.search import escape_rate, find_escape, replay
 
 
-@pytest.mark.parametrize("family", list(FAMILIES))
+@pytest.mark.parametrize("family", list(stochastic_families()))
 def test_search_finds_an_escape_that_replays(family):
     # the family's nominal episode (every range at its midpoint): whether the drawn episodes are
     # solvable is the slow test's statistic (>= 95 of 100 seeds), not a one-seed check
@@ -59,7 +59,7 @@ def test_a_copy_is_the_episode_and_leaves_it_alone():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("family", [*FAMILIES, MIXED])
+@pytest.mark.parametrize("family", [*stochastic_families(), MIXED])
 @pytest.mark.parametrize("speed", SPEEDS_MPS)
 def test_keep_policy_crashes_on_100_seeds(family, speed):
     env = CrashImminentEnv(config={"family": family, "speed": speed})
@@ -73,7 +73,7 @@ def test_keep_policy_crashes_on_100_seeds(family, speed):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("family", list(FAMILIES))
+@pytest.mark.parametrize("family", list(stochastic_families()))
 @pytest.mark.parametrize("speed", SPEEDS_MPS)
 def test_escape_found_for_95_percent_of_100_seeds(family, speed):
     rate, failed = escape_rate(family, speed, range(100))

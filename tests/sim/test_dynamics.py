@@ -11,7 +11,7 @@ import pytest
 from pipeline.sim import ConfigError, CrashImminentEnv, ScenarioConfig
 from pipeline.sim.dynamics import G_MPS2, SingleTrack, VehicleParams
 from pipeline.sim.env import DT_S
-from pipeline.sim.families import FAMILIES
+from pipeline.sim.families import stochastic_families
 from pipeline.sim.manoeuvres import compare, reference_car
 
 TOLERANCE = 0.01  # relative slack on mu * g * dt for the integration error of the finite differences
@@ -66,7 +66,7 @@ def test_no_step_changes_any_velocity_by_more_than_mu_g_dt(speed, pattern):
         assert changes.max() <= limit * (1 + TOLERANCE), (seed, changes.max() / DT_S)
 
 
-@pytest.mark.parametrize("family", list(FAMILIES))
+@pytest.mark.parametrize("family", list(stochastic_families()))
 def test_hdv_behaviours_stay_inside_the_friction_circle(family):
     """The at-fault lane change, the cut-in braking and the follower's braking, with the CAV
     braking hard in front of the follower."""

@@ -1,6 +1,8 @@
 """The contract of a scenario family, checked for every registered one (a new family is
-tested by being registered): its config file, its parameters, its scene, crash-imminence
-under keep/keep, determinism per seed, the env checker; and `mixed` over the registry."""
+tested by being registered): its config file, its parameters, its scene, the env checker; for a
+stochastic family crash-imminence under keep/keep and determinism per seed, for a grid family
+determinism per cell and keep/keep collisions in every cell the regulation says must be avoided
+(`tests/sim/test_grids.py` checks the grids further); and `mixed` over the stochastic ones."""
 
 import dataclasses
 import math
@@ -18,11 +20,26 @@ from gymnasium.utils.env_checker import check_env
 import pipeline  # noqa: F401
 from pipeline.sim import ENV_ID, KEEP, OBS_FEATURES, ROLES, ConfigError, CrashImminentEnv
 from pipeline.sim.config import SPEEDS_MPS, ScenarioConfig
-from pipeline.sim.families import FAMILIES, MIXED, FamilyParams
+from pipeline.sim.families import FAMILIES, MIXED, FamilyParams, grid_families, stochastic_families
 from pipeline.config import WarmupConfig, validate
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 NAMES = list(FAMILIES)
+STOCHASTIC = list(stochastic_families())
+GRIDS = list(grid_families())
+
+
+def scene_config(name: str) -> dict:
+    """An env config running `name`: a grid family needs a cell (its first)."""
+    if name in GRIDS:
+        return {"family": name, name: {"cell": FAMILIES[name].params().cells()[0].id}}
+    return {"family": name}
+
+
+def test_every_family_is_stochastic_or_a_grid_and_the_stochastic_ones_are_the_suite():
+    assert set(STOCHASTIC) | set(GRIDS) == set(NAMES) and not set(STOCHASTIC) & set(GRIDS)
+    assert STOCHASTIC == ["side_left", "side_right", "cut_in", "lead_brake", "drift", "double"]  # mixed's draw order
+    assert GRIDS == ["r157_cut_in", "r157_cut_out", "r157_lead_brake", "ncap_ccrb"]
 
 
 def run(env, action, seed):
@@ -63,7 +80,7 @@ def test_parameters_are_a_validated_dataclass_named_after_it(name):
             params(**{f.name: math.nan})
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", STOCHASTIC)
 def test_its_keys_are_set_under_its_name(name):
     field = dataclasses.fields(FAMILIES[name].params)[0]
     default = getattr(FAMILIES[name].params(), field.name)
@@ -81,7 +98,7 @@ def number_fields(name):
     return [f.name for f in dataclasses.fields(defaults) if not isinstance(getattr(defaults, f.name), bool)]
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", STOCHASTIC)
 def test_every_number_parameter_is_a_value_or_a_valid_range(name):
     params = FAMILIES[name].params
     for key in number_fields(name):
@@ -109,7 +126,7 @@ def test_shared_follower_keys_take_ranges_too():
         ScenarioConfig.from_dict({"follower_behind_m": [4.0, 9.0]})
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", STOCHASTIC)
 def test_drawn_parameters_differ_across_seeds_stay_in_range_and_are_reported(name):
     env = CrashImminentEnv(config={"family": name})
     defaults = FAMILIES[name].params()
@@ -126,7 +143,7 @@ def test_drawn_parameters_differ_across_seeds_stay_in_range_and_are_reported(nam
     assert all(8.0 <= d["follower_behind_m"] <= 10.0 for d in drawn)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", STOCHASTIC)
 def test_fixing_the_drawn_values_replays_the_episode(name):
     """What `info["scenario_params"]` says is what ran: set as fixed values, same episode."""
     env = CrashImminentEnv(config={"family": name})
@@ -140,7 +157,7 @@ def test_fixing_the_drawn_values_replays_the_episode(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_scene_and_checker(name):
-    env = gymnasium.make(ENV_ID, config={"family": name})
+    env = gymnasium.make(ENV_ID, config=scene_config(name))
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0)
     assert obs.shape == (len(ROLES), len(OBS_FEATURES)) and np.isfinite(obs).all()
@@ -151,7 +168,7 @@ def test_scene_and_checker(name):
     assert truth[3, 1] == pytest.approx(w) and truth[3, 0] < truth[0, 0]  # the follower behind it
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", STOCHASTIC)
 def test_same_seed_same_episode_different_seed_differs(name):
     env = CrashImminentEnv(config={"family": name})
     actions = np.random.default_rng(5).integers(9, size=100)
@@ -172,7 +189,7 @@ def test_same_seed_same_episode_different_seed_differs(name):
 
 
 @pytest.mark.parametrize("speed", SPEEDS_MPS)
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", STOCHASTIC)
 def test_keep_keep_crashes_on_a_fast_subset_of_seeds(name, speed):
     env = CrashImminentEnv(config={"family": name, "speed": speed})
     for seed in range(5):
@@ -180,15 +197,75 @@ def test_keep_keep_crashes_on_a_fast_subset_of_seeds(name, speed):
         assert info["crashed"] and not info["success"], (name, speed, seed)
 
 
-def test_mixed_draws_every_registered_family():
+@pytest.mark.parametrize("name", GRIDS)
+def test_a_grid_cell_is_the_same_episode_whatever_the_seed(name):
+    env = CrashImminentEnv(config=scene_config(name))
+    actions = np.random.default_rng(5).integers(9, size=400)
+    episodes = []
+    for seed in (3, 4):
+        obs, info = env.reset(seed=seed)
+        frames = [env.state_matrix()]
+        for a in actions:
+            obs, _, terminated, truncated, info = env.step(int(a))
+            frames.append(env.state_matrix())
+            if terminated or truncated:
+                break
+        episodes.append((np.array(frames), info["collision"]))
+    np.testing.assert_array_equal(episodes[0][0], episodes[1][0])
+    assert episodes[0][1] == episodes[1][1]
+
+
+def must_avoid_cells(name: str) -> list[str]:
+    params, scenario = FAMILIES[name].params(), ScenarioConfig()
+    return [c.id for c in params.cells() if params.must_avoid(c.values, scenario)]
+
+
+@pytest.mark.parametrize("name", GRIDS)
+def test_keep_keep_collides_in_must_avoid_cells_a_fast_subset(name):
+    """Where the regulation says a collision is never acceptable, driving on unchanged collides:
+    the cells are real tests (every such cell: the slow test below). Grids whose catalogue has
+    no such rule have none, and nothing is asserted of their cells."""
+    cells = must_avoid_cells(name)
+    if name in ("r157_cut_in", "r157_lead_brake"):
+        assert cells, f"{name}: the regulation's rule marks no cell"
+    env = CrashImminentEnv(config=scene_config(name))
+    for cell in cells[:: max(1, len(cells) // 6)]:
+        env.reset(seed=0, options={"config": {name: {"cell": cell}}})
+        _, info = run_on(env, KEEP)
+        assert info["crashed"], (name, cell)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", GRIDS)
+def test_keep_keep_collides_in_every_must_avoid_cell(name):
+    env = CrashImminentEnv(config=scene_config(name))
+    missed = []
+    for cell in must_avoid_cells(name):
+        env.reset(seed=0, options={"config": {name: {"cell": cell}}})
+        if not run_on(env, KEEP)[1]["crashed"]:
+            missed.append(cell)
+    assert not missed, missed
+
+
+def run_on(env, action):
+    """Step an env that was just reset with `action` until the episode ends."""
+    while True:
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return obs, info
+
+
+def test_mixed_draws_every_stochastic_family_and_never_a_grid():
     env = CrashImminentEnv(config={"family": MIXED})
     drawn = {env.reset(seed=s)[1]["family"] for s in range(10 * len(FAMILIES))}
-    assert drawn == set(FAMILIES)
+    assert drawn == set(STOCHASTIC)
 
 
-def test_warmup_defaults_cycle_through_every_family():
-    assert WarmupConfig().families == NAMES
+def test_warmup_defaults_cycle_through_every_stochastic_family():
+    assert WarmupConfig().families == STOCHASTIC
     assert tuple(WarmupConfig().speeds) == SPEEDS_MPS
+    with pytest.raises(ConfigError, match=r"^warmup\.families: must be among"):
+        WarmupConfig(families=["r157_cut_in"])
 
 
 def test_family_keys_on_the_command_line_are_typed_and_checked(tiny):
@@ -259,7 +336,7 @@ def test_a_new_family_is_a_module_and_a_yaml_file(tmp_path):
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
 
 
-@pytest.mark.parametrize("family", list(FAMILIES))
+@pytest.mark.parametrize("family", STOCHASTIC)
 def test_nominal_params_fix_every_range_at_its_midpoint(family):
     params = FAMILIES[family].params()
     nominal = params.nominal()

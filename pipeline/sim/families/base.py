@@ -103,12 +103,15 @@ class FamilyParams:
 @dataclass(frozen=True)
 class FixedScene:
     """The shared parts of a scene that a deterministic grid cell fixes instead of the env's
-    draws: every role's initial speed (no noise), where the follower starts (out of reach: the
-    regulation's tests have no following traffic) and how long the episode lasts."""
+    draws and keys: every role's initial speed (no noise), where the follower starts (out of
+    reach: the regulation's tests have no following traffic), how long the episode lasts, and
+    the sensor's range (a test's vehicles stay observed once passed; the learned planners'
+    rollouts need at least one observed HDV)."""
 
     speeds_mps: Mapping[str, float]  # [m/s] initial speed of each role (ROLES)
-    follower_behind_m: float  # [m] the follower's start behind the CAV (centre to centre)
+    follower: Mapping[str, float]  # the follower's keys (`config.FOLLOWER_KEYS`): its start behind the CAV and its driving
     duration_s: float  # [s] the episode's length
+    sensor_range_m: float = float("inf")  # [m] centre to centre
 
 
 @dataclass(frozen=True)

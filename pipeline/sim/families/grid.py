@@ -27,10 +27,20 @@ from pipeline.errors import ConfigError
 from pipeline.sim.families.base import FamilyParams, FixedScene
 from pipeline.sim.families.registry import GRID
 
-FOLLOWER_OUT_OF_REACH_M = 500.0
-"""[m] where a grid cell starts the env's follower behind the CAV (centre to centre): far beyond
-the sensor's range, and further than it can close within a cell's episode even when the CAV
-stops at once (the regulation's tests have no following traffic)."""
+FOLLOWER_MARGIN_M = 200.0  # [m] how far from the CAV the follower stays at the least
+
+
+def follower_out_of_reach(speed_mps: float, duration_s: float) -> dict[str, float]:
+    """The env's follower in a grid cell (`config.FOLLOWER_KEYS`, fixed: a cell draws nothing):
+    further behind than it can drive in the cell's episode, plus `FOLLOWER_MARGIN_M`, so it never
+    comes nearer than that even when the CAV stops at once (the regulation's tests have no
+    following traffic); it drives as the midpoints of the default ranges."""
+    return {
+        "follower_behind_m": speed_mps * duration_s + FOLLOWER_MARGIN_M,
+        "reaction_delay_s": 0.8,
+        "follower_time_headway_s": 0.65,
+        "follower_min_gap_m": 2.0,
+    }
 
 OUT_OF_REACH_AHEAD_M = 400.0  # [m] a role a test does not use drives this far ahead...
 OUT_OF_REACH_FASTER_MPS = 10.0  # [m/s] ...this much faster than the CAV, in a lane the test leaves free

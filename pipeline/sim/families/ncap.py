@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from pipeline.sim.families.base import FixedScene, Scene
-from pipeline.sim.families.grid import FOLLOWER_OUT_OF_REACH_M, KPH, Axis, GridParams, out_of_reach_lead
+from pipeline.sim.families.grid import KPH, Axis, GridParams, follower_out_of_reach, out_of_reach_lead
 from pipeline.sim.families.r157 import LEAD_IN_S, SETTLE_S, SIDE_LANE, _common_speeds, _positive_points, braking_lead
 from pipeline.sim.families.registry import register_family
 
@@ -42,7 +42,7 @@ class NcapCcrbParams(GridParams):
     def scene(self, values, scenario) -> FixedScene:
         speed = values["speed_kph"] / KPH
         length = LEAD_IN_S + values["headway_m"] / speed + speed / values["target_decel_mps2"] + SETTLE_S
-        return FixedScene(_common_speeds(speed, speed), FOLLOWER_OUT_OF_REACH_M, length)
+        return FixedScene(_common_speeds(speed, speed), follower_out_of_reach(speed, length), length)
 
 
 def build(params: NcapCcrbParams, scene: Scene) -> dict[str, Vehicle]:

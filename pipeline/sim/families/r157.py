@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Mapping
 from pipeline.errors import ConfigError
 from pipeline.sim.families.base import FixedScene, Scene
 from pipeline.sim.families.grid import (
-    FOLLOWER_OUT_OF_REACH_M,
+    follower_out_of_reach,
     KPH,
     OUT_OF_REACH_FASTER_MPS,
     Axis,
@@ -146,7 +146,7 @@ class R157CutInParams(GridParams):
         lane_change_s, conflict_s = self.timing(values, scenario.lane_width_m)
         duration = max(LEAD_IN_S + lane_change_s, conflict_s) + SETTLE_S
         speeds = _common_speeds(cav, cav + values["relative_speed_kph"] / KPH)
-        return FixedScene(speeds, FOLLOWER_OUT_OF_REACH_M, duration)
+        return FixedScene(speeds, follower_out_of_reach(cav, duration), duration)
 
     def must_avoid(self, values, scenario) -> bool:
         """R157's rule: a collision is never acceptable when the TTC at 0.3 m of lane intrusion
@@ -216,7 +216,8 @@ class R157CutOutParams(GridParams):
         speed = values["ego_speed_kph"] / KPH
         lane_change_s = lane_change_duration_s(values["lateral_speed_mps"], scenario.lane_width_m)
         reach_s = LEAD_IN_S + self.LEAD_HEADWAY_S + values["obstacle_distance_m"] / speed
-        return FixedScene(_common_speeds(speed, speed), FOLLOWER_OUT_OF_REACH_M, max(reach_s, LEAD_IN_S + lane_change_s) + SETTLE_S)
+        duration = max(reach_s, LEAD_IN_S + lane_change_s) + SETTLE_S
+        return FixedScene(_common_speeds(speed, speed), follower_out_of_reach(speed, duration), duration)
 
 
 def build_cut_out(params: R157CutOutParams, scene: Scene) -> dict[str, Vehicle]:
@@ -263,8 +264,8 @@ class R157LeadBrakeParams(GridParams):
 
     def scene(self, values, scenario) -> FixedScene:
         speed = values["ego_speed_kph"] / KPH
-        stop_s = speed / values["lead_decel_mps2"]
-        return FixedScene(_common_speeds(speed, speed), FOLLOWER_OUT_OF_REACH_M, LEAD_IN_S + values["time_headway_s"] + stop_s + SETTLE_S)
+        duration = LEAD_IN_S + values["time_headway_s"] + speed / values["lead_decel_mps2"] + SETTLE_S
+        return FixedScene(_common_speeds(speed, speed), follower_out_of_reach(speed, duration), duration)
 
     def must_avoid(self, values, scenario) -> bool:
         """R157: an ALKS that keeps at least its minimum time gap must avoid a collision with a
