@@ -182,6 +182,23 @@ class ReportConfig:
 
 
 @dataclass
+class RegulatoryConfig:
+    """regulatory_report: which plan_eval sweeps to judge and against what."""
+
+    experiments: list[str] = field(default_factory=list)  # MLflow sweep experiments; empty: the newest with configuration runs
+    reference: str = "cc_driver"  # the configuration whose avoided cells are "preventable" (UN R157's C&C model)
+    baseline: str = "keep"  # the configuration that must collide in every must-avoid cell (keep/keep)
+    candidates: list[str] = field(default_factory=lambda: ["default"])  # configurations whose targets are checked
+    results_dir: str = "${repo:}/docs/results"  # where the results page and its figures are published
+    page: str = "regulatory"  # the results page's name (<results_dir>/<page>.md)
+
+    def __post_init__(self) -> None:
+        for key in ("reference", "baseline", "page"):
+            _check(bool(_NAME.fullmatch(getattr(self, key))), f"regulatory.{key}", f"must be a plain name, got {getattr(self, key)!r}")
+        _check(len(self.candidates) > 0, "regulatory.candidates", "must name at least one configuration")
+
+
+@dataclass
 class RetrainConfig:
     """retrain: how the predictors are refitted on warm-up + planning experience."""
 
@@ -224,6 +241,7 @@ class AppConfig:
     record: bool = False  # plan_eval: save an animated GIF of the first episode
     configuration: Optional[str] = None  # the named configuration this run is (conf/configuration/<name>.yaml); reports group runs by it
     report: ReportConfig = field(default_factory=ReportConfig)
+    regulatory: RegulatoryConfig = field(default_factory=RegulatoryConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
 
     def __post_init__(self) -> None:
@@ -346,7 +364,7 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
     """The config as recorded inside outputs (buffer metadata): everything that shapes the
     data, without machine-specific locations and tracking (two clones give identical files)."""
     values = dataclasses.asdict(app)
-    for key in ("paths", "tracking", "report", "record"):
+    for key in ("paths", "tracking", "report", "regulatory", "record", "configuration"):
         values.pop(key, None)
     values["predictor"].pop("artifact", None)
     if app.predictor.base is None:  # a plain predictor records as before ensembles existed

@@ -86,12 +86,14 @@ def grid_cells(scenario) -> list[str] | None:
 
 def episode_records(table, criticality: list[dict], min_ttc: list[float], scenario, cells: list[str] | None) -> list[dict]:
     """One dict per episode: seed, family, speed, cell (grid families; else empty), success, what
-    was hit, steps, `must_avoid` (the regulation's rule for the cell, if it has one), the episode's
-    criticality measures and its minimum TTC on the cost's 3-circle geometry."""
+    was hit, steps, the road's friction, `must_avoid` (the regulation's rule for the cell, if it
+    has one) and the cell's values, the episode's criticality measures and its minimum TTC on the
+    cost's 3-circle geometry."""
     rows = []
     for k, r in enumerate(table.itertuples(index=False)):
         row = {"seed": int(r.seed), "family": r.family, "speed": float(r.speed), "cell": cells[k] if cells else "",
-               "success": bool(r.success), "collision": r.collision, "steps": int(r.steps)}  # fmt: skip
+               "success": bool(r.success), "collision": r.collision, "steps": int(r.steps),
+               "friction_coefficient": scenario.friction_coefficient}  # fmt: skip
         if cells:
             params = scenario.family_params(r.family)
             cell = params.cell_of(cells[k])

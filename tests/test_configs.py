@@ -10,7 +10,7 @@ STAGE_CONFIGS = sorted(p.stem for p in CONF_DIR.glob("*.yaml") if p.stem != "con
 GROUP_OPTIONS = [
     (group.name, option.stem)
     for group in sorted(CONF_DIR.iterdir())
-    if group.is_dir() and group.name not in ("hydra", "experiment")
+    if group.is_dir() and group.name not in ("hydra", "experiment", "configuration")  # added with +
     for option in sorted(group.glob("*.yaml"))
 ]
 
@@ -141,6 +141,17 @@ def test_component_values_are_checked_against_their_targets(tiny, overrides, mes
 def test_every_planner_component_option_validates(tiny, group):
     for option in sorted((CONF_DIR / group).glob("*.yaml")):
         validate(tiny("plan_eval", f"{group}={option.stem}"))
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF_DIR / "configuration").glob("*.yaml")))
+def test_every_named_configuration_composes_validates_and_is_labelled(tiny, name):
+    """conf/configuration/<name>.yaml: plan_eval overrides under a name the reports group runs by;
+    `default` is plan_eval's own composition with nothing changed."""
+    app = validate(tiny("plan_eval", f"+configuration={name}"))
+    assert app.configuration == name
+    if name == "default":
+        plain = validate(tiny("plan_eval"))
+        assert plain.configuration is None and {**vars(plain), "configuration": name} == vars(app)
 
 
 @pytest.mark.parametrize("experiment", sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")))
