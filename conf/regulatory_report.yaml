@@ -22,7 +22,7 @@ hydra:
 
       Main keys:
         regulatory.experiments=[<name>,...]   the sweeps (default: the newest with +configuration runs)
-        regulatory.candidates=[default,envelope_fcn]   whose targets are checked
+        regulatory.candidates=[default,paper]   whose targets are checked
         regulatory.reference=cc_driver regulatory.baseline=keep
 
       Usage: python -m stages.regulatory_report [key=value ...]

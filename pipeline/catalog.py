@@ -27,6 +27,7 @@ GROUPS = (
     "predictor",
     "scenario",
     "experiment",
+    "configuration",
 )
 START = "<!-- config-groups:start -->"
 END = "<!-- config-groups:end -->"

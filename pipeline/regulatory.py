@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import pandas as pd
 
+from pipeline.errors import UserError
+
 KEYS = ["road", "family", "cell"]
 ROADS = {1.0: "dry", 0.6: "wet"}  # friction coefficient -> the report's name for the road
 
@@ -26,7 +28,7 @@ def road_of(mu: float) -> str:
     return ROADS.get(round(float(mu), 6), f"mu={float(mu):g}")
 
 
-class CriteriaError(ValueError):
+class CriteriaError(UserError, ValueError):
     """The outcomes cannot be judged (a missing reference, ambiguous or mismatched cells)."""
 
 

@@ -1,7 +1,7 @@
 """regulatory_report: the regulation's criteria, cell by cell, from a plan_eval sweep over the grids.
 
     python -m stages.plan_eval -m hydra/launcher=basic \\
-        +configuration=default,paper,envelope_fcn,cc_driver,aeb,brake,keep \\
+        +configuration=default,paper,cc_driver,aeb,brake,keep \\
         scenario=r157_cut_in,r157_cut_out,r157_lead_brake,ncap_ccrb scenario.friction_coefficient=1.0,0.6
     python -m stages.regulatory_report [regulatory.experiments=[<sweep experiment>]]
 
@@ -25,6 +25,7 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from pipeline.config import validate
+from pipeline.episodes import EPISODES_FILE
 from pipeline.io import write_text_atomic
 from pipeline.regulatory import CriteriaError, cell_outcomes, failures, summary, target_checks, verdicts
 from pipeline.reporting import regulatory_report as rr
@@ -35,7 +36,6 @@ from pipeline.stage import check_outputs, main_of
 from pipeline.tracking import SWEEP_TAG, Tracker
 
 log = logging.getLogger(__name__)
-EPISODES_FILE = "episodes.csv"  # stages/plan_eval.py's artifact (stages never import each other)
 
 
 def _sweeps(tracker: Tracker, names: list[str]) -> list:

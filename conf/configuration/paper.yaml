@@ -1,6 +1,5 @@
 # @package _global_
-# The paper's planner: random shooting on the learned predictors with the authors' TTC cost
-# (conf/planner/mpc_paper.yaml) at the default n and h.
+# The paper's method (conf/experiment/paper.yaml): random shooting, n=30, h=3, the linear-regression pair.
 configuration: paper
 defaults:
-  - override /planner: mpc_paper
+  - /experiment: paper

@@ -187,11 +187,11 @@ def test_plan_eval_runs_every_cell_of_a_grid_without_a_cell_and_one_with(tiny):
     from pipeline.evaluation import evaluate
 
     rows: list[dict] = []
-    metrics, _, _ = evaluate(validate(tiny("plan_eval", "scenario=ncap_ccrb", "planner=brake", "episodes=3")), episodes=rows)
+    metrics, _, _ = evaluate(validate(tiny("plan_eval", "scenario=ncap_ccrb", "planner=brake", "episodes=3")), episode_rows=rows)
     cells = FAMILIES["ncap_ccrb"].params().cell_ids()
     assert metrics["episodes"] == metrics["grid_cells"] == len(cells) == 20
     assert [r["cell"] for r in rows] == list(cells) and {r["family"] for r in rows} == {"ncap_ccrb"}
     one: list[dict] = []
-    evaluate(validate(tiny("plan_eval", "scenario=ncap_ccrb", "planner=brake", "scenario.ncap_ccrb.cell=v90kph_gap40m_a6mps2")), episodes=one)
+    evaluate(validate(tiny("plan_eval", "scenario=ncap_ccrb", "planner=brake", "scenario.ncap_ccrb.cell=v90kph_gap40m_a6mps2")), episode_rows=one)
     assert [r["cell"] for r in one] == ["v90kph_gap40m_a6mps2"]
     assert {k: v for k, v in one[0].items()} == {k: v for k, v in rows[cells.index("v90kph_gap40m_a6mps2")].items() if k != "seed"} | {"seed": 0}
