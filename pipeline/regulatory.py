@@ -15,6 +15,9 @@ two main axes (`GridParams.MAIN_AXES`).
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pandas as pd
 
 from pipeline.errors import UserError
@@ -54,9 +57,12 @@ def cell_outcomes(episodes: pd.DataFrame) -> pd.DataFrame:
 
 
 def _tri(value):
-    """The CSV's must_avoid: True / False, or NaN where the catalogue gives no rule."""
-    if isinstance(value, bool):
-        return value
+    """The CSV's must_avoid: True / False, or NaN where the catalogue gives no rule. Read back
+    and joined with a run whose column is all empty, True / False arrive as 1.0 / 0.0."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, float, np.number)):
+        return float("nan") if math.isnan(value) else bool(value)
     text = str(value).strip().lower()
     return True if text == "true" else False if text == "false" else float("nan")
 
@@ -117,7 +123,7 @@ def matrix(judged: pd.DataFrame, road: str, family: str, configuration: str, axe
 
 
 def target_checks(table: pd.DataFrame, judged: pd.DataFrame, candidate: str, reference: str, baseline: str) -> list[dict]:
-    """The issue's targets for `candidate` from the `summary` table: on the dry road no failure in
+    """The targets for `candidate` from the `summary` table: on the dry road no failure in
     any family and more cells avoided than the reference in all (and per family); on the wet road
     at least the reference's count in each family; the `baseline` (keep/keep) collides in every
     must-avoid cell. One dict per check: road, scope, what, measured, met."""

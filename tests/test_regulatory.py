@@ -49,6 +49,20 @@ def test_must_avoid_cells_are_counted_whatever_the_reference_did_and_no_rule_is_
     assert math.isnan(cell["must_avoid"]) and not cell["must_avoid_collision"]
 
 
+def test_must_avoid_read_back_from_csv_files_joined_with_a_grid_without_the_rule_keeps_its_cells(tmp_path):
+    """A grid with the rule (True / False) and one without it (empty) read back from their
+    episodes.csv files and joined (the one without first): pandas makes the column 1.0 / 0.0 / NaN,
+    and the cells with the rule are still told apart."""
+    with_rule = episodes([("keep", 1.0, "gap40_a2", True, True), ("keep", 1.0, "gap12_a2", True, False)])
+    without = episodes([("keep", 1.0, "gap40_a6", True, "")]).assign(family="r157_cut_out")
+    frames = []
+    for k, frame in enumerate((without, with_rule)):  # the empty column first: pandas makes the join float
+        frame.to_csv(tmp_path / f"{k}.csv", index=False)
+        frames.append(pd.read_csv(tmp_path / f"{k}.csv", keep_default_na=False, na_values=[""]))
+    out = cell_outcomes(pd.concat(frames, ignore_index=True)).set_index("cell")["must_avoid"]
+    assert out["gap40_a2"] is True and out["gap12_a2"] is False and math.isnan(out["gap40_a6"])
+
+
 def test_the_targets_dry_no_loss_and_more_wet_at_least_as_many_and_the_baseline():
     j = judged()
     checks = {(c["road"], c["what"].split()[0]): c for c in target_checks(summary(j), j, "mine", "cc_driver", "keep")}
