@@ -75,6 +75,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -120,6 +121,7 @@ stages:
       - pipeline/retraining.py
       - pipeline/training.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -171,6 +173,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -242,6 +245,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -283,6 +287,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -320,6 +325,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
