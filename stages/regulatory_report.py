@@ -18,6 +18,7 @@ as `<regulatory.results_dir>/<regulatory.page>.md` with its figures.
 from __future__ import annotations
 
 import logging
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import validate
 from pipeline.episodes import EPISODES_FILE
-from pipeline.io import write_text_atomic
+from pipeline.io import atomic_path, write_text_atomic
 from pipeline.regulatory import CriteriaError, cell_outcomes, failures, summary, target_checks, verdicts
 from pipeline.reporting import regulatory_report as rr
 from pipeline.reporting.results import write_results_page
@@ -141,7 +142,7 @@ def run(cfg: DictConfig) -> dict:
     unknown = sorted(set(app.regulatory.candidates) - set(judged["configuration"]))
     if unknown:
         raise ReportError(f"regulatory.candidates: {unknown} not among the sweep's configurations {sorted(set(judged['configuration']))}")
-    body, figures, checks = build(judged, app, out, results)
+    body, figures, checks = build(judged, app, out, out)  # published beside the page once it is written
     names = ", ".join(f"`{e.name}`" for e in experiments)
     intro = (
         f"Sweep(s) {names}: {judged['run_id'].nunique()} runs, {len(judged)} episodes (one per cell), "
@@ -153,6 +154,9 @@ def run(cfg: DictConfig) -> dict:
     episodes_note = "; ".join(f"{road}: {n} episodes" for road, n in per_road.items()) + " (one per cell and configuration)"
     page = write_results_page(app.regulatory.page, "Regulatory test catalogue: UN R157 and Euro NCAP CCRb grids", intro + "\n" + body,
                               command=command, episodes=episodes_note, folder=results)  # fmt: skip
+    for figure in figures:  # after the page: its header's commit is not made dirty by its own figures
+        with atomic_path(results / figure.name) as tmp:
+            shutil.copyfile(figure, tmp)
     cells_csv = write_text_atomic(out / "cells.csv", judged.drop(columns=["run_id"]).to_csv(index=False))
     local_md = write_text_atomic(out / "regulatory.md", page.read_text())
     client = tracker.client()
