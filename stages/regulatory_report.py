@@ -99,7 +99,8 @@ def build(judged: pd.DataFrame, app, out: Path, figures_dir: Path) -> tuple[str,
     body, figures, all_checks = [], [], []
     for road in [r for r in ("dry", "wet") if r in set(judged["road"])] + sorted(set(judged["road"]) - {"dry", "wet"}):
         here = table[table["road"] == road].copy()
-        here["configuration"] = pd.Categorical(here["configuration"], configurations, ordered=True)
+        present = [c for c in configurations if c in set(here["configuration"])]  # those run on this road
+        here["configuration"] = pd.Categorical(here["configuration"], present, ordered=True)
         here = here.sort_values(["family", "configuration"])
         body.append(f"## {road.capitalize()} road\n")
         body.append(f"Per family and configuration (a cell is preventable when `{app.regulatory.reference}` avoids it):\n")
@@ -109,20 +110,20 @@ def build(judged: pd.DataFrame, app, out: Path, figures_dir: Path) -> tuple[str,
             all_checks += [{**c, "candidate": candidate} for c in checks]
             body.append(f"Targets for `{candidate}`:\n\n" + rr.checks_markdown(checks) + "\n")
         body.append("Cells lost against the C&C model (it avoids them, the configuration collides):\n")
-        for configuration in configurations:
+        for configuration in present:
             lost = failures(judged[judged["road"] == road], configuration)
             names = ", ".join(f"{r.family}/{r.cell} ({r.collision})" for r in lost.itertuples()) or "none"
             body.append(f"- `{configuration}` ({len(lost)}): {names}")
         body.append("")
         name = f"{app.regulatory.page}_{road}.png"
-        figures.append(rr.matrices_figure(judged, road, configurations, main_axes, figures_dir / name))
+        figures.append(rr.matrices_figure(judged, road, present, main_axes, figures_dir / name))
         body.append(f"![pass/fail matrices, {road} road]({name})\n")
         body.append("Pass/fail matrices over each family's two main axes (`avoided/cells` over the other axes; `!`: a cell lost against the C&C model):\n")
         for family in main_axes:
             if family in set(judged.loc[judged["road"] == road, "family"]):
-                body.append(f"### {family} ({road})\n\n" + rr.matrix_markdown(judged, road, family, configurations, main_axes[family]) + "\n")
+                body.append(f"### {family} ({road})\n\n" + rr.matrix_markdown(judged, road, family, present, main_axes[family]) + "\n")
         body.append(f"Criticality ({road}): median over cells of each episode's value (where finite):\n")
-        body.append(rr.criticality_markdown(judged, road, configurations) + "\n")
+        body.append(rr.criticality_markdown(judged, road, present) + "\n")
     return "\n".join(body), figures, all_checks
 
 

@@ -130,3 +130,20 @@ def test_the_report_from_tracked_runs(tiny, tmp_path):
     lost = sorted(c for c in cc.index if not cc[c] and brake[c])
     assert f"- `brake` ({len(lost)}): " + (", ".join(f"ncap_ccrb/{c} (at_fault)" for c in lost) or "none") in page
     assert (docs / "regulatory_dry.png").exists() and out["runs"] == 3 and out["cells"] == 6
+
+
+def test_a_road_lists_only_the_configurations_run_on_it(tmp_path):
+    """A configuration evaluated on the dry road only is not reported on the wet one as losing
+    no cell."""
+    from types import SimpleNamespace
+
+    from pipeline.config import RegulatoryConfig
+    from stages.regulatory_report import build
+
+    rows = [(c, 1.0, cell, cell in hits, MUST[cell]) for c, hits in OUTCOMES.items() for cell in CELLS]
+    rows += [(c, 0.6, cell, cell in OUTCOMES[c], MUST[cell]) for c in ("cc_driver", "mine") for cell in CELLS]
+    j = verdicts(cell_outcomes(episodes(rows)), "cc_driver").assign(run_id="r")
+    body, figures, _ = build(j, SimpleNamespace(regulatory=RegulatoryConfig(candidates=["mine"])), tmp_path, tmp_path)
+    dry, wet = body.split("## Wet road")
+    assert "- `keep` (2): " in dry and "`keep`" not in wet and "- `mine` (1): " in wet
+    assert [f.name for f in figures] == ["regulatory_dry.png", "regulatory_wet.png"]
