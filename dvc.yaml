@@ -76,6 +76,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -121,6 +122,7 @@ stages:
       - pipeline/retraining.py
       - pipeline/training.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -173,6 +175,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -245,6 +248,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -287,6 +291,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning
@@ -325,6 +330,7 @@ stages:
     deps:
       - stages/plan_eval.py
       - pipeline/evaluation.py
+      - pipeline/criticality.py
       - pipeline/episodes.py
       - pipeline/stats.py
       - pipeline/planning

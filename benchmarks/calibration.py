@@ -4,7 +4,7 @@
     python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
                                      [--families F ...] [--speeds 15 20 25] [--preset hard] [--reactive DELAY_S]
 
-For every registered family (pipeline.sim.families.FAMILIES: a new family is calibrated by
+For every stochastic family (pipeline.sim.families.stochastic_families(): a new one is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
 of seeds 0..N-1 that crash under keep/keep, and the share for which `find_escape` finds an
 action sequence that, replayed on a fresh reset, reaches the end with no collision.
@@ -37,7 +37,7 @@ from pipeline.io import write_text_atomic
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
-from pipeline.sim.families import FAMILIES
+from pipeline.sim.families import stochastic_families
 from pipeline.planning.search import escape_rate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -118,7 +118,7 @@ def main() -> None:
     parser.add_argument("--escape-seeds", type=int, default=None)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("outputs/calibration.json"))
-    parser.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES))
+    parser.add_argument("--families", nargs="+", choices=list(stochastic_families()), default=list(stochastic_families()))
     parser.add_argument("--speeds", nargs="+", type=int, choices=[int(s) for s in SPEEDS_MPS], default=[int(s) for s in SPEEDS_MPS])
     parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
     parser.add_argument("--reactive", type=float, default=None, metavar="DELAY_S",

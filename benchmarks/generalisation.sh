@@ -8,7 +8,7 @@
 #
 #   bash benchmarks/generalisation.sh [OVERRIDE ...]   (plan_eval overrides, e.g. +experiment=long_horizon)
 #
-# Settings, from the environment: FAMILIES (to hold out; default every registered family),
+# Settings, from the environment: FAMILIES (to hold out; default every stochastic family: the grids are tests, not training data),
 # PREDICTOR (fcn), WARMUP_EPISODES (a row, 50), SPEEDS (warm-up and test speeds, 15,20,25),
 # OOD_SPEEDS (30; empty: none), EPISODES (a speed, 100), SEED (0), MATRIX (1: every `all but G` row
 # on every family too, the whole train x test matrix; default 0: the held-out row only),
@@ -19,7 +19,7 @@ settings=""  # the settings given, for the results page's command
 for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED MATRIX; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
-ALL=$(python -c "from pipeline.sim.families import FAMILIES; print(' '.join(FAMILIES))")
+ALL=$(python -c "from pipeline.sim.families import stochastic_families; print(' '.join(stochastic_families()))")
 FAMILIES=${FAMILIES:-$ALL}
 PREDICTOR=${PREDICTOR:-fcn}
 SPEEDS=${SPEEDS:-15,20,25}

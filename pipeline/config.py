@@ -26,7 +26,7 @@ from omegaconf.errors import OmegaConfBaseException
 from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields
 from pipeline.errors import ConfigError
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
-from pipeline.sim.families import FAMILIES
+from pipeline.sim.families import grid_families, stochastic_families
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")
@@ -155,16 +155,16 @@ class TrackingConfig:
 @dataclass
 class WarmupConfig:
     """warmup_collect: which speeds and families its random-action episodes cycle through
-    (default: the paper's speeds and every registered family, in registry order)."""
+    (default: the paper's speeds and every stochastic family, in registry order)."""
 
     speeds: list[float] = field(default_factory=lambda: list(SPEEDS_MPS))
-    families: list[str] = field(default_factory=lambda: list(FAMILIES))
+    families: list[str] = field(default_factory=lambda: list(stochastic_families()))
 
     def __post_init__(self) -> None:
         _check_speeds(self.speeds, "warmup.speeds")
         _check(len(self.families) > 0, "warmup.families", "must not be empty")
         for f in self.families:
-            _check(f in FAMILIES, "warmup.families", f"must be among {tuple(FAMILIES)}, got {f!r}")
+            _check(f in stochastic_families(), "warmup.families", f"must be among {stochastic_families()}, got {f!r}")
 
 
 def _check_speeds(speeds: list, key: str) -> None:
@@ -180,6 +180,23 @@ class ReportConfig:
     """report: which sweep to read (an MLflow experiment name); None = the newest sweep."""
 
     experiment: Optional[str] = None
+
+
+@dataclass
+class RegulatoryConfig:
+    """regulatory_report: which plan_eval sweeps to judge and against what."""
+
+    experiments: list[str] = field(default_factory=list)  # MLflow sweep experiments; empty: the newest with configuration runs
+    reference: str = "cc_driver"  # the configuration whose avoided cells are "preventable" (UN R157's C&C model)
+    baseline: str = "keep"  # the configuration that must collide in every must-avoid cell (keep/keep)
+    candidates: list[str] = field(default_factory=lambda: ["default"])  # configurations whose targets are checked
+    results_dir: str = "${repo:}/docs/results"  # where the results page and its figures are published
+    page: str = "regulatory"  # the results page's name (<results_dir>/<page>.md)
+
+    def __post_init__(self) -> None:
+        for key in ("reference", "baseline", "page"):
+            _check(bool(_NAME.fullmatch(getattr(self, key))), f"regulatory.{key}", f"must be a plain name, got {getattr(self, key)!r}")
+        _check(len(self.candidates) > 0, "regulatory.candidates", "must name at least one configuration")
 
 
 @dataclass
@@ -229,7 +246,9 @@ class AppConfig:
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
     planner: Any = None  # a `_target_` node (conf/planner/<name>.yaml) plus its `name`; required
     record: bool = False  # plan_eval: save an animated GIF of the first episode
+    configuration: Optional[str] = None  # the named configuration this run is (conf/configuration/<name>.yaml); reports group runs by it
     report: ReportConfig = field(default_factory=ReportConfig)
+    regulatory: RegulatoryConfig = field(default_factory=RegulatoryConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
 
     def __post_init__(self) -> None:
@@ -400,11 +419,14 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
     """The config as recorded inside outputs (buffer metadata): everything that shapes the
     data, without machine-specific locations and tracking (two clones give identical files)."""
     values = dataclasses.asdict(app)
-    for key in ("paths", "tracking", "report", "record"):
+    for key in ("paths", "tracking", "report", "regulatory", "record", "configuration"):
         values.pop(key, None)
     values["predictor"].pop("artifact", None)
     if app.predictor.base is None:  # a plain predictor records as before ensembles existed
         for key in ("base", "members", "probabilistic"):
             values["predictor"].pop(key)
     values["retrain"].pop("artifact", None)
+    for name in grid_families():  # a grid shapes only its own runs' data
+        if name != app.scenario.family:
+            values["scenario"].pop(name, None)
     return {**values, "stage": stage}

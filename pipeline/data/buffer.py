@@ -220,14 +220,14 @@ PHYSICS_KEYS = ("friction_coefficient", "sensor_noise_pos_m", "sensor_noise_vel_
 def recorded_families(config: dict) -> set[str] | None:
     """The families a buffer's episodes were drawn from (a warm-up cycles `warmup.families`,
     a planning run draws `scenario.family`, all of them for `mixed`); None if not recorded."""
-    from pipeline.sim.families import FAMILIES, MIXED
+    from pipeline.sim.families import MIXED, stochastic_families
 
     if config.get("stage") == "warmup_collect" and "families" in (config.get("warmup") or {}):
         return set(config["warmup"]["families"])
     family = (config.get("scenario") or {}).get("family")
     if family is None:
         return None
-    return set(FAMILIES) if family == MIXED else {family}
+    return set(stochastic_families()) if family == MIXED else {family}
 
 
 def check_same_scenario(paths, scenario, mix: bool = False) -> None:
@@ -236,9 +236,9 @@ def check_same_scenario(paths, scenario, mix: bool = False) -> None:
     refused naming the file and the key, unless `mix` (retrain.mix=true) says to merge anyway."""
     if mix:
         return
-    from pipeline.sim.families import FAMILIES, MIXED
+    from pipeline.sim.families import MIXED, stochastic_families
 
-    families = set(FAMILIES) if scenario.family == MIXED else {scenario.family}
+    families = set(stochastic_families()) if scenario.family == MIXED else {scenario.family}
     hint = "; merge only experience of the same road, sensors and families (or set retrain.mix=true)"
     for path in paths:
         config = buffer_config(path)

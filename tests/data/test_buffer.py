@@ -144,9 +144,9 @@ def test_experience_of_another_road_sensor_or_family_set_is_not_merged(tmp_path,
 
 def test_a_warm_up_of_every_family_matches_a_mixed_run(tmp_path, frame):
     from pipeline.data.buffer import check_same_scenario
-    from pipeline.sim.families import FAMILIES
+    from pipeline.sim.families import stochastic_families
 
-    warm = write_buffer(frame, tmp_path / "warm.parquet", config={"stage": "warmup_collect", "warmup": {"families": list(FAMILIES)}})
+    warm = write_buffer(frame, tmp_path / "warm.parquet", config={"stage": "warmup_collect", "warmup": {"families": list(stochastic_families())}})
     check_same_scenario([warm], ScenarioConfig(family="mixed"))
     with pytest.raises(BufferFileError, match=r"warm\.parquet: recorded on the families"):
         check_same_scenario([warm], ScenarioConfig(family="drift"))
