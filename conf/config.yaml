@@ -6,6 +6,7 @@ defaults:
   - scenario: mixed
   - predictor: fcn
   - planner: escape
+  - peer: ppo             # a model-free peer (train_peer; plan_eval planner=sb3)
   - override hydra/launcher: parallel
   - _self_
 

@@ -23,7 +23,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields
+from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields, one_of
 from pipeline.errors import ConfigError
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
 from pipeline.sim.families import FAMILIES
@@ -206,6 +206,41 @@ class RetrainConfig:
             _check(self.eval_episodes >= 0, "retrain.eval_episodes", f"must be 0 (skip) or a positive integer, got {self.eval_episodes}")
 
 
+PEER_REWARDS = ("sparse", "ttc")
+
+
+@dataclass
+class PeerConfig:
+    """A model-free peer (stable-baselines3; `conf/peer/<algorithm>.yaml`): `train_peer` trains it
+    and publishes its policy to `artifact`; plan_eval with `planner=sb3` drives with that policy.
+    `seed` is the seed the policy is (train_peer: the top-level `seed`) or was trained with."""
+
+    algorithm: str = "ppo"  # ppo | dqn | qrdqn (pipeline/peers/algorithms.py)
+    env_steps: Annotated[int, POSITIVE] = 100_000  # training budget [env steps, all training envs together]
+    reward: Annotated[str, one_of(*PEER_REWARDS)] = "sparse"  # sparse: the env's own (-1 at a crash); ttc: also the planner's TTC cost per step (pipeline/peers/envs.py)
+    ttc_weight: Annotated[float, NON_NEGATIVE] = 0.01  # reward=ttc: reward lost per step at a capped cost
+    ttc_cost_cap: Annotated[float, POSITIVE] = 10.0  # [1/s] reward=ttc: the cost at and above which a step loses ttc_weight
+    cost: Optional[Dict[str, Any]] = None  # reward=ttc: the planner's cost node (conf/planner/cost/ttc.yaml)
+    vehicles: Annotated[int, AT_LEAST_ONE, at_most(64)] = 6  # HDV rows in the fixed-size view (pipeline/peers/view.py)
+    n_envs: Annotated[int, AT_LEAST_ONE] = 4  # training envs stepped together
+    policy: Dict[str, Any] = field(default_factory=lambda: {"net_arch": [64, 64]})  # the network's shape
+    hyper: Dict[str, Any] = field(default_factory=dict)  # the algorithm's own arguments, stable-baselines3's names
+    curve_every_steps: Annotated[int, POSITIVE] = 2000  # [env steps] between two points of the learning curve
+    curve_window: Annotated[int, POSITIVE] = 100  # [episodes] the curve's success rate is over the last this many
+    seed: int = II("seed")
+    artifact: str = "${paths.models_dir}/peers/${peer.algorithm}-${peer.reward}-v${speed}-steps${peer.env_steps}-seed${peer.seed}"
+
+    def __post_init__(self) -> None:
+        from pipeline.peers.algorithms import ALGORITHMS, check_arch
+
+        _check(self.algorithm in ALGORITHMS, "peer.algorithm", f"must be one of {sorted(ALGORITHMS)}, got {self.algorithm!r}")
+        check_fields(self, "peer.")
+        _check(self.reward != "ttc" or self.cost is not None, "peer.cost", "reward=ttc needs the planner's cost node")
+        if isinstance(self.seed, int):  # (an interpolation while the schema is registered)
+            _check(self.seed >= 0, "peer.seed", f"must be >= 0, got {self.seed}")
+        check_arch(self.algorithm, self.policy)
+
+
 MAX_SEQUENCES = 10_000  # n: a decision's candidate array is n x h x agents x state
 MAX_HORIZON = 200  # h: 10 s of look-ahead, twice the default episode
 MAX_EPISODES = 1_000_000
@@ -231,6 +266,7 @@ class AppConfig:
     record: bool = False  # plan_eval: save an animated GIF of the first episode
     report: ReportConfig = field(default_factory=ReportConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
+    peer: PeerConfig = field(default_factory=PeerConfig)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -334,6 +370,10 @@ def validate(cfg: DictConfig) -> AppConfig:
     _non_finite(obj, "")
     _check_components(obj)
     _check_labels(obj)
+    if obj.peer.cost is not None:
+        from pipeline import components
+
+        components.check(obj.peer.cost, "peer.cost")
     return obj
 
 
@@ -407,4 +447,5 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
         for key in ("base", "members", "probabilistic"):
             values["predictor"].pop(key)
     values["retrain"].pop("artifact", None)
+    values.pop("peer", None)  # a model-free peer shapes no buffer (a planner=sb3 run records its policy in `planner`)
     return {**values, "stage": stage}

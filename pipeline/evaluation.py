@@ -172,3 +172,8 @@ def success_before_after(app: AppConfig, before_dir: str, after_dir: str, episod
         "success_rate_after": after["success_rate"],
         "success_rate_change": after["success_rate"] - before["success_rate"],
     }
+
+
+def drives_saved_policy(app: AppConfig) -> bool:
+    """Whether this planner drives with a saved model-free policy (`planner=sb3`)."""
+    return app.planner.get("_target_") == "pipeline.peers.policy.SB3Policy"

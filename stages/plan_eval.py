@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 from pipeline.config import AppConfig, recorded_config
 from pipeline.data.buffer import write_buffer
-from pipeline.evaluation import COLLISION_KINDS, EPISODES_FILE, evaluate, uses_models
+from pipeline.evaluation import COLLISION_KINDS, EPISODES_FILE, drives_saved_policy, evaluate, uses_models
 from pipeline.io import write_text_atomic
 from pipeline.predictors.source import describe_models
 from pipeline.stage import main_of, stage_run
@@ -33,9 +33,13 @@ def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
 
 
 def _model(app: AppConfig) -> dict | None:
-    if not uses_models(app):
-        return None
-    return describe_models(app.predictor, app.paths, app.tracking, app.window)
+    if uses_models(app):
+        return describe_models(app.predictor, app.paths, app.tracking, app.window)
+    if drives_saved_policy(app):  # planner=sb3: its policy folder, checked before any episode
+        from pipeline.peers.artifact import describe_policy
+
+        return describe_policy(app.planner["policy"])
+    return None
 
 
 def run(cfg: DictConfig) -> dict:
