@@ -35,9 +35,15 @@ FACTOR = 100.0  # the target: the model-based method against peers trained with 
 PPO_1E5_LIMIT_MIN = 15.0
 
 
-def protocol() -> dict:
+def protocol(args=None) -> dict:
+    """conf/experiment/peer_eval.yaml's speed, evaluation seed and episodes (each overridable)."""
     node = OmegaConf.load(PROTOCOL_FILE)
-    return {"speed": float(node.speed), "seed": int(node.seed), "episodes": int(node.episodes)}
+    given = {k: getattr(args, k, None) for k in ("speed", "seed", "episodes")}
+    return {
+        "speed": float(given["speed"] if given["speed"] is not None else node.speed),
+        "seed": int(given["seed"] if given["seed"] is not None else node.seed),
+        "episodes": int(given["episodes"] if given["episodes"] is not None else node.episodes),
+    }
 
 
 def tracking_uri(given: str | None) -> str:
@@ -56,7 +62,7 @@ def load(args) -> dict:
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri(args.tracking_uri))
-    proto = protocol()
+    proto = protocol(args)
     peers = rp.attach(rp.peer_agents(client), rp.evaluations(client, proto, "policy_id"))
     if not peers:
         raise rp.PeerReportError(f"no evaluated peers in {client.tracking_uri} under {proto}: run `bash scripts/peers.sh mixed`")
@@ -84,9 +90,9 @@ def table(rows: list[dict], poi: dict) -> str:
         p = poi.get((r["preset"], r["agent"], r["budget"]))
         p_text = f"{p['p']:.2f} ({p['low']:.2f}-{p['high']:.2f})" if p else "-"
         rate = f"{r['steps_per_s']:.0f} steps/s" if r["steps_per_s"] else "-"
-        wall = f"{r['wall_min']:.1f} min" if r["wall_min"] else "-"
+        wall = "-" if not r["wall_min"] else f"{r['wall_min']:.1f} min" if r["wall_min"] >= 1 else f"{60 * r['wall_min']:.0f} s"
         lines.append(
-            f"| {r['preset']} | {r['agent']} | {r['budget']:.0e} | {r['env_steps']:,.0f} | {len(r['seeds'])} | "
+            f"| {r['preset']} | {r['agent']} | {r['budget']:,} | {r['env_steps']:,.0f} | {len(r['seeds'])} | "
             f"{' / '.join(pct(x) for x in r['per_seed'])} | {pct(r['success'])} ({pct(r['ci_low'])}-{pct(r['ci_high'])}), {r['episodes']} ep. | "
             f"{pct(r['iqm'])} ({pct(r['iqm_low'])}-{pct(r['iqm_high'])}) | {p_text} | {rate} | {wall} |"
         )
@@ -114,7 +120,7 @@ def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in sorted(t["rows"], key=lambda r: (r["agent"].name, r["agent"].budget, r["agent"].seed)):
         a = r["agent"]
-        lines.append(f"| {a.name} | {a.budget:.0e} | {a.seed} | {a.env_steps:,} | {pct(a.evaluation.rate())} | {r['only_a']} | {r['only_b']} | "
+        lines.append(f"| {a.name} | {a.budget:,} | {a.seed} | {a.env_steps:,} | {pct(a.evaluation.rate())} | {r['only_a']} | {r['only_b']} | "
                      f"{r['points']:+.1f} | {p_value(r['p'])} |")  # fmt: skip
     best = t["best"]
     if best is None:
@@ -124,7 +130,7 @@ def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
         met = best["points"] > 0 and best["p"] < 0.01
         verdict = (
             f"{'MET' if met else 'MISSED'}: the model-based method ({pct(mb.evaluation.rate())} at {mb.env_steps:,} env steps) against the best "
-            f"peer within {FACTOR:.0f}x, {a.name} at {a.env_steps:,} env steps (budget {a.budget:.0e}, seed {a.seed}): "
+            f"peer within {FACTOR:.0f}x, {a.name} at {a.env_steps:,} env steps (budget {a.budget:,}, seed {a.seed}): "
             f"{pct(a.evaluation.rate())}, {best['points']:+.1f} points, McNemar p = {p_value(best['p'])}"
         )
     return "\n".join(lines), verdict
@@ -167,9 +173,9 @@ def profiles(grouped: dict, model_based: list[rp.Agent], rng, folder: Path) -> l
     return out
 
 
-def report(args) -> None:
+def report(args, argv: list[str]) -> None:
     data = load(args)
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(args.bootstrap_seed)
     peers, mbs = data["peers"], data["model_based"]
     grouped = rp.groups(peers)
     rows = [rp.group_row(k, v, rng) for k, v in grouped.items()]
@@ -195,7 +201,7 @@ def report(args) -> None:
     sections.append("## Targets\n\n" + "\n".join(f"- {x}" for x in lines))
     episodes = f"{proto['episodes']} per policy and for the model-based model (plan_eval seed={proto['seed']}, {proto['speed']:g} m/s)"
     page = write_results_page("peers", "Model-free peers against the model-based pipeline", "\n\n".join(sections),
-                              command=" ".join(["python -m benchmarks.peers", *sys.argv[1:]]), episodes=episodes, folder=folder)  # fmt: skip
+                              command=" ".join(["python -m benchmarks.peers", *argv]), episodes=episodes, folder=folder)  # fmt: skip
     print(table(rows, poi))
     for line in lines:
         print(line)
@@ -208,17 +214,20 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--main-job", default=str(REPO), help="checkout where `bash scripts/main.sh` ran (default: this one)")
     parser.add_argument("--tracking-uri", default=None, help="default: MLFLOW_TRACKING_URI, else outputs/mlflow.db")
     parser.add_argument("--out-dir", default=str(RESULTS_DIR))
-    parser.add_argument("--seed", type=int, default=0, help="the bootstrap's generator")
+    parser.add_argument("--bootstrap-seed", type=int, default=0, help="the bootstrap's generator")
+    for key, kind in (("speed", float), ("seed", int), ("episodes", int)):
+        parser.add_argument(f"--{key}", type=kind, default=None, help=f"the evaluations' {key} (default: {PROTOCOL_FILE.name}'s)")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
     try:
         if args.command == "final-model":
             print(" ".join(final_model_overrides(rp.main_job(Path(args.main_job)))))
             return
-        report(args)
+        report(args, argv)
     except rp.PeerReportError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
