@@ -67,13 +67,15 @@ def load(args) -> dict:
     if not peers:
         raise rp.PeerReportError(f"no evaluated peers in {client.tracking_uri} under {proto}: run `bash scripts/peers.sh mixed`")
     model_based = []
-    job = rp.main_job(Path(args.main_job))
-    evaluated = rp.evaluations(client, proto, "pair_id").get(job.model_id)
-    if evaluated is None:
-        print(f"no evaluation of the main job's final model (pair {job.model_id}) under {proto}; run:\n  "
-              f"python -m stages.plan_eval +experiment=peer_eval planner=mpc {' '.join(final_model_overrides(job))}", file=sys.stderr)  # fmt: skip
-    else:
-        job.evaluation = evaluated
+    evaluated = rp.evaluations(client, proto, "pair_id")
+    for root in args.main_job:
+        job = rp.main_job(Path(root))
+        if job.model_id not in evaluated:
+            print(f"no evaluation of the main job's final model at {root} (pair {job.model_id}) under {proto}; run:\n  "
+                  f"python -m stages.plan_eval +experiment=peer_eval planner=mpc {' '.join(final_model_overrides(job))}"
+                  + (" (with +experiment=[peer_eval,hard] for the hard preset)" if job.preset != "mixed" else ""), file=sys.stderr)  # fmt: skip
+            continue
+        job.evaluation = evaluated[job.model_id]
         model_based.append(job)
     return {"protocol": proto, "peers": peers, "model_based": model_based, "uri": client.tracking_uri}
 
@@ -187,7 +189,7 @@ def report(args, argv: list[str]) -> None:
     sections = [
         f"Every policy and the model-based final model drive the same {proto['episodes']} episodes of each preset at {proto['speed']:g} m/s "
         f"(plan_eval `seed={proto['seed']}`: reset seeds {proto['seed'] * SEEDS_PER_BASE:,} + k, which no training episode uses). "
-        f"Runs read from `{data['uri']}`; the main job from `{Path(args.main_job).resolve()}`.",
+        f"Runs read from `{data['uri']}`; the main job from " + ", ".join(f"`{Path(m).resolve()}`" for m in args.main_job) + ".",
         "![success vs env steps](peers_success_vs_steps.png)",
         "## Success against experience\n\n" + table(rows, poi),
     ]
@@ -211,7 +213,8 @@ def report(args, argv: list[str]) -> None:
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("command", nargs="?", default="report", choices=("report", "final-model"))
-    parser.add_argument("--main-job", default=str(REPO), help="checkout where `bash scripts/main.sh` ran (default: this one)")
+    parser.add_argument("--main-job", action="append", default=None,
+                        help="checkout where `bash scripts/main.sh` ran (default: this one); repeat for one per preset")  # fmt: skip
     parser.add_argument("--tracking-uri", default=None, help="default: MLFLOW_TRACKING_URI, else outputs/mlflow.db")
     parser.add_argument("--out-dir", default=str(RESULTS_DIR))
     parser.add_argument("--bootstrap-seed", type=int, default=0, help="the bootstrap's generator")
@@ -223,9 +226,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
+    args.main_job = args.main_job or [str(REPO)]
     try:
         if args.command == "final-model":
-            print(" ".join(final_model_overrides(rp.main_job(Path(args.main_job)))))
+            print(" ".join(final_model_overrides(rp.main_job(Path(args.main_job[0])))))
             return
         report(args, argv)
     except rp.PeerReportError as e:

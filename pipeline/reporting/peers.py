@@ -246,8 +246,17 @@ def main_job(root: Path) -> Agent:
     manifest = json.loads((folder / "manifest.json").read_text())
     return Agent(
         name=MODEL_BASED, budget=warm + sum(decisions.values()), env_steps=warm + sum(decisions.values()), seed=0,
-        preset="mixed", model_id=manifest["pair_id"], parts={"warmup": warm, **decisions, "folder": str(folder), "kind": manifest["kind"]},
+        preset=_warmup_preset(root, [stages[n] for n in warmups]), model_id=manifest["pair_id"],
+        parts={"warmup": warm, **decisions, "folder": str(folder), "kind": manifest["kind"]},
     )  # fmt: skip
+
+
+def _warmup_preset(root: Path, warmups: list[dict]) -> str:
+    """The preset the main job ran, from the scenario recorded in its warm-up buffer."""
+    buffers = [root / o for s in warmups for o in s.get("outs", []) if isinstance(o, str) and o.endswith(".parquet")]
+    if not buffers or not buffers[0].is_file():
+        raise PeerReportError(f"{buffers[0] if buffers else root}: the main job's warm-up buffer is missing; run `bash scripts/main.sh` in {root}")
+    return preset_of(buffer_config(buffers[0]).get("scenario", {}))
 
 
 # --- assembling ------------------------------------------------------------------------------

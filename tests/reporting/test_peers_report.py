@@ -31,6 +31,9 @@ def fake_main_job(root: Path, pair: Path | None = None, **changes) -> Path:
     for stage, metrics in METRICS.items():
         (root / "outputs" / "dvc" / stage).mkdir(parents=True, exist_ok=True)
         (root / "outputs" / "dvc" / stage / "metrics.json").write_text(json.dumps({**metrics, **changes.get(stage, {})}))
+    from pipeline.data.buffer import write_buffer
+
+    write_buffer(frame_of_one_episode(), root / "data" / "warmup.parquet", config={"scenario": {"family": "mixed", "traffic_vehicles": 0}})
     final = root / "outputs" / "models" / "linreg-retrained"
     if pair is not None:
         shutil.copytree(pair, final)
@@ -40,11 +43,19 @@ def fake_main_job(root: Path, pair: Path | None = None, **changes) -> Path:
     return root
 
 
+def frame_of_one_episode() -> pd.DataFrame:
+    from pipeline.data.buffer import COLUMNS
+
+    row = {c: 0.0 for c in COLUMNS} | {"episode": 0, "seed": 1, "family": "cut_in", "speed": 20.0, "step": 0, "vehicle_id": 0,
+                                       "role": "cav", "action": -1, "collision": "", "scenario_params": "{}"}  # fmt: skip
+    return pd.DataFrame([row])
+
+
 def test_the_main_jobs_env_steps_are_its_warmup_and_the_experience_its_retrain_merged(tmp_path):
     job = rp.main_job(fake_main_job(tmp_path / "job"))
     assert job.env_steps == 100 + 40  # plan_eval_retrained's decisions are an evaluation, never learned from
     assert job.parts == {"warmup": 100, "plan_eval": 40, "folder": str(tmp_path / "job" / "outputs/models/linreg-retrained"), "kind": "linreg"}
-    assert job.model_id == "abc" and job.name == rp.MODEL_BASED
+    assert job.model_id == "abc" and job.name == rp.MODEL_BASED and job.preset == "mixed"
 
 
 def test_a_main_job_whose_retrain_merged_other_episodes_is_refused(tmp_path):
