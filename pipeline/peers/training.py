@@ -24,7 +24,7 @@ from pipeline import components
 from pipeline.config import AppConfig, portable_path
 from pipeline.io import atomic_path, write_text_atomic
 from pipeline.peers.algorithms import algorithm_of, check_arch
-from pipeline.peers.artifact import save_policy
+from pipeline.peers.artifact import read_manifest, save_policy
 from pipeline.peers.envs import TRAINING_SEED_OFFSET, make_env, training_seeds
 from pipeline.peers.view import FixedView
 
@@ -131,8 +131,6 @@ def train(app: AppConfig, tracker, run_dir: Path) -> dict:
     figure = save_curve_figure(curve.points, run_dir / "learning_curve.png", f"{peer.algorithm} ({peer.reward} reward), seed {app.seed}")
     tracker.log_artifact(figure, "figures")
     final = curve.points[-1] if curve.points else {}
-    from pipeline.peers.artifact import read_manifest
-
     return {
         "env_steps": env_steps,
         "env_steps_budget": peer.env_steps,

@@ -16,6 +16,8 @@ from stages import plan_eval, train_peer
 TINY = {
     "ppo": ["peer=ppo", "peer.env_steps=128", "peer.n_envs=2", "peer.hyper.n_steps=32", "peer.hyper.batch_size=32",
             "peer.hyper.n_epochs=1", "peer.curve_every_steps=32", "peer.curve_window=5", "peer.policy.net_arch=[16]"],
+    "qrdqn": ["peer=qrdqn", "peer.env_steps=64", "peer.n_envs=2", "peer.hyper.learning_starts=16", "peer.hyper.buffer_size=500",
+              "peer.hyper.batch_size=16", "peer.policy.net_arch=[16]", "peer.policy.n_quantiles=5"],
     "dqn": ["peer=dqn", "peer.env_steps=128", "peer.n_envs=2", "peer.hyper.learning_starts=32", "peer.hyper.buffer_size=500",
             "peer.hyper.batch_size=16", "peer.curve_every_steps=32", "peer.policy.net_arch=[16]"],
 }  # fmt: skip
@@ -83,6 +85,14 @@ def test_the_planner_takes_the_actions_the_trained_model_takes(tiny, tmp_path):
     run_episodes(app.scenario, policy, [seed])
     assert len(set(reference)) >= 2  # the policy's action depends on what it sees, so the comparison can fail
     assert taken == reference
+
+
+@pytest.mark.parametrize("algorithm", sorted(TINY))
+def test_every_algorithm_trains_publishes_and_drives(tiny, tmp_path, algorithm):
+    m = train_peer.run(tiny("train_peer", *TINY[algorithm], run="train"))
+    assert m["algorithm"] == algorithm and m["env_steps"] >= 64
+    e = plan_eval.run(tiny("plan_eval", "planner=sb3", *TINY[algorithm][:2], "peer.seed=0", "seed=1", "episodes=1", run="eval"))
+    assert e["episodes"] == 1 and e["decisions"] > 0
 
 
 @pytest.mark.parametrize(
