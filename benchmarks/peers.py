@@ -107,10 +107,12 @@ def model_based_section(mb: rp.Agent) -> str:
     parts = {k: v for k, v in mb.parts.items() if k not in ("folder", "kind")}
     sources = " + ".join(f"{v:,} ({k})" for k, v in parts.items())
     families = ", ".join(f"{f} {pct(r)}" for f, r in ev.family_rates().items())
+    crashes = ", ".join(f"{k} {v}" for k, v in ev.crashes().items()) or "none"
     return (
         f"The main job's final model (`{mb.parts['folder']}`, {mb.parts['kind']} pair `{mb.model_id}`) learned from "
         f"**{mb.env_steps:,} env steps**: {sources}. On the evaluation episodes: **{pct(ev.rate())}** "
-        f"({ev.successes}/{len(ev.success)}, Wilson 95% {pct(lo)}-{pct(hi)}; plan_eval run `{ev.run_id}`). Per family: {families}."
+        f"({ev.successes}/{len(ev.success)}, Wilson 95% {pct(lo)}-{pct(hi)}; plan_eval run `{ev.run_id}`). Per family: {families}. "
+        f"Crashes by what was hit: {crashes}."
     )
 
 
@@ -133,7 +135,8 @@ def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
         verdict = (
             f"{'MET' if met else 'MISSED'}: the model-based method ({pct(mb.evaluation.rate())} at {mb.env_steps:,} env steps) against the best "
             f"peer within {FACTOR:.0f}x, {a.name} at {a.env_steps:,} env steps (budget {a.budget:,}, seed {a.seed}): "
-            f"{pct(a.evaluation.rate())}, {best['points']:+.1f} points, McNemar p = {p_value(best['p'])}"
+            f"{pct(a.evaluation.rate())}, {best['points']:+.1f} points, McNemar p = {p_value(best['p'])}; "
+            f"its crashes: {', '.join(f'{k} {v}' for k, v in a.evaluation.crashes().items()) or 'none'}"
         )
     return "\n".join(lines), verdict
 

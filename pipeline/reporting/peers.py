@@ -66,6 +66,7 @@ class Evaluation:
     success: dict[int, bool]  # reset seed -> success
     family: dict[int, str]  # reset seed -> family
     model_id: str  # the policy id or the predictor pair id it drove with
+    collision: dict[int, str] = field(default_factory=dict)  # reset seed -> what the CAV hit ("" if nothing)
 
     @property
     def successes(self) -> int:
@@ -73,6 +74,11 @@ class Evaluation:
 
     def rate(self) -> float:
         return self.successes / len(self.success)
+
+    def crashes(self) -> dict[str, int]:
+        """Collisions by what was hit, most frequent first."""
+        kinds = pd.Series([c for c in self.collision.values() if c]).value_counts()
+        return {str(k): int(v) for k, v in kinds.items()}
 
     def family_rates(self) -> dict[str, float]:
         by: dict[str, list[bool]] = defaultdict(list)
@@ -125,12 +131,13 @@ def run_info(client, run_id: str) -> dict:
 
 
 def episode_outcomes(frame: pd.DataFrame) -> pd.DataFrame:
-    """One row per episode of a transition buffer: seed, family, success (no collision)."""
-    last = frame.sort_values(["episode", "step"]).groupby("episode").tail(1)
-    hit = frame.groupby("episode")["collision"].agg(lambda c: bool((c != "").any()))
-    out = last[["episode", "seed", "family"]].set_index("episode")
-    out["success"] = ~hit.reindex(out.index)
-    return out.reset_index(drop=True)
+    """One row per episode of a transition buffer: seed, family, success (no collision) and
+    collision (what the CAV hit, "" if nothing)."""
+    hits = frame[frame["collision"] != ""].groupby("episode")["collision"].first()
+    out = frame.drop_duplicates("episode").set_index("episode")[["seed", "family"]].copy()
+    out["collision"] = hits.reindex(out.index).fillna("").astype(str)
+    out["success"] = out["collision"] == ""
+    return out.reset_index(drop=True)[["seed", "family", "success", "collision"]]
 
 
 def evaluation_from(run, info: dict, model_id: str) -> Evaluation | None:
@@ -149,6 +156,7 @@ def evaluation_from(run, info: dict, model_id: str) -> Evaluation | None:
         success={int(s): bool(ok) for s, ok in zip(table["seed"], table["success"])},
         family={int(s): str(f) for s, f in zip(table["seed"], table["family"])},
         model_id=model_id,
+        collision={int(s): str(c) for s, c in zip(table["seed"], table["collision"])},
     )
 
 

@@ -76,7 +76,8 @@ def test_episode_outcomes_read_each_episodes_seed_family_and_collision():
         "collision": ["", "", "", "", "road_edge"],
     })  # fmt: skip
     out = rp.episode_outcomes(frame)
-    assert out.to_dict("records") == [{"seed": 7, "family": "cut_in", "success": True}, {"seed": 9, "family": "drift", "success": False}]
+    assert out.to_dict("records") == [{"seed": 7, "family": "cut_in", "success": True, "collision": ""},
+                                      {"seed": 9, "family": "drift", "success": False, "collision": "road_edge"}]  # fmt: skip
 
 
 def evaluation(successes: list[bool], model_id="m", families=None):
