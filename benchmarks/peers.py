@@ -22,13 +22,12 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from pipeline.collect import SEEDS_PER_BASE
+from pipeline.reporting import peers as rp
+from pipeline.reporting.results import RESULTS_DIR, write_results_page
+from pipeline.stats import wilson_interval
 
-from pipeline.collect import SEEDS_PER_BASE  # noqa: E402
-from pipeline.reporting import peers as rp  # noqa: E402
-from pipeline.reporting.results import RESULTS_DIR, write_results_page  # noqa: E402
-from pipeline.stats import wilson_interval  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 PROTOCOL_FILE = REPO / "conf" / "experiment" / "peer_eval.yaml"
 FACTOR = 100.0  # the target: the model-based method against peers trained with up to this many times its env steps

@@ -3,9 +3,9 @@
 - `SeededEpisodes`: every reset takes the next seed of a fixed sequence (`training_seeds`),
   never one an evaluation, the warm-up or another training env uses.
 - `PeerReward`: the reward variant. `sparse` is the env's documented reward (-1 on the step
-  the CAV crashes, else 0). `ttc` adds, every step, minus `ttc_weight` times the planner's TTC
-  cost of the observed scene (`pipeline.planning.cost.TTCCost.of_states`, the cost the MPC
-  planners minimise) divided by `ttc_cost_cap` and capped at 1: a scene the planner would score
+  the CAV crashes, else 0). `ttc` adds, every step, minus `ttc_weight` times the planner's
+  objective of the observed scene (`scene_cost`: the TTC terms the MPC planners minimise,
+  `planner.cost`) divided by `ttc_cost_cap` and capped at 1: a scene the planner would score
   at or above the cap costs `ttc_weight` per step. `info["crash_reward"]` keeps the env's own.
 - `ViewObservation`: the fixed-size view of `pipeline.peers.view`.
 """
@@ -20,6 +20,9 @@ import numpy as np
 from pipeline.collect import SEEDS_PER_BASE, episode_seeds
 from pipeline.errors import ConfigError
 from pipeline.peers.view import CLIP, FixedView
+from pipeline.planning.dynamics import Scene
+from pipeline.planning.objective import Predicted
+from pipeline.sim.actions import KEEP
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.features import STATE
 
@@ -74,8 +77,17 @@ class PeerReward(gym.Wrapper):
 
     def shaping_cost(self, obs: np.ndarray) -> float:
         """The planner's TTC cost of the observed scene over `ttc_cost_cap`, at most 1."""
-        cost = float(self.cost.of_states(np.asarray(obs)[:, STATE], self.env.unwrapped.road_edges_y))
-        return min(cost / self.ttc_cost_cap, 1.0)
+        return min(scene_cost(self.cost, np.asarray(obs), self.env.unwrapped) / self.ttc_cost_cap, 1.0)
+
+
+def scene_cost(objective, obs: np.ndarray, env) -> float:
+    """The planner's objective (`pipeline.planning.objective.Objective`) of one observed scene:
+    obs (V, 9) rows with the CAV first, scored as a one-step plan of keep/keep whose future is
+    the scene itself (no collision reported, so only the state terms count)."""
+    states = obs[:, STATE][None, None, None]  # (P=1, B=1, H=1, V, 6)
+    scene = Scene(history=obs[None], edges_y=env.road_edges_y, scenario=env.scenario)
+    predicted = Predicted(states, np.full((1, 1), KEEP), np.zeros((1, 1, 1), dtype=bool), scene)
+    return float(objective.particle_costs(predicted, np.ones((1, 1, 1), dtype=bool))[0, 0])
 
 
 class ViewObservation(gym.ObservationWrapper):

@@ -9,8 +9,9 @@ Sources:
   episode's seed, family and outcome (for paired tests) and the scenario that ran (the preset).
 - the main job (`bash scripts/main.sh`, its `dvc.yaml` and `outputs/dvc/<stage>/metrics.json`):
   its env steps are every transition its final model learned from, the warm-up's
-  (`transitions_cav`) plus the decisions of every plan_eval stage whose experience a retrain
-  stage merged; its final model is the last retrain stage's output, found in `plan_eval` runs
+  (`transitions_cav`) plus the CAV transitions its retrain rounds collected (the buffers in
+  the retrain stage's experience folder) and the decisions of any plan_eval stage whose
+  experience a retrain stage merged; its final model is the last retrain stage's output, found in `plan_eval` runs
   by its pair id.
 
 A policy or pair evaluated under another protocol (speed, evaluation seed, episode count) than
@@ -237,31 +238,57 @@ def main_job(root: Path) -> Agent:
     retrains = [n for n, s in stages.items() if _runs(s, "retrain")]
     if not warmups or not retrains:
         raise PeerReportError(f"{dvc_file}: expected a warmup_collect and a retrain stage, found {list(stages)}")
-    producers = {str(out): n for n, s in stages.items() for out in s.get("outs", []) if isinstance(out, str)}
+    producers = {out: n for n, s in stages.items() for out in _outs(s)}
     experience = sorted({producers[d] for r in retrains for d in stages[r].get("deps", [])
                          if str(d).endswith(".parquet") and d in producers and producers[d] not in warmups})  # fmt: skip
     warm = sum(int(metrics_of(n)["transitions_cav"]) for n in warmups)
     decisions = {n: int(metrics_of(n)["decisions"]) for n in experience}
     final_stage = retrains[-1]
+    collected = {f"{r} rounds": _collected(root, stages[r]) for r in retrains}
+    collected = {k: v for k, v in collected.items() if v[1]}
     retrained = metrics_of(final_stage)
     episodes = sum(int(metrics_of(n)["episodes"]) for n in warmups) + sum(int(metrics_of(n)["episodes"]) for n in experience)
+    episodes += sum(e for _, e in collected.values())
     if int(retrained["merged_episodes"]) != episodes:
         raise PeerReportError(
             f"the main job's {final_stage} merged {retrained['merged_episodes']} episodes, but its warm-up and experience "
-            f"stages ({warmups + experience}) ran {episodes}: its env steps cannot be counted from dvc.yaml"
+            f"({warmups + experience + list(collected)}) hold {episodes}: its env steps cannot be counted from dvc.yaml"
         )
-    folder = root / next(o for o in stages[final_stage]["outs"] if isinstance(o, str))
+    steps = {**decisions, **{k: t for k, (t, _) in collected.items()}}
+    folders = [root / o for o in _outs(stages[final_stage]) if (root / o / "manifest.json").is_file()]
+    if not folders:
+        raise PeerReportError(f"{final_stage}: none of its outputs {_outs(stages[final_stage])} holds a model; run `bash scripts/main.sh` in {root}")
+    folder = folders[0]
     manifest = json.loads((folder / "manifest.json").read_text())
     return Agent(
-        name=MODEL_BASED, budget=warm + sum(decisions.values()), env_steps=warm + sum(decisions.values()), seed=0,
+        name=MODEL_BASED, budget=warm + sum(steps.values()), env_steps=warm + sum(steps.values()), seed=0,
         preset=_warmup_preset(root, [stages[n] for n in warmups]), model_id=manifest["pair_id"],
-        parts={"warmup": warm, **decisions, "folder": str(folder), "kind": manifest["kind"]},
+        parts={"warmup": warm, **steps, "folder": str(folder), "kind": manifest["kind"]},
     )  # fmt: skip
+
+
+def _outs(stage: dict) -> list[str]:
+    """A dvc.yaml stage's output paths (`- path` or `- path: {options}`)."""
+    return [o if isinstance(o, str) else next(iter(o)) for o in stage.get("outs", [])]
+
+
+def _collected(root: Path, stage: dict) -> tuple[int, int]:
+    """(CAV transitions, episodes) in the experience buffers a retrain stage's rounds collected:
+    the parquet files of its output folders that are not a model (no manifest.json)."""
+    folders = [root / o for o in _outs(stage) if (root / o).is_dir()]
+    files = sorted(f for d in folders if not (d / "manifest.json").is_file() for f in d.glob("*.parquet"))
+    transitions = episodes = 0
+    for f in files:
+        frame = read_buffer(f)
+        cav = frame[frame["role"] == "cav"]
+        transitions += int((cav["action"] >= 0).sum())  # a step's row after an action (not the first observation)
+        episodes += int(frame["episode"].nunique())
+    return transitions, episodes
 
 
 def _warmup_preset(root: Path, warmups: list[dict]) -> str:
     """The preset the main job ran, from the scenario recorded in its warm-up buffer."""
-    buffers = [root / o for s in warmups for o in s.get("outs", []) if isinstance(o, str) and o.endswith(".parquet")]
+    buffers = [root / o for s in warmups for o in _outs(s) if o.endswith(".parquet")]
     if not buffers or not buffers[0].is_file():
         raise PeerReportError(f"{buffers[0] if buffers else root}: the main job's warm-up buffer is missing; run `bash scripts/main.sh` in {root}")
     return preset_of(buffer_config(buffers[0]).get("scenario", {}))

@@ -11,11 +11,15 @@ from pipeline.errors import ConfigError
 from pipeline.peers.envs import MAX_TRAINING_EPISODES, PeerReward, SeededEpisodes, make_env, training_seeds
 from pipeline.peers.view import FixedView
 from pipeline.planning.cost import TTCCost
+from pipeline.planning.objective import Objective
+from pipeline.planning.terms import Crash, EdgeTTC, VehicleTTC
 from pipeline.sim.config import ScenarioConfig
 from pipeline.sim.env import CrashImminentEnv
 
 SCENARIO = ScenarioConfig.from_dict({"family": "mixed", "speed": 25})
-COST = TTCCost(t_safe_s=5.0, d_s_m=0.5, lam=1.0, edge_margin_m=1.5, circles=3)
+COST = Objective({"ttc": VehicleTTC(weight=1.0), "road_edges": EdgeTTC(weight=1.0), "crash": Crash(weight=1e6)},
+                 discount=0.99, tail_steps=0, risk="mean", risk_alpha=0.1)  # conf/planner/cost/ttc.yaml
+REFERENCE = TTCCost(t_safe_s=5.0, d_s_m=0.5, lam=1.0, edge_margin_m=1.5, circles=3)  # eq. 4 + eq. 5 of the same scene
 
 
 def test_training_seeds_are_disjoint_between_envs_and_from_every_evaluation_and_warmup_seed():
@@ -61,7 +65,7 @@ def test_the_sparse_reward_is_the_envs_own_and_the_shaped_one_adds_the_capped_tt
     r_shaped, _, obs = run(shaped, keep)
     assert r_sparse == [info["crash_reward"] for info in infos] and r_sparse[-1] == -1.0 and set(r_sparse[:-1]) == {0.0}
     edges = shaped.env.unwrapped.road_edges_y
-    expected = [r - 0.01 * min(float(COST.of_states(o[:, :6], edges)) / 10.0, 1.0) for r, o in zip(r_sparse, obs)]
+    expected = [r - 0.01 * min(float(REFERENCE.of_states(o[:, :6], edges)) / 10.0, 1.0) for r, o in zip(r_sparse, obs)]
     assert r_shaped == pytest.approx(expected)
     assert min(r_shaped[:-1]) < 0  # the closing threat is priced before the crash
 
