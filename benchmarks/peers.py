@@ -71,7 +71,7 @@ def load(args) -> dict:
         job = rp.main_job(Path(root))
         if job.model_id not in evaluated:
             print(f"no evaluation of the main job's final model at {root} (pair {job.model_id}) under {proto}; run:\n  "
-                  f"python -m stages.plan_eval +experiment=peer_eval planner=mpc {' '.join(final_model_overrides(job))}"
+                  f"python -m stages.plan_eval +experiment=peer_eval planner=escape {' '.join(final_model_overrides(job))}"
                   + (" (with +experiment=[peer_eval,hard] for the hard preset)" if job.preset != "mixed" else ""), file=sys.stderr)  # fmt: skip
             continue
         job.evaluation = evaluated[job.model_id]
