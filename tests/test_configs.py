@@ -180,7 +180,8 @@ def test_the_hard_preset_sets_its_scenario_and_its_own_folders_and_combines_with
 
 
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
-PLANNER_EXPERIMENTS = [e for e in EXPERIMENTS if e not in ("hard", "tune_cost", "paper_sweep")]
+PLANNER_EXPERIMENTS = [e for e in EXPERIMENTS if e not in ("hard", "tune_cost", "paper_sweep") and not e.startswith("peer_")]
+# (the peers' experiments name a saved policy, which lives under the preset's own models folder)
 
 
 @pytest.mark.parametrize("experiment", PLANNER_EXPERIMENTS)

@@ -22,7 +22,8 @@ def test_a_baseline_takes_no_cost_and_refuses_one(tiny, name):
 
 def test_the_planners_without_a_cost_are_exactly_the_baselines(tiny):
     names = sorted(p.stem for p in (CONF_DIR / "planner").glob("*.yaml"))
-    assert sorted(n for n in names if "cost" not in validate(tiny("plan_eval", f"planner={n}")).planner) == BASELINES
+    learned = ["sb3"]  # a model-free peer's saved policy: no cost either, but trained, not hand-written
+    assert sorted(n for n in names if "cost" not in validate(tiny("plan_eval", f"planner={n}")).planner) == sorted(BASELINES + learned)
 
 
 def test_brake_brakes_below_its_own_threshold_to_a_car_ahead():
