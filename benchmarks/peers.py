@@ -131,8 +131,12 @@ def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
     else:
         a = best["agent"]
         met = best["points"] > 0 and best["p"] < 0.01
+        largest = max(r["agent"].env_steps for r in t["rows"])
+        word = ("MET" if met else "MISSED") if largest >= t["limit"] / 2 else "NOT CHECKED"
+        short = "" if word != "NOT CHECKED" else (
+            f" (peers were trained with at most {largest:,} env steps, {largest / mb.env_steps:.1f}x, not {FACTOR:.0f}x)")
         verdict = (
-            f"{'MET' if met else 'MISSED'}: the model-based method ({pct(mb.evaluation.rate())} at {mb.env_steps:,} env steps) against the best "
+            f"{word}{short}: the model-based method ({pct(mb.evaluation.rate())} at {mb.env_steps:,} env steps) against the best "
             f"peer within {FACTOR:.0f}x, {a.name} at {a.env_steps:,} env steps (budget {a.budget:,}, seed {a.seed}): "
             f"{pct(a.evaluation.rate())}, {best['points']:+.1f} points, McNemar p = {p_value(best['p'])}; "
             f"its crashes: {', '.join(f'{k} {v}' for k, v in a.evaluation.crashes().items()) or 'none'}"

@@ -166,7 +166,7 @@ def test_the_page_is_built_from_tracked_runs_alone(tiny, trained, monkeypatch):
     assert "| mixed | ppo/sparse | 128 | 128 | 2 |" in page  # one row, both training seeds
     assert "learned from **103 env steps**: 100 (warmup) + 3 (retrain rounds)" in page
     assert "| ppo/sparse | 128 | 0 | 128 |" in page and "| ppo/sparse | 128 | 1 | 128 |" in page  # each paired with it
-    assert re.search(r"^- (MET|MISSED): the model-based method \(\d+\.\d% at 103 env steps\) against the best peer", page, re.M)
+    assert re.search(r"^- NOT CHECKED \(peers were trained with at most 128 env steps, 1.2x, not 100x\): the model-based method \(\d+\.\d% at 103 env steps\) against the best peer", page, re.M)
     assert (out / "peers_success_vs_steps.png").stat().st_size > 10_000 and (out / "peers_profiles_mixed.png").is_file()
 
 
@@ -177,6 +177,8 @@ def test_the_verdict_says_met_only_for_a_win_at_p_below_001():
     mb = agent(rp.MODEL_BASED, 1_000, [True] * 30 + [False] * 10)
     loser = agent("dqn/sparse", 50_000, [False] * 40)
     assert bench.target_section(mb, [loser])[1].startswith("MET: ")
+    short = agent("dqn/sparse", 10_000, [False] * 40)  # a win, but against peers with only 10x its experience
+    assert bench.target_section(mb, [short])[1].startswith("NOT CHECKED (peers were trained with at most 10,000 env steps, 10.0x, not 100x): ")
     close = agent("dqn/sparse", 50_000, [True] * 26 + [False] * 14)  # 4 discordant: p = 0.125
     assert bench.target_section(mb, [close])[1].startswith("MISSED: ")
     assert "p = 0.12" in bench.target_section(mb, [close])[1]
