@@ -108,9 +108,9 @@ def model_based_section(mb: rp.Agent) -> str:
     families = ", ".join(f"{f} {pct(r)}" for f, r in ev.family_rates().items())
     crashes = ", ".join(f"{k} {v}" for k, v in ev.crashes().items()) or "none"
     return (
-        f"The main job's final model (`{mb.parts['folder']}`, {mb.parts['kind']} pair `{mb.model_id}`) learned from "
+        f"The main job's final model (`{mb.parts['folder']}`, {mb.parts['kind']} pair) learned from "
         f"**{mb.env_steps:,} env steps**: {sources}. On the evaluation episodes: **{pct(ev.rate())}** "
-        f"({ev.successes}/{len(ev.success)}, Wilson 95% {pct(lo)}-{pct(hi)}; plan_eval run `{ev.run_id}`). Per family: {families}. "
+        f"({ev.successes}/{len(ev.success)}, Wilson 95% {pct(lo)}-{pct(hi)}). Per family: {families}. "
         f"Crashes by what was hit: {crashes}."
     )
 
