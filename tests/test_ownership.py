@@ -136,6 +136,7 @@ def test_sweeps_of_several_folders_share_one_experiment_when_told(tiny, tmp_path
     assert dvc.count("tracking.sweep_experiment=crash-avoidance/main-job") == dvc.count("python -m stages.plan_eval -m")
 
 
+@pytest.mark.slow  # end to end (about 45 s); the default suite keeps the promise by the unit test above
 def test_sigterm_to_a_parallel_sweep_ends_every_run_killed(tmp_path):
     import signal
 

@@ -183,6 +183,7 @@ def test_recorded_configs_carry_only_the_grid_that_ran(tiny):
     assert set(grid_families()) & set(grid["scenario"]) == {"ncap_ccrb"}
 
 
+@pytest.mark.slow  # a whole grid through plan_eval (about 20 s)
 def test_plan_eval_runs_every_cell_of_a_grid_without_a_cell_and_one_with(tiny):
     from pipeline.evaluation import evaluate
 
