@@ -38,3 +38,5 @@ hydra:
   callbacks:
     mlflow_sweep:
       _target_: pipeline.sweep.MlflowSweepCallback
+    local_ray:
+      _target_: pipeline.sweep.LocalRayCallback

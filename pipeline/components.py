@@ -25,14 +25,13 @@ targets they are given.
 
 from __future__ import annotations
 
-import difflib
 import inspect
 import typing
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from pipeline.checks import check_arguments
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, did_you_mean
 
 TARGET = "_target_"
 RUNTIME = ("rng", "window", "scenario", "f_cav", "f_hdv", "in_features", "out_features")
@@ -95,8 +94,7 @@ def check(node: Mapping, key: str, *, provided: tuple[str, ...] = RUNTIME) -> No
             continue
         if k not in params or k in provided:
             why = "supplied at run time, not by the config" if k in provided else f"not an argument of {name}"
-            hint = difflib.get_close_matches(str(k), [p for p in params if p not in provided], n=1)
-            near = f"; did you mean `{key}.{hint[0]}`?" if hint else f"; valid keys: {sorted(p for p in params if p not in provided)}"
+            near = did_you_mean(k, [p for p in params if p not in provided], f"{key}.")
             raise ConfigError(f"{key}.{k}: unknown key ({why}){near}")
         if is_component(value):
             check(value, f"{key}.{k}", provided=provided)

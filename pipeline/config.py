@@ -10,7 +10,6 @@ however they were added (`+spead=20` passes Hydra's struct check), builds the da
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import os
 import secrets
@@ -24,7 +23,7 @@ from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields, one_of
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, did_you_mean
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
 from pipeline.sim.families import grid_families, stochastic_families
 
@@ -301,6 +300,17 @@ def register_configs() -> None:
 register_configs()
 
 
+def unknown_key(dotted: str, key: str, schema, prefix: str) -> str:
+    """The one-line error for `dotted`, whose part `key` (under `prefix`) `schema` does not
+    declare, with a did-you-mean: the nearest key there, else the same key at the top level (a
+    key given under the wrong node), else the keys there are."""
+    fields = [f.name for f in dataclasses.fields(schema)]
+    near = did_you_mean(key, fields, prefix)
+    if "did you mean" not in near and prefix and key in {f.name for f in dataclasses.fields(AppConfig)}:
+        near = f"; did you mean `{key}`?"
+    return f"{dotted}: unknown key (not in the {schema.__name__} schema){near}"
+
+
 def _unknown_keys(node: DictConfig, prefix: str = "") -> None:
     """Refuse keys of a schema-typed node that its dataclass does not declare."""
     schema = OmegaConf.get_type(node)
@@ -310,9 +320,7 @@ def _unknown_keys(node: DictConfig, prefix: str = "") -> None:
     for key in node.keys():
         dotted = f"{prefix}{key}"
         if key not in fields:
-            hint = difflib.get_close_matches(str(key), fields, n=1)
-            near = f"; did you mean `{prefix}{hint[0]}`?" if hint else f"; valid keys here: {sorted(fields)}"
-            raise ConfigError(f"{dotted}: unknown key (not in the {schema.__name__} schema){near}")
+            raise ConfigError(unknown_key(dotted, str(key), schema, prefix))
         child = node._get_node(key)
         if isinstance(child, DictConfig) and not child._is_missing() and not child._is_none():
             _unknown_keys(child, f"{dotted}.")
@@ -326,7 +334,6 @@ def unknown_override(arguments: list[str]) -> str | None:
     import typing
 
     groups = {p.name for p in (REPO_ROOT / "conf").iterdir() if p.is_dir()}
-    top = [f.name for f in dataclasses.fields(AppConfig)]
     for arg in arguments:
         if arg.startswith(("-", "+", "~")) or "=" not in arg:
             continue
@@ -336,13 +343,8 @@ def unknown_override(arguments: list[str]) -> str | None:
         schema, done = AppConfig, []
         for part in key.split("."):
             hints = typing.get_type_hints(schema)
-            fields = [f.name for f in dataclasses.fields(schema)]
-            if part not in fields:
-                prefix = ".".join(done + [""]) if done else ""
-                hint = difflib.get_close_matches(part, fields, n=1) or ([part] if done and part in top else [])
-                near = f"`{prefix}{hint[0]}`" if hint and not (done and hint[0] == part) else f"`{part}`"
-                text = f"; did you mean {near}?" if hint else f"; valid keys here: {sorted(fields)}"
-                return f"{key}: unknown key (not in the {schema.__name__} schema){text}"
+            if part not in {f.name for f in dataclasses.fields(schema)}:
+                return unknown_key(key, part, schema, ".".join(done + [""]) if done else "")
             done.append(part)
             schema = typing.get_args(hints[part])[0] if typing.get_origin(hints[part]) is Annotated else hints[part]
             if not dataclasses.is_dataclass(schema):

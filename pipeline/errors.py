@@ -4,6 +4,9 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 
 class UserError(Exception):
     """Bad input (a config value, a file, a tracking store, an output folder): the message names
@@ -33,3 +36,11 @@ class Refused(BaseException):
     def __init__(self, error: UserError):
         super().__init__(str(error))
         self.error = error
+
+
+def did_you_mean(key: str, valid: Iterable[str], prefix: str = "") -> str:
+    """The tail of an unknown-key error: "; did you mean `<prefix><nearest>`?", or the valid
+    keys (sorted) when none is near."""
+    valid = sorted(valid)
+    hint = difflib.get_close_matches(str(key), valid, n=1)
+    return f"; did you mean `{prefix}{hint[0]}`?" if hint else f"; valid keys here: {valid}"

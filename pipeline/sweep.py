@@ -66,13 +66,11 @@ def close_child_runs(tracker: Tracker, exp_id: str, parent_id: str, interrupted:
     count the children by final status."""
     runs = tracker.search_all_runs([exp_id], filter_string=f"tags.mlflow.parentRunId = '{parent_id}'")
     counts: dict[str, int] = {}
-    client = tracker.client()
     for run in runs:
         status = run.info.status
         if status in ("RUNNING", "SCHEDULED"):
             status = "KILLED" if interrupted else "FAILED"
-            client.set_tag(run.info.run_id, "ended_by", "sweep: its job ended without closing the run")
-            client.set_terminated(run.info.run_id, status=status)
+            tracker.end_run(run.info.run_id, status, "sweep: its job ended without closing the run")
         counts[status] = counts.get(status, 0) + 1
     return counts
 
@@ -86,6 +84,14 @@ def protect_local_ray(config: DictConfig) -> None:
     if str(launcher.get("_target_", "")).endswith("RayLauncher") and not (launcher.get("ray") or {}).get("init", {}).get("address"):
         os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
         os.environ.setdefault("RAY_AUTH_MODE", "token")
+
+
+class LocalRayCallback(Callback):
+    """A sweep's launcher settings for its own Ray instance (`protect_local_ray`), set before
+    the launcher starts it."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        protect_local_ray(config)
 
 
 def check_not_empty(overrides: list[str], expected: int | None) -> None:
@@ -116,7 +122,6 @@ class MlflowSweepCallback(Callback):
         check_not_empty(grid, self._expected)
         sweep_dir = str(config.hydra.sweep.dir)
         self._owner = claim(sweep_dir, "hydra.sweep.dir")
-        protect_local_ray(config)
         atexit.register(self._release)
         os.environ[SWEPT_KEYS_ENV] = ",".join(swept)  # the jobs' run names and output names
         tracking = config.tracking

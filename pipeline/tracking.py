@@ -190,6 +190,9 @@ def _unusable(uri: str, e: Exception) -> str:
     return f"tracking store {uri} cannot be used ({text}); fix MLFLOW_TRACKING_URI (or tracking.uri), or run with tracking.enabled=false"
 
 
+_orphans_closed = False  # this process has closed the runs dead processes left RUNNING
+
+
 class Tracker:
     """Logs one stage run. With `enabled=False` every call is a no-op."""
 
@@ -269,8 +272,11 @@ class Tracker:
                 exp_id, parent = found if found else (None, None)
             exp_id = exp_id or self.experiment_id()
             all_tags = {**source_tags(), "host": HOST, "pid": str(os.getpid()), **(tags or {})}
-            with contextlib.suppress(Exception):  # tidying earlier runs never stops this one
-                self.close_orphans()
+            global _orphans_closed
+            if not (parent or _orphans_closed):  # once a process, and not in every job of a sweep (its parent did)
+                _orphans_closed = True
+                with contextlib.suppress(Exception):  # tidying earlier runs never stops this one
+                    self.close_orphans()
             if parent:
                 all_tags["mlflow.parentRunId"] = parent
             run = self.client().create_run(exp_id, run_name=name, tags=all_tags)
@@ -293,12 +299,18 @@ class Tracker:
         for run in self.search_all_runs(ids, filter_string=f"attributes.status = 'RUNNING' and tags.host = '{HOST}'"):
             pid = run.data.tags.get("pid", "")
             if pid.isdigit() and int(pid) != os.getpid() and not pid_alive(int(pid)):
-                client.set_tag(run.info.run_id, "ended_by", f"a later run: its process {pid} on {HOST} had ended without closing it")
-                client.set_terminated(run.info.run_id, status="FAILED")
+                self.end_run(run.info.run_id, "FAILED", f"a later run: its process {pid} on {HOST} had ended without closing it")
                 closed.append(run.info.run_id)
         if closed:
             log.warning("tracking: closed %d run(s) left RUNNING by processes that ended (FAILED): %s", len(closed), ", ".join(closed))
         return closed
+
+    def end_run(self, run_id: str, status: str, why: str) -> None:
+        """End another process's run (left RUNNING when it died) with `status`, saying who
+        ended it and why in its `ended_by` tag."""
+        client = self.client()
+        client.set_tag(run_id, "ended_by", why)
+        client.set_terminated(run_id, status=status)
 
     def end(self, status: str = "FINISHED") -> None:
         if self.enabled and self.run_id:

@@ -3,7 +3,7 @@
 import pytest
 
 from pipeline.config import validate
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, did_you_mean
 from tests.conftest import CONF_DIR
 
 STAGE_CONFIGS = sorted(p.stem for p in CONF_DIR.glob("*.yaml") if p.stem != "config")
@@ -76,6 +76,7 @@ def test_wrong_type_names_the_key(tiny):
         ("+planner.cost.discont=1", r"^planner\.cost\.discont: unknown key .*did you mean `planner\.cost\.discount`"),
         ("+planner.cost.terms.ttc.circle=1", r"^planner\.cost\.terms\.ttc\.circle: unknown key .*did you mean `planner\.cost\.terms\.ttc\.circles`"),
         ("+planner.rng=1", r"^planner\.rng: unknown key \(supplied at run time"),
+        ("+tracking.episodes=3", r"^tracking\.episodes: unknown key \(not in the TrackingConfig schema\); did you mean `episodes`\?$"),
     ],
 )
 def test_keys_added_with_plus_are_refused_too(tiny, override, message):
@@ -251,3 +252,8 @@ def test_a_run_is_labelled_by_what_it_runs(tiny, overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(tiny("plan_eval", *overrides))
     assert validate(tiny("plan_eval", "speed=25", "n=5", "h=4")).scenario.speed == 25
+
+
+def test_an_unknown_key_is_told_the_nearest_valid_one_or_all_of_them():
+    assert did_you_mean("epoch", ["epochs", "lr"], "predictor.") == "; did you mean `predictor.epochs`?"
+    assert did_you_mean("zzz", ["lr", "epochs"]) == "; valid keys here: ['epochs', 'lr']"

@@ -110,8 +110,9 @@ def test_a_ray_instance_the_sweep_starts_requires_a_token(tmp_path, monkeypatch,
     requires Ray's token. A cluster address: the cluster's own settings apply."""
     from hydra import compose, initialize_config_dir
 
+    from hydra.utils import instantiate
+
     from pipeline.config import register_configs
-    from pipeline.sweep import protect_local_ray
 
     register_configs()
     monkeypatch.delenv("RAY_AUTH_MODE", raising=False)
@@ -119,7 +120,8 @@ def test_a_ray_instance_the_sweep_starts_requires_a_token(tmp_path, monkeypatch,
     extra = [f"hydra.launcher.ray.init.address={address}"] if address else []
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose("plan_eval", ["hydra/launcher=ray", f"paths.run_dir={tmp_path}", *extra], return_hydra_config=True)
-    protect_local_ray(cfg)
+    for callback in cfg.hydra.callbacks.values():  # as Hydra runs them when the sweep starts
+        instantiate(callback).on_multirun_start(config=cfg)
     assert os.environ.get("RAY_AUTH_MODE") == mode
     assert os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") == ("0" if mode else None)
 

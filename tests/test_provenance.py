@@ -27,12 +27,15 @@ def test_outside_a_checkout_the_commit_is_unknown(tmp_path):
     assert git_state(tmp_path) is None and git_commit(tmp_path) == "unknown"
 
 
-def test_a_run_left_running_by_a_dead_process_is_closed_by_the_next_run(tmp_path):
+def test_a_run_left_running_by_a_dead_process_is_closed_by_the_next_run(tmp_path, monkeypatch):
     """A store away when a run ended (or its process killed) leaves the run RUNNING; the next
     run this host opens in the store closes it FAILED, and leaves live processes' runs alone."""
     import sys
 
+    from pipeline import tracking
     from pipeline.tracking import Tracker
+
+    monkeypatch.setattr(tracking, "_orphans_closed", False)  # a fresh process
 
     uri, root = f"sqlite:///{tmp_path}/mlflow.db", str(tmp_path / "artifacts")
     dead = subprocess.run([sys.executable, "-c", f"from pipeline.tracking import Tracker; t = Tracker({uri!r}, 'exp', {root!r}); "
@@ -45,3 +48,21 @@ def test_a_run_left_running_by_a_dead_process_is_closed_by_the_next_run(tmp_path
     assert client.get_run(dead).info.status == "FAILED"
     assert "had ended without closing it" in client.get_run(dead).data.tags["ended_by"]
     assert client.get_run(alive.run_id).info.status == "RUNNING"
+
+
+def test_runs_left_running_are_looked_for_once_a_process_and_not_by_a_sweeps_jobs(tmp_path, monkeypatch):
+    from pipeline import tracking
+    from pipeline.tracking import PARENT_RUN_ENV, Tracker
+
+    monkeypatch.setattr(tracking, "_orphans_closed", False)
+    looked: list[str] = []
+    monkeypatch.setattr(Tracker, "close_orphans", lambda self: looked.append(self.experiment) or [])
+    uri, root = f"sqlite:///{tmp_path}/mlflow.db", str(tmp_path / "artifacts")
+    parent = Tracker(uri, "sweep", root)
+    parent.start("sweep parent")
+    monkeypatch.setenv(PARENT_RUN_ENV, parent.run_id)
+    monkeypatch.setenv("MLFLOW_EXPERIMENT_ID", parent.experiment_id())
+    Tracker(uri, "sweep", root).start("a job")
+    monkeypatch.delenv(PARENT_RUN_ENV)
+    Tracker(uri, "other", root).start("a second run of the process")
+    assert looked == ["sweep"]

@@ -9,12 +9,11 @@ stable-baselines3 and sb3-contrib are imported on first use.
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
 from dataclasses import dataclass
 
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, did_you_mean
 
 NOT_CONFIGURABLE = ("self", "policy", "env", "policy_kwargs", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model",
                     "rollout_buffer_class", "rollout_buffer_kwargs", "replay_buffer_class", "replay_buffer_kwargs")  # fmt: skip
@@ -59,9 +58,7 @@ def check_hyper(algorithm: str, hyper: dict, key: str = "peer.hyper") -> None:
     params = [p for p in inspect.signature(algorithm_of(algorithm).load().__init__).parameters if p not in NOT_CONFIGURABLE]
     for name, value in hyper.items():
         if name not in params:
-            hint = difflib.get_close_matches(str(name), params, n=1)
-            near = f"; did you mean `{key}.{hint[0]}`?" if hint else f"; valid keys: {params}"
-            raise ConfigError(f"{key}.{name}: unknown key (not an argument of {ALGORITHMS[algorithm].name}){near}")
+            raise ConfigError(f"{key}.{name}: unknown key (not an argument of {ALGORITHMS[algorithm].name}){did_you_mean(name, params, f'{key}.')}")
         if not _is_scalar(value):
             raise ConfigError(f"{key}.{name}: must be a number, a string or true/false, got {value!r}")
 

@@ -2,7 +2,7 @@
 #   python -m stages.plan_eval -m hydra/launcher=ray hydra.launcher.ray.init.address=<head-ip>:6379 speed=15,20,25 ...
 #   RAY_ADDRESS=<head-ip>:6379 python -m stages.plan_eval -m hydra/launcher=ray ...
 # With no address a local Ray instance is started on this machine: loopback only, with Ray's
-# token (pipeline.sweep.protect_local_ray; docs/scaling.md).
+# token (pipeline.sweep.LocalRayCallback; docs/scaling.md).
 _target_: hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher
 
 ray:
