@@ -34,24 +34,33 @@ class LeadBrakeParams(FamilyParams):
 
 
 
-def build(params: LeadBrakeParams, scene: Scene) -> dict[str, Vehicle]:
-    from pipeline.sim.vehicles import AtFaultVehicle, LeadVehicle  # highway-env: only when a scene is built
+def braking_in_lane(scene: Scene, ahead_m: float, brake_mps2: float, brake_after_s: float, speed_drop_mps: float) -> Vehicle:
+    """The at-fault role braking in the CAV's lane: `ahead_m` ahead (centre to centre) at its
+    role's speed, braking at `brake_mps2` from `brake_after_s` on until it has shed
+    `speed_drop_mps`."""
+    from pipeline.sim.vehicles import AtFaultVehicle  # highway-env: only when a scene is built
 
     lane_y = scene.lane_y_m(scene.cav_lane)
-    speed = scene.speeds["at_fault"]
-    braking = AtFaultVehicle(  # a "lane change" to its own lane: it only brakes
+    return AtFaultVehicle(  # a "lane change" to its own lane: it only brakes
         scene.road,
-        [params.at_fault_ahead_m, lane_y],
+        [ahead_m, lane_y],
         0.0,
-        speed,
+        scene.speeds["at_fault"],
         params=scene.vehicle_params,
         target_y_m=lane_y,
         lane_change_start_s=0.0,
         lane_change_duration_s=1.0,
-        brake_mps2=params.brake_mps2,
-        brake_after_s=params.brake_start_s,
-        speed_drop_mps=min(params.speed_drop_mps, speed - 1.0),  # never to a stop: it drives on slowly
+        brake_mps2=brake_mps2,
+        brake_after_s=brake_after_s,
+        speed_drop_mps=speed_drop_mps,
     )
+
+
+def build(params: LeadBrakeParams, scene: Scene) -> dict[str, Vehicle]:
+    from pipeline.sim.vehicles import LeadVehicle  # highway-env: only when a scene is built
+
+    never_stops = min(params.speed_drop_mps, scene.speeds["at_fault"] - 1.0)  # never to a stop: it drives on slowly
+    braking = braking_in_lane(scene, params.at_fault_ahead_m, params.brake_mps2, params.brake_start_s, never_stops)
     lane = scene.draw_adjacent_lane("lead_brake.side_lane")
     side = LeadVehicle(
         scene.road,

@@ -276,23 +276,10 @@ class R157LeadBrakeParams(GridParams):
 def braking_lead(scene: Scene, gap_m: float, decel_mps2: float):
     """The at-fault role of the braking-lead tests: in the CAV's lane, `gap_m` ahead (free
     space), at its role's speed, braking from `LEAD_IN_S` on at `decel_mps2` (delivered) to a stop."""
-    from pipeline.sim.vehicles import AtFaultVehicle  # highway-env: only when a scene is built
+    from pipeline.sim.families.lead_brake import braking_in_lane
 
-    lane_y = scene.lane_y_m(scene.cav_lane)
-    speed = scene.speeds["at_fault"]
-    return AtFaultVehicle(  # a "lane change" to its own lane: it only brakes
-        scene.road,
-        [gap_m + VEHICLE_LENGTH_M, lane_y],
-        0.0,
-        speed,
-        params=scene.vehicle_params,
-        target_y_m=lane_y,
-        lane_change_start_s=0.0,
-        lane_change_duration_s=1.0,
-        brake_mps2=delivered_brake_command_mps2(decel_mps2, scene.vehicle_params),
-        brake_after_s=LEAD_IN_S,
-        speed_drop_mps=speed,
-    )
+    brake_mps2 = delivered_brake_command_mps2(decel_mps2, scene.vehicle_params)
+    return braking_in_lane(scene, gap_m + VEHICLE_LENGTH_M, brake_mps2, LEAD_IN_S, speed_drop_mps=scene.speeds["at_fault"])
 
 
 def build_lead_brake(params: R157LeadBrakeParams, scene: Scene) -> dict[str, Vehicle]:
