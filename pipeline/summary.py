@@ -117,6 +117,8 @@ def table(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], reference_stage: str
         line["crashes (" + " / ".join(COLLISION_KINDS) + ")"] = " / ".join(str(int(kinds.get(k, 0))) for k in COLLISION_KINDS)
         line["decision p50 / p99 ms"] = (f"{max(m['decision_ms_p50'] for m in metrics):.1f} / "
                                          f"{max(m['decision_ms_p99'] for m in metrics):.1f}")  # fmt: skip
+        evaluations = [m["model_evaluations_per_decision"] for m in metrics if "model_evaluations_per_decision" in m]
+        line["model evaluations per decision"] = f"{max(evaluations):,.0f}" if evaluations else "-"
         line["peak CAV accel m/s^2"] = f"{max(m['cav_peak_accel_mps2'] for m in metrics):.1f}"
         lines.append(line)
     return pd.DataFrame(lines)
@@ -158,14 +160,46 @@ def retraining_lines(dvc_dir: Path, rows: dict) -> list[str]:
     return lines
 
 
+def pareto_figure(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], path: Path, title: str) -> Path:
+    """Success (Wilson 95% bars) against decision time p50 (the slowest speed's run, log axis),
+    one labelled point a row: which planner buys its success with how much compute."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.io import atomic_path
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    for i, (row, (frame, metrics)) in enumerate(rows.items()):
+        k, n = int(frame["success"].sum()), len(frame)
+        low, high = wilson_interval(k, n)
+        x, y = max(m["decision_ms_p50"] for m in metrics), k / n
+        ax.errorbar(x, y, yerr=[[y - low], [high - y]], fmt="o", capsize=3)
+        offset = (5, 4) if i % 2 == 0 else (5, -11)  # neighbours' labels above and below
+        ax.annotate(row.label.split(" (")[0], (x, y), textcoords="offset points", xytext=offset, fontsize=8)
+    ax.set_xscale("log")
+    ax.set(xlabel="decision time p50 [ms] (log)", ylabel="success rate (Wilson 95%)", title=title, ylim=(-0.02, 1.02))
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return path
+
+
 def render(dvc_dir: Path = DVC_DIR, rows: tuple[Row, ...] = ROWS, reference_stage: str = f"eval_{REFERENCE}",
-           reference_label: str = REFERENCE) -> tuple[str, int]:  # fmt: skip
-    """The markdown table and notes, and the number of episodes a planner ran."""
+           reference_label: str = REFERENCE, figure: Path | None = None) -> tuple[str, int]:  # fmt: skip
+    """The markdown table and notes, and the number of episodes a planner ran; `figure`: also
+    the rows' success against decision time there (`pareto_figure`), linked below the table."""
     wanted = rows
     rows = {row: loaded for row in wanted if (loaded := load_row(dvc_dir / row.stage)) is not None}
     if not rows:
         raise SummaryError(f"no evaluation results under {dvc_dir}: run `dvc repro` (or `bash scripts/main.sh`) first")
     text = markdown_table(table(rows, reference_stage, reference_label))
+    if figure is not None:
+        pareto_figure(rows, figure, "success against decision time")
+        text += f"\n\n![success against decision time]({figure.name})"
     notes = retraining_lines(dvc_dir, rows)
     full = max(len(frame) for frame, _ in rows.values())
     notes += [row.absent for row in wanted if row.absent and row not in rows]
@@ -221,7 +255,13 @@ def compare(groups: list[list[str]], page: str | None, command: str | None = Non
             text, count = metrics_table(rows, metrics)
         else:
             ref = next((r.stage for r in rows if r.label == reference), "")
-            text, count = render(Path("/"), tuple(rows), ref, reference)
+            figure = None
+            if page:  # beside the page, one a table
+                from pipeline.reporting.results import RESULTS_DIR
+
+                figure = (results_dir or RESULTS_DIR) / f"{page}_pareto{'' if len(groups) == 1 else f'_{i + 1}'}.png"
+                figure.parent.mkdir(parents=True, exist_ok=True)
+            text, count = render(Path("/"), tuple(rows), ref, reference, figure=figure)
         texts.append(f"### {titles[i]}\n\n{text}" if titles else text)
         episodes = max(episodes, count)
     text = "\n\n".join(texts)
@@ -258,10 +298,11 @@ def main(argv: list[str] | None = None) -> None:
     print("\n=== crash avoidance on the same episodes (outputs/dvc/summary.md) ===\n")
     print(text)
     if args.publish:
-        from pipeline.reporting.results import replace_block, write_results_page
+        from pipeline.reporting.results import RESULTS_DIR, replace_block, write_results_page
 
         command = "bash scripts/main.sh && python -m pipeline.summary --publish"
-        page = write_results_page("main", "The main job", text + "\n", command=command, episodes=f"{episodes} a planner")
+        with_figure, _ = render(figure=RESULTS_DIR / "main_pareto.png")  # the page's figure sits beside it
+        page = write_results_page("main", "The main job", with_figure + "\n", command=command, episodes=f"{episodes} a planner")
         stamp = f"Written by `{command}`; [docs/results/main.md](docs/results/main.md) names the commit, date and machine."
         replace_block(REPO_ROOT / "README.md", "results", f"{text}\n\n{stamp}")
         print(f"\nresults page -> {page}; README.md's results block updated")
