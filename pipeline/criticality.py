@@ -113,9 +113,17 @@ def _hits(ego_pos, ego_vel, others_pos, others_vel, dt_s: float, length_m: float
     within the next `dt_s` at constant velocity (the simulator's collision rule,
     `pipeline.planning.collision`), an HDV's (others_*: (K, M, 2)) that is not behind the CAV's
     rear bumper. Footprints point along the velocity."""
-    overlap = rectangles_overlap(ego_pos[:, None], ego_vel[:, None], others_pos, others_vel, length_m, width_m, dt_s)
-    ahead = np.einsum("kmi,ki->km", others_pos - ego_pos[:, None], _units(np.arctan2(ego_vel[:, 1], ego_vel[:, 0]))) >= -length_m / 2
-    return (overlap & ahead).any(axis=1)
+    offset = others_pos - ego_pos[:, None]
+    reach = np.hypot(length_m, width_m) + dt_s * np.hypot(*(others_vel - ego_vel[:, None]).transpose(2, 0, 1))
+    near = np.hypot(offset[..., 0], offset[..., 1]) <= reach  # farther apart, two footprints cannot meet within dt
+    hits = np.zeros(len(ego_pos), dtype=bool)
+    if not near.any():
+        return hits
+    k, m = np.nonzero(near)
+    overlap = rectangles_overlap(ego_pos[k], ego_vel[k], others_pos[k, m], others_vel[k, m], length_m, width_m, dt_s)
+    ahead = np.einsum("ni,ni->n", offset[k, m], _units(np.arctan2(ego_vel[k, 1], ego_vel[k, 0]))) >= -length_m / 2
+    hits[k[overlap & ahead]] = True
+    return hits
 
 
 def _velocities(pos: np.ndarray, dt_s: float) -> np.ndarray:
@@ -209,46 +217,53 @@ def _latest_clear_start(clear: Callable[[int], bool], first_hit: int, guess: int
     return low - 1
 
 
-def _covered_cells(pos: np.ndarray, heading: float, cell_m: float, length_m: float, width_m: float) -> np.ndarray:
-    """(N, 2) int: the squares whose centre lies inside a footprint."""
-    c, s = math.cos(heading), math.sin(heading)
-    half_x = 0.5 * (length_m * abs(c) + width_m * abs(s))
-    half_y = 0.5 * (length_m * abs(s) + width_m * abs(c))
-    ix = np.arange(math.floor((pos[0] - half_x) / cell_m), math.ceil((pos[0] + half_x) / cell_m) + 1)
-    iy = np.arange(math.floor((pos[1] - half_y) / cell_m), math.ceil((pos[1] + half_y) / cell_m) + 1)
-    gx, gy = np.meshgrid(ix, iy, indexing="ij")
-    cx, cy = (gx + 0.5) * cell_m - pos[0], (gy + 0.5) * cell_m - pos[1]
-    along, across = cx * c + cy * s, -cx * s + cy * c
-    inside = (np.abs(along) < length_m / 2) & (np.abs(across) < width_m / 2)
-    return np.stack([gx[inside], gy[inside]], axis=1)
-
-
 def occupancy(pos: np.ndarray, heading: np.ndarray, cell_m: float = PET_CELL_M, length_m: float = LENGTH_M,
-              width_m: float = WIDTH_M) -> dict[tuple[int, int], tuple[int, int]]:  # fmt: skip
-    """{square: (first step, last step)} a footprint (pos (T, 2), heading (T,)) covers."""
-    spans: dict[tuple[int, int], tuple[int, int]] = {}
-    for t in range(len(pos)):
-        for cell in map(tuple, _covered_cells(pos[t], float(heading[t]), cell_m, length_m, width_m)):
-            first, _ = spans.get(cell, (t, t))
-            spans[cell] = (first, t)
-    return spans
+              width_m: float = WIDTH_M) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The squares a footprint (pos (T, 2), heading (T,)) covers (their centre inside it):
+    (cells (N, 2) int, sorted; first step (N,), last step (N,) each covers it)."""
+    pos, heading = np.asarray(pos, dtype=float), np.asarray(heading, dtype=float)
+    c, s = np.cos(heading), np.sin(heading)
+    half_x = 0.5 * (length_m * np.abs(c) + width_m * np.abs(s))
+    half_y = 0.5 * (length_m * np.abs(s) + width_m * np.abs(c))
+    low_x, low_y = np.floor((pos[:, 0] - half_x) / cell_m), np.floor((pos[:, 1] - half_y) / cell_m)
+    span = int(math.ceil(math.hypot(length_m, width_m) / cell_m)) + 2  # squares a bounding box can reach across
+    k = np.arange(span)
+    gx = (low_x[:, None, None] + k[None, :, None]).astype(np.int64)  # (T, span, 1): candidate squares of each step
+    gy = (low_y[:, None, None] + k[None, None, :]).astype(np.int64)  # (T, 1, span)
+    cx = (gx + 0.5) * cell_m - pos[:, 0, None, None]
+    cy = (gy + 0.5) * cell_m - pos[:, 1, None, None]
+    cs, sn = c[:, None, None], s[:, None, None]
+    inside = (np.abs(cx * cs + cy * sn) < length_m / 2) & (np.abs(-cx * sn + cy * cs) < width_m / 2)
+    t, i, j = np.nonzero(inside)
+    cells = np.stack([gx[t, i, 0], gy[t, 0, j]], axis=1)
+    if not len(cells):
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    unique, inverse = np.unique(cells, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    first = np.full(len(unique), len(pos), dtype=np.int64)
+    last = np.full(len(unique), -1, dtype=np.int64)
+    np.minimum.at(first, inverse, t)
+    np.maximum.at(last, inverse, t)
+    return unique, first, last
 
 
-def post_encroachment_time_s(a: dict, b: dict, dt_s: float) -> float:
+def post_encroachment_time_s(a: tuple, b: tuple, dt_s: float) -> float:
     """[s] PET of two occupancies (`occupancy`): the least over shared squares of t_entry of the
     later vehicle minus t_exit (the first step after its last) of the earlier; 0 if both covered a
     square at overlapping steps; inf if they share none."""
-    best = math.inf
-    for cell in a.keys() & b.keys():
-        (a_in, a_out), (b_in, b_out) = a[cell], b[cell]
-        if a_out < b_in:
-            pet = (b_in - (a_out + 1)) * dt_s
-        elif b_out < a_in:
-            pet = (a_in - (b_out + 1)) * dt_s
-        else:
-            return 0.0
-        best = min(best, pet)
-    return best
+    (cells_a, a_in, a_out), (cells_b, b_in, b_out) = a, b
+    if not len(cells_a) or not len(cells_b):
+        return math.inf
+    key_a = cells_a[:, 0] * (1 << 32) + cells_a[:, 1]  # unique and sorted like the cells (|y| squares < 2^31)
+    key_b = cells_b[:, 0] * (1 << 32) + cells_b[:, 1]
+    _, ia, ib = np.intersect1d(key_a, key_b, assume_unique=True, return_indices=True)
+    if not len(ia):
+        return math.inf
+    a_in, a_out, b_in, b_out = a_in[ia], a_out[ia], b_in[ib], b_out[ib]
+    if np.any((a_out >= b_in) & (b_out >= a_in)):
+        return 0.0
+    gaps = np.where(a_out < b_in, b_in - (a_out + 1), a_in - (b_out + 1))
+    return float(gaps.min() * dt_s)
 
 
 def episode_criticality(

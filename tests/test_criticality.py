@@ -195,3 +195,23 @@ def test_the_tracker_summarises_each_episode_of_an_env():
                 break
     assert len(tracker.per_episode) == 2 and tracker.per_episode[0] == tracker.per_episode[1]
     assert tracker.per_episode[0]["ttb_min_s"] == -math.inf  # keep/keep into a car braking at 6 m/s^2, 12 m ahead
+
+
+def test_the_collision_test_skips_only_pairs_too_far_apart_to_meet():
+    """`_hits` tests the footprints of only the pairs near enough to meet within a step: on
+    random scenes (many close calls) it flags exactly the steps the full test over every pair does."""
+    from pipeline.criticality import LENGTH_M, WIDTH_M, _hits, _units
+    from pipeline.planning.collision import rectangles_overlap
+
+    rng = np.random.default_rng(0)
+    flagged = 0
+    for _ in range(200):
+        ego_pos, ego_vel = rng.uniform(-3, 3, (40, 2)), rng.normal([20.0, 0.0], [5.0, 2.0], (40, 2))
+        others_pos, others_vel = rng.uniform(-12, 12, (40, 4, 2)), rng.normal([15.0, 0.0], [8.0, 3.0], (40, 4, 2))
+        overlap = rectangles_overlap(ego_pos[:, None], ego_vel[:, None], others_pos, others_vel, LENGTH_M, WIDTH_M, DT)
+        heading = _units(np.arctan2(ego_vel[:, 1], ego_vel[:, 0]))
+        ahead = np.einsum("kmi,ki->km", others_pos - ego_pos[:, None], heading) >= -LENGTH_M / 2
+        every_pair = (overlap & ahead).any(axis=1)
+        assert np.array_equal(_hits(ego_pos, ego_vel, others_pos, others_vel, DT, LENGTH_M, WIDTH_M), every_pair)
+        flagged += int(every_pair.sum())
+    assert 0 < flagged < 200 * 40  # both outcomes occur
