@@ -71,20 +71,23 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 @functools.cache
-def git_state(repo: Path = REPO_ROOT) -> tuple[str, bool] | None:
-    """(commit, whether tracked files have uncommitted changes) of `repo`; None outside a checkout."""
+def git_state(repo: Path = REPO_ROOT, ignore: tuple[str, ...] = ()) -> tuple[str, bool] | None:
+    """(commit, whether tracked files have uncommitted changes) of `repo`, changes under the
+    folders `ignore` aside; None outside a checkout."""
+    spec = ["--", ".", *(f":(exclude){folder}" for folder in ignore)] if ignore else []
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo, capture_output=True, text=True, check=True).stdout
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", *spec], cwd=repo, capture_output=True,
+                               text=True, check=True).stdout  # fmt: skip
     except (OSError, subprocess.CalledProcessError):
         return None
     return sha, bool(dirty.strip())
 
 
-def git_commit(repo: Path = REPO_ROOT) -> str:
-    """The commit `repo` is at, with ` (dirty)` when tracked files have uncommitted changes;
-    `unknown` outside a git checkout."""
-    state = git_state(repo)
+def git_commit(repo: Path = REPO_ROOT, ignore: tuple[str, ...] = ()) -> str:
+    """The commit `repo` is at, with ` (dirty)` when tracked files (those under `ignore` aside)
+    have uncommitted changes; `unknown` outside a git checkout."""
+    state = git_state(repo, ignore)
     return "unknown" if state is None else f"{state[0]}{' (dirty)' if state[1] else ''}"
 
 

@@ -66,3 +66,23 @@ def test_runs_left_running_are_looked_for_once_a_process_and_not_by_a_sweeps_job
     monkeypatch.delenv(PARENT_RUN_ENV)
     Tracker(uri, "other", root).start("a second run of the process")
     assert looked == ["sweep"]
+
+
+def test_a_change_under_an_ignored_folder_leaves_the_commit_clean(tmp_path):
+    """A results page names the commit its code ran at: rewriting the pages (or their figures)
+    is not a change of that code; any other tracked change is."""
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "page.md").write_text("old\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c")
+    (tmp_path / "results" / "page.md").write_text("new\n")
+    assert git_commit(tmp_path, ignore=("results",)).endswith(" (dirty)") is False
+    assert git_commit(tmp_path).endswith(" (dirty)")
+    (tmp_path / "code.py").write_text("x = 2\n")
+    git_state.cache_clear()
+    assert git_commit(tmp_path, ignore=("results",)).endswith(" (dirty)")

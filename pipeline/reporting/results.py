@@ -29,7 +29,8 @@ def machine() -> str:
 
 def page_header(title: str, *, command: str, episodes: str) -> str:
     today = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    values = (f"`{command}`", git_commit(), today, machine(), episodes)
+    commit = git_commit(ignore=(str(RESULTS_DIR.relative_to(REPO_ROOT)),))  # a page rewritten (or its figures) is not a code change
+    values = (f"`{command}`", commit, today, machine(), episodes)
     lines = [f"# {title}", ""] + [f"- {key}: {value}" for key, value in zip(HEADER_KEYS, values)]
     return "\n".join(lines) + "\n"
 
