@@ -430,7 +430,7 @@ def success_figure(rows: list[dict], agents: dict[tuple, list[Agent]], model_bas
         ax.set_xscale("log")
         ax.set(title=preset, xlabel="env steps learned from", ylim=(-0.02, 1.02))
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8, loc="upper left")
+        ax.legend(fontsize=8, loc="lower right")  # the model-based star sits top left
     axes[0][0].set_ylabel("success rate (Wilson 95%)")
     fig.tight_layout()
     with atomic_path(path) as tmp:
