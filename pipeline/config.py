@@ -223,6 +223,28 @@ class RetrainConfig:
             _check(self.eval_episodes >= 0, "retrain.eval_episodes", f"must be 0 (skip) or a positive integer, got {self.eval_episodes}")
 
 
+@dataclass
+class ValueConfig:
+    """train_value: the learned terminal value (pipeline/value) and how it is trained; a planner
+    uses it through its `terminal_value` node (+planner/terminal_value=learned)."""
+
+    artifact: str = "${paths.models_dir}/value"  # folder holding value.pt and manifest.json
+    warmup: bool = True  # also learn from the warm-up buffer (random actions), beside the buffers in paths.experience_dir
+    discount: Annotated[float, OPEN_FRACTION] = 0.98  # [per step of 0.05 s] of the remaining cost the value predicts
+    crash_cost: Annotated[float, NON_NEGATIVE] = 1.0e6  # [cost units] what a crash costs, once (the crash term's weight)
+    vehicles: Annotated[int, AT_LEAST_ONE, at_most(64)] = 6  # HDV slots of the features, nearest first
+    hidden: Annotated[int, POSITIVE] = 64  # units per hidden layer (two layers)
+    members: Annotated[int, AT_LEAST_ONE, at_most(32)] = 3  # networks, each on its own bootstrap of the training rows
+    epochs: Annotated[int, POSITIVE] = 60
+    batch_size: Annotated[int, POSITIVE] = 256  # [rows]
+    lr: Annotated[float, POSITIVE] = 1e-3
+    weight_decay: Annotated[float, NON_NEGATIVE] = 1e-5
+    val_fraction: Annotated[float, OPEN_FRACTION] = 0.2  # share of episodes held out for validation
+
+    def __post_init__(self) -> None:
+        check_fields(self, "value.")
+
+
 PEER_REWARDS = ("sparse", "ttc")
 
 
@@ -286,6 +308,7 @@ class AppConfig:
     regulatory: RegulatoryConfig = field(default_factory=RegulatoryConfig)
     retrain: RetrainConfig = field(default_factory=RetrainConfig)
     peer: PeerConfig = field(default_factory=PeerConfig)
+    value: ValueConfig = field(default_factory=ValueConfig)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -469,5 +492,6 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
     for name in grid_families():  # a grid shapes only its own runs' data
         if name != app.scenario.family:
             values["scenario"].pop(name, None)
+    values.pop("value", None)  # nor does the value's training (a planner using it records its node in `planner`)
     values.pop("peer", None)  # a model-free peer shapes no buffer (a planner=sb3 run records its policy in `planner`)
     return {**values, "stage": stage}

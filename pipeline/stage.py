@@ -107,6 +107,8 @@ def run_name(app: AppConfig, model: str | None = None) -> str:
         parts.append(model or app.predictor.kind)
     elif app.stage == "warmup_collect":
         parts.append(f"episodes={app.episodes}")
+    elif app.stage == "train_value":
+        parts.append(Path(app.value.artifact).name)
     swept = [k for k in os.environ.get(SWEPT_KEYS_ENV, "").split(",") if k and k not in NAMED_KEYS]
     if swept and _sweep_dir():
         from hydra.core.hydra_config import HydraConfig

@@ -45,11 +45,12 @@ class MPCAgent(TimedPolicy):
     (`pipeline.planning.optimizers`) searches them, `cost` (`pipeline.planning.objective.Objective`)
     scores them; `window` observations are kept per vehicle for the predictors. The optimizer is
     `reset()` per episode: whatever it carries from one decision to the next (iCEM's and MPPI's
-    distributions) is its own business."""
+    distributions) is its own business. `terminal_value` (`pipeline.value.terminal`, or None) adds
+    the learned value of each plan's end state to its cost."""
 
-    def __init__(self, dynamics, optimizer, cost: Objective, window: int):
+    def __init__(self, dynamics, optimizer, cost: Objective, window: int, terminal_value=None):
         super().__init__()
-        self.dynamics, self.optimizer, self.cost = dynamics, optimizer, cost
+        self.dynamics, self.optimizer, self.cost, self.terminal_value = dynamics, optimizer, cost, terminal_value
         self.history = ObservationWindow(window)
         self.model_evaluations: list[int] = []  # per decision: network evaluations x sequences x steps
 
@@ -64,7 +65,7 @@ class MPCAgent(TimedPolicy):
         self._first = False
         scene = Scene.observe(env, self.history.array())
         self.dynamics.prepare(scene)
-        plan = np.asarray(self.optimizer.optimize(self.cost.of(self.dynamics, scene)))
+        plan = np.asarray(self.optimizer.optimize(self.cost.of(self.dynamics, scene, self.terminal_value)))
         self.model_evaluations.append(self.dynamics.evaluations)
         return int(plan[0])
 

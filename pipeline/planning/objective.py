@@ -104,14 +104,20 @@ class Objective:
         self.terms = dict(terms)
         self.discount, self.tail_steps, self.risk, self.risk_alpha = discount, tail_steps, risk, risk_alpha
 
-    def of(self, dynamics, scene) -> ObjFun:
-        """(B, H) action sequences -> (B,) costs, through `dynamics` (prepared on `scene`)."""
+    def of(self, dynamics, scene, terminal=None) -> ObjFun:
+        """(B, H) action sequences -> (B,) costs, through `dynamics` (prepared on `scene`).
+        `terminal` (`pipeline.value.terminal.TerminalValue`, or None): a cost of each particle's
+        end state, weighted by its `weight` and discounted to the end of the rollout."""
 
         def obj_fun(actions: np.ndarray) -> np.ndarray:
             actions = with_tail(actions, self.tail_steps)
             out = dynamics.rollout(actions)  # states (P, B, H', V, 6)
             predicted = Predicted(out.states, actions, out.crashed, scene, out.controls)
-            return aggregate(self.particle_costs(predicted, out.valid), self.risk, self.risk_alpha)
+            costs = self.particle_costs(predicted, out.valid)
+            if terminal is not None:
+                end = self.discount ** actions.shape[1] * terminal.weight * terminal(predicted)
+                costs = costs + np.where(out.valid[..., -1], end, 0.0)  # after a true crash: its own cost only
+            return aggregate(costs, self.risk, self.risk_alpha)
 
         return obj_fun
 

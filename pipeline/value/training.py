@@ -1,0 +1,63 @@
+"""Learning the value from buffers: targets, an episode-wise split, the ensemble's training and
+its honesty on the held-out episodes (used by the train_value stage)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import torch
+from scipy.stats import spearmanr
+
+from pipeline.data.windows import split_by_episode
+from pipeline.planning.objective import Objective
+from pipeline.value.model import ValueModel, train_value
+from pipeline.value.targets import Targets, buffer_targets
+
+
+@dataclass
+class ValueFit:
+    model: ValueModel
+    losses: list[float]
+    metrics: dict
+    val: Targets
+
+
+def honesty(model: ValueModel, held_out: Targets) -> dict:
+    """How the predicted remaining cost ranks against the realised one on held-out rows:
+    Spearman's rho of the whole value and of its step-cost part, and the crash head's Brier score."""
+    predicted, spread = model.predict(held_out.features)
+    realised = held_out.remaining(model.crash_cost)
+    with torch.no_grad():
+        heads = model.heads(torch.as_tensor(held_out.features, dtype=torch.float32)).double().mean(0)
+    crash_p = torch.sigmoid(heads[:, 1]).numpy()
+    return {
+        "val_spearman_rho": float(spearmanr(predicted, realised).statistic),
+        "val_step_cost_spearman_rho": float(spearmanr(heads[:, 0].numpy(), held_out.step_cost).statistic),
+        "val_crash_brier": float(np.mean((crash_p - held_out.crash) ** 2)),
+        "val_value_spread_median": float(np.median(spread)),
+        "val_rows": int(len(realised)),
+        "val_episodes": int(len(np.unique(held_out.episode))),
+    }
+
+
+def fit_value(frame: pd.DataFrame, objective: Objective, scenario, v, *, seed: int) -> ValueFit:
+    """The value (`value` config `v`) fitted on the episodes of `frame` but a held-out share,
+    with the planner's `objective` defining the step cost; metrics measured on the held-out ones."""
+    torch.set_num_threads(1)  # small networks; and the weights then do not depend on the core count
+    torch.manual_seed(seed)
+    targets = buffer_targets(frame, objective, scenario, gamma=v.discount, vehicles=v.vehicles)
+    train_eps, val_eps = split_by_episode(targets, v.val_fraction, np.random.default_rng(seed))
+    train, val = targets.subset(np.isin(targets.episode, train_eps)), targets.subset(np.isin(targets.episode, val_eps))
+    model = ValueModel(v.vehicles, v.hidden, v.members, v.crash_cost, v.discount)
+    losses = train_value(model, train, epochs=v.epochs, batch_size=v.batch_size, lr=v.lr, weight_decay=v.weight_decay,
+                         generator=torch.Generator().manual_seed(seed))  # fmt: skip
+    metrics = {
+        **honesty(model, val),
+        "train_rows": int(len(train.episode)),
+        "train_episodes": int(len(train_eps)),
+        "train_crash_share": float(np.mean(train.crash > 0)),
+        "final_train_loss": losses[-1],
+    }
+    return ValueFit(model, losses, metrics, val)
