@@ -1,0 +1,85 @@
+"""The value network and its artifact: trained to the targets, published as one folder, refused
+on load if its file or layout does not match, naming the file and the key."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from pipeline.predictors.artifact import ArtifactError
+from pipeline.value.features import feature_names
+from pipeline.value.model import MANIFEST, WEIGHTS, ValueModel, check_value, load_value, save_value, train_value
+from pipeline.value.targets import Targets
+
+
+def toy_targets(n=600, seed=0, vehicles=2):
+    """A crash is likelier the nearer the low road edge; the step cost grows with speed."""
+    rng = np.random.default_rng(seed)
+    f = rng.normal(size=(n, len(feature_names(vehicles))))
+    crash = (rng.uniform(size=n) < 1 / (1 + np.exp(3 * f[:, 0]))).astype(float)
+    step = np.exp(1.5 + f[:, 2])
+    return Targets(f, step, crash, np.arange(n) // 10)
+
+
+def trained(members=2, epochs=40):
+    torch.manual_seed(0)
+    model = ValueModel(vehicles=2, hidden=16, members=members, crash_cost=100.0, discount=0.9)
+    losses = train_value(model, toy_targets(), epochs=epochs, batch_size=64, lr=3e-3, weight_decay=0.0, generator=torch.Generator().manual_seed(0))
+    return model, losses
+
+
+def test_training_lowers_the_loss_and_the_value_ranks_held_out_states_by_their_cost():
+    model, losses = trained()
+    assert losses[-1] < 0.7 * losses[0]
+    held_out = toy_targets(seed=1)
+    value, spread = model.predict(held_out.features)
+    assert value.shape == spread.shape == (600,) and np.all(spread >= 0)
+    expected = held_out.step_cost + 100.0 / (1 + np.exp(3 * held_out.features[:, 0]))
+    assert np.corrcoef(np.argsort(np.argsort(value)), np.argsort(np.argsort(expected)))[0, 1] > 0.9
+
+
+def test_a_published_value_loads_to_the_same_predictions(tmp_path):
+    model, _ = trained(epochs=2)
+    folder = save_value(model, tmp_path / "value")
+    assert sorted(p.name for p in folder.iterdir()) == [MANIFEST, WEIGHTS]
+    x = toy_targets(n=20).features
+    np.testing.assert_array_equal(load_value(folder).predict(x)[0], model.predict(x)[0])
+
+
+def test_an_edited_weights_file_is_refused_naming_it(tmp_path):
+    model, _ = trained(epochs=1)
+    folder = save_value(model, tmp_path / "value")
+    other = ValueModel(vehicles=2, hidden=16, members=2, crash_cost=100.0, discount=0.9)
+    (folder / WEIGHTS).write_bytes((save_value(other, tmp_path / "other") / WEIGHTS).read_bytes())
+    with pytest.raises(ArtifactError, match=rf"{WEIGHTS}: does not match .*{MANIFEST}"):
+        load_value(folder)
+
+
+@pytest.mark.parametrize("key, value, named", [("features", ["x", "y"], "features"), ("state_features", ["x", "y", "vx", "vy"], "state_features"),
+                                               ("vehicles", 3, "features")])  # 3 slots: not the 2 slots' features it records
+def test_a_value_of_another_data_layout_is_refused_naming_the_manifest_and_the_key(tmp_path, key, value, named):
+    model, _ = trained(epochs=1)
+    folder = save_value(model, tmp_path / "value")
+    manifest = json.loads((folder / MANIFEST).read_text())
+    (folder / MANIFEST).write_text(json.dumps({**manifest, key: value}))
+    with pytest.raises(ArtifactError, match=rf"{MANIFEST}: the value's {named} is"):
+        check_value(folder)
+
+
+def test_a_folder_that_is_not_a_value_is_refused_before_any_work(tmp_path):
+    with pytest.raises(ArtifactError, match="no such value folder.*train_value"):
+        check_value(tmp_path / "missing")
+    (tmp_path / "pair").mkdir()
+    (tmp_path / "pair" / MANIFEST).write_text(json.dumps({"format": "crash-avoidance-predictor-pair/1"}))
+    with pytest.raises(ArtifactError, match="not a crash-avoidance-value/1 manifest"):
+        check_value(tmp_path / "pair")
+
+
+def test_non_finite_weights_are_never_published(tmp_path):
+    model, _ = trained(epochs=1)
+    with torch.no_grad():
+        model.nets[0][0].weight[0, 0] = float("nan")
+    with pytest.raises(ArtifactError, match="non-finite"):
+        save_value(model, tmp_path / "value")
+    assert not (tmp_path / "value").exists()
