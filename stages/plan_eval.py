@@ -28,6 +28,15 @@ from pipeline.stage import main_of, stage_run
 
 log = logging.getLogger(__name__)
 
+
+def _inputs(app: AppConfig) -> None:
+    terminal = app.planner.get("terminal_value")
+    if isinstance(terminal, dict):  # the learned terminal value: a published value of this layout, before any episode
+        from pipeline.value.model import check_value
+
+        check_value(terminal["artifact"])
+
+
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
     folder = Path(app.paths.experience_file).parent
     return [("paths.experience_dir" if folder == Path(app.paths.experience_dir) else "paths.experience_file", folder)]
@@ -48,7 +57,7 @@ def run(cfg: DictConfig) -> dict:
     # complaint ("dummy" would give black frames)
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
     extra = {"planner": cfg.planner["name"], "configuration": cfg.get("configuration") or ""}
-    with stage_run(cfg, extra_params=extra, outputs=_outputs, model=_model) as sr:
+    with stage_run(cfg, extra_params=extra, inputs=_inputs, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
         rows: list[dict] = []
         metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows)

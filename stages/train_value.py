@@ -72,9 +72,13 @@ def run(cfg: DictConfig) -> dict:
 def _summary(m: dict) -> str:
     return (
         f"value on {m['train_episodes']} episodes ({m['train_rows']} states) -> {m['artifact']}; held-out "
-        f"{m['val_episodes']} episodes: Spearman rho {m['val_spearman_rho']:.3f} (predicted vs realised remaining cost), "
+        f"{m['val_episodes']} episodes: Spearman rho {_number(m['val_spearman_rho'])} (predicted vs realised remaining cost), "
         f"crash Brier {m['val_crash_brier']:.3f}"
     )
+
+
+def _number(value: float | None) -> str:
+    return "undefined" if value is None else f"{value:.3f}"
 
 
 main = main_of("train_value", run, _summary)

@@ -24,6 +24,13 @@ class ValueFit:
     val: Targets
 
 
+def rank_correlation(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Spearman's rho; None where it is undefined (fewer than 2 rows, or either side constant)."""
+    if len(a) < 2 or np.ptp(a) == 0 or np.ptp(b) == 0:
+        return None
+    return float(spearmanr(a, b).statistic)
+
+
 def honesty(model: ValueModel, held_out: Targets) -> dict:
     """How the predicted remaining cost ranks against the realised one on held-out rows:
     Spearman's rho of the whole value and of its step-cost part, and the crash head's Brier score."""
@@ -33,8 +40,8 @@ def honesty(model: ValueModel, held_out: Targets) -> dict:
         heads = model.heads(torch.as_tensor(held_out.features, dtype=torch.float32)).double().mean(0)
     crash_p = torch.sigmoid(heads[:, 1]).numpy()
     return {
-        "val_spearman_rho": float(spearmanr(predicted, realised).statistic),
-        "val_step_cost_spearman_rho": float(spearmanr(heads[:, 0].numpy(), held_out.step_cost).statistic),
+        "val_spearman_rho": rank_correlation(predicted, realised),
+        "val_step_cost_spearman_rho": rank_correlation(heads[:, 0].numpy(), held_out.step_cost),
         "val_crash_brier": float(np.mean((crash_p - held_out.crash) ** 2)),
         "val_value_spread_median": float(np.median(spread)),
         "val_rows": int(len(realised)),
