@@ -21,7 +21,8 @@ from pipeline.data.buffer import SCHEMA, SCHEMA_VERSION, BufferFileError, read_b
 from pipeline.io import HOST, OutputError, clean_stale, publish
 from pipeline.predictors import ArtifactError, load_pair, save_pair
 from pipeline.tracking import TrackingError
-from stages import plan_eval, retrain, train_predictors, warmup_collect
+from pipeline.value.model import FORMAT as VALUE_FORMAT, load_value
+from stages import plan_eval, retrain, train_predictors, train_value, warmup_collect
 from tests.conftest import free_port, make_predictor, mlflow_server_at
 
 REPO = Path(__file__).resolve().parents[1]
@@ -55,11 +56,14 @@ def temporaries(root: Path) -> list[Path]:
 
 
 def assert_complete(root: Path) -> None:
-    """Every visible buffer reads and every model folder loads as one pair."""
+    """Every visible buffer reads and every model folder loads as one pair (a value folder as one value)."""
     for path in root.rglob("*.parquet"):
         read_buffer(path)
     for manifest in root.rglob("manifest.json"):
-        load_pair(manifest.parent, window=5)
+        if json.loads(manifest.read_text()).get("format") == VALUE_FORMAT:
+            load_value(manifest.parent)
+        else:
+            load_pair(manifest.parent, window=5)
 
 
 STAGE_RUNS = {
@@ -67,6 +71,7 @@ STAGE_RUNS = {
     "train_predictors": (train_predictors, ["predictor.epochs=1", "seed=3"]),
     "plan_eval": (plan_eval, ["episodes=1", "n=5", "h=2"]),
     "retrain": (retrain, ["retrain.epochs=1", "retrain.eval_episodes=1"]),
+    "train_value": (train_value, ["value.epochs=1", "value.members=1", "value.hidden=8"]),
 }
 
 
@@ -87,7 +92,7 @@ def test_a_failure_at_each_publish_leaves_previous_outputs_intact(stage, tiny, t
         after = visible_files(tmp_path)
         changed = [p for p in before if after.get(p) != before[p]]
         # a publish that succeeded before the fault replaced a whole output with a whole new one
-        assert all(p.parent.name in ("linreg",) or p.suffix == ".parquet" for p in changed), changed
+        assert all(p.parent.name in ("linreg", "value") or p.suffix == ".parquet" for p in changed), changed
         assert not temporaries(tmp_path), temporaries(tmp_path)
         assert not (tmp_path / f"fail{n}" / "metrics.json").exists()
         assert_complete(tmp_path)
