@@ -10,7 +10,7 @@ from pipeline.planning.dynamics import Rollout, Scene
 from pipeline.value.features import value_features
 from pipeline.value.model import ValueModel, save_value
 from pipeline.value.terminal import TerminalValue
-from tests.planning.helpers import COST, H, env_after, learned, objective
+from tests.planning.helpers import COST, H, env_after, learned
 
 
 @pytest.fixture
