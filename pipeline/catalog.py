@@ -24,6 +24,7 @@ GROUPS = (
     "planner/dynamics",
     "planner/cost",
     "planner/cost/terms",
+    "planner/terminal_value",
     "predictor",
     "scenario",
     "experiment",
