@@ -103,3 +103,16 @@ def test_the_generalisation_benchmark_pairs_the_held_out_row_with_all(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     page = page_of(tmp_path, "generalisation")
     assert "### cut_in, 20 m/s" in page and "| all but cut_in | 1 |" in page and "vs all: points, McNemar p" in page
+
+
+@pytest.mark.slow
+def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_reports_its_honesty(tmp_path):
+    settings = dict(PRESETS="default", WARMUP_EPISODES="4", COLLECT_EPISODES="2", EPISODES="2", SPEED="20")
+    proc = run_script("value", tmp_path, "predictor=linreg", "value.epochs=2", "retrain.collect_speeds=[20]", timeout=900, **settings)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    page = page_of(tmp_path, "value")
+    assert "### default" in page and "| default | 2 |" in page and "| default + terminal value | 2 |" in page and "vs default: points, McNemar p" in page
+    fit = page_of(tmp_path, "value_fit")
+    assert "| run | val_spearman_rho | val_step_cost_spearman_rho |" in fit and "| default | " in fit
+    runs = tracked_runs(tmp_path)  # the two evaluations are sweeps of MLflow runs
+    assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1.0"]
