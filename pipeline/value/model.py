@@ -51,12 +51,14 @@ class ValueModel(nn.Module):
         self.register_buffer("x_std", torch.ones(f))
         self.register_buffer("cost_mean", torch.zeros(()))
         self.register_buffer("cost_std", torch.ones(()))
+        self._weights: list[np.ndarray] | None = None
 
     def spec(self) -> dict:
         return {"vehicles": self.vehicles, "hidden": self.hidden, "members": self.members, "crash_cost": self.crash_cost, "discount": self.discount}
 
     def fit_normaliser(self, features: np.ndarray, step_cost: np.ndarray) -> None:
         x, c = torch.as_tensor(features, dtype=torch.float32), torch.as_tensor(np.log1p(step_cost), dtype=torch.float32)
+        self._weights = None
         self.x_mean.copy_(x.mean(0))
         self.x_std.copy_(x.std(0).clamp_min(1e-6))
         self.cost_mean.copy_(c.mean())
@@ -67,17 +69,38 @@ class ValueModel(nn.Module):
         x = (features - self.x_mean) / self.x_std
         return torch.stack([net(x) for net in self.nets])
 
-    @torch.no_grad()
     def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(..., F) -> (V (...), the members' spread of V (...))."""
+        """(..., F) -> (V (...), the members' spread of V (...)). In numpy, on weights copied
+        once (a planner asks a few times a decision, for a few dozen states: torch's per-call
+        overhead would be most of the time)."""
+        if self._weights is None:
+            self._weights = [t.detach().double().numpy().copy() for t in self._stacked()]
+        x_mean, x_std, w1, b1, w2, b2, w3, b3, c_mean, c_std = self._weights
         shape = features.shape[:-1]
-        out = self.heads(torch.as_tensor(features.reshape(-1, features.shape[-1]), dtype=torch.float32)).double()
-        step = torch.expm1(out[..., 0] * self.cost_std.double() + self.cost_mean.double()).clamp_min(0.0)
-        values = step + self.crash_cost * torch.sigmoid(out[..., 1])  # (members, N)
-        mean = torch.expm1(out[..., 0].mean(0) * self.cost_std.double() + self.cost_mean.double()).clamp_min(0.0)
-        mean = mean + self.crash_cost * torch.sigmoid(out[..., 1]).mean(0)
-        spread = values.std(0, unbiased=False)
-        return mean.numpy().reshape(shape), spread.numpy().reshape(shape)
+        x = (features.reshape(-1, features.shape[-1]) - x_mean) / x_std
+        h = _silu(x @ w1 + b1[:, None])  # (members, N, hidden)
+        out = _silu(h @ w2 + b2[:, None]) @ w3 + b3[:, None]  # (members, N, 2)
+        log_step = out[..., 0] * c_std + c_mean
+        crash = 1.0 / (1.0 + np.exp(-out[..., 1]))
+        values = np.maximum(np.expm1(log_step), 0.0) + self.crash_cost * crash
+        mean = np.maximum(np.expm1(log_step.mean(0)), 0.0) + self.crash_cost * crash.mean(0)
+        return mean.reshape(shape), values.std(0).reshape(shape)
+
+    def _stacked(self) -> list[torch.Tensor]:
+        """The normalisation and the members' layers stacked on a member axis (weights as (in, out))."""
+        layers = [[net[i] for net in self.nets] for i in (0, 2, 4)]
+        stacked = []
+        for layer in layers:
+            stacked += [torch.stack([m.weight.T for m in layer]), torch.stack([m.bias for m in layer])]
+        return [self.x_mean, self.x_std, *stacked, self.cost_mean, self.cost_std]
+
+    def train(self, mode: bool = True):
+        self._weights = None  # copied anew at the next prediction
+        return super().train(mode)
+
+
+def _silu(x: np.ndarray) -> np.ndarray:
+    return x / (1.0 + np.exp(-x))
 
 
 def train_value(model: ValueModel, targets, *, epochs: int, batch_size: int, lr: float, weight_decay: float,

@@ -83,3 +83,16 @@ def test_non_finite_weights_are_never_published(tmp_path):
     with pytest.raises(ArtifactError, match="non-finite"):
         save_value(model, tmp_path / "value")
     assert not (tmp_path / "value").exists()
+
+
+def test_the_numpy_prediction_is_the_networks_and_follows_further_training():
+    model, _ = trained(epochs=2)
+    x = toy_targets(n=30, seed=2).features
+    with torch.no_grad():
+        heads = model.heads(torch.as_tensor(x, dtype=torch.float32)).double()
+    step = torch.expm1(heads[..., 0].mean(0) * float(model.cost_std) + float(model.cost_mean)).clamp_min(0.0)
+    expected = step + model.crash_cost * torch.sigmoid(heads[..., 1]).mean(0)
+    np.testing.assert_allclose(model.predict(x)[0], expected.numpy(), rtol=1e-5)
+    before = model.predict(x)[0]
+    train_value(model, toy_targets(seed=3), epochs=2, batch_size=64, lr=3e-3, weight_decay=0.0, generator=torch.Generator().manual_seed(1))
+    assert not np.allclose(model.predict(x)[0], before)  # not a stale copy of the old weights
