@@ -23,11 +23,10 @@ from pipeline.errors import ConfigError
 from pipeline.io import publish
 from pipeline.peers.algorithms import algorithm_of, check_arch
 from pipeline.peers.view import CLIP, VERSION, FixedView
-from pipeline.predictors.artifact import ArtifactError
+from pipeline.predictors.artifact import MANIFEST, ArtifactError, folder_manifest
 from pipeline.sim.actions import N_ACTIONS
 
 FORMAT = "crash-avoidance-peer-policy/1"
-MANIFEST = "manifest.json"
 WEIGHTS = "policy.pt"
 MADE_BY = "train_peer"
 
@@ -78,20 +77,8 @@ def save_policy(policy, folder: Path | str, *, algorithm: str, arch: dict, view:
 
 def read_manifest(folder: Path | str) -> dict:
     """The checked manifest of a policy folder (before any weights are read)."""
-    folder = Path(folder)
-    if not folder.exists():
-        raise ArtifactError(f"{folder}: no such policy folder (it is written by the `{MADE_BY}` stage)")
-    if not folder.is_dir():
-        raise ArtifactError(f"{folder}: is a file, expected a policy folder holding {WEIGHTS} and {MANIFEST}")
-    path = folder / MANIFEST
-    if not path.is_file():
-        raise ArtifactError(f"{path}: missing; {folder} is not a published policy (rerun the `{MADE_BY}` stage)")
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        raise ArtifactError(f"{path}: not a readable manifest: {e}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise ArtifactError(f"{path}: not a {FORMAT} manifest")
+    manifest = folder_manifest(folder, FORMAT, folder_kind="policy", published="policy", holds=WEIGHTS, made_by=MADE_BY)
+    path = Path(folder) / MANIFEST
     try:
         algorithm_of(manifest.get("algorithm"), f"{path}: algorithm")
         check_arch(manifest["algorithm"], manifest.get("policy") or {}, f"{path}: policy")

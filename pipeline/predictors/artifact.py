@@ -207,23 +207,30 @@ def load_predictor(
     return pred
 
 
-def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict:
-    """The pair's manifest; refuses a folder that is missing, not a folder, or has none."""
+def folder_manifest(folder: Path | str, fmt: str, *, folder_kind: str, published: str, holds: str, made_by: str) -> dict:
+    """The manifest (MANIFEST, of format `fmt`) of a published folder; refuses a folder that
+    is missing, not a folder, or has none. `folder_kind` ("model"), `published` ("model pair")
+    and `holds` (its files) name it in the errors, `made_by` the stage that writes it."""
     folder = Path(folder)
     if not folder.exists():
-        raise ArtifactError(f"{folder}: no such model folder (it is written by the `{made_by}` stage)")
+        raise ArtifactError(f"{folder}: no such {folder_kind} folder (it is written by the `{made_by}` stage)")
     if not folder.is_dir():
-        raise ArtifactError(f"{folder}: is a file, expected a model folder holding cav.pt, hdv.pt and {MANIFEST}")
+        raise ArtifactError(f"{folder}: is a file, expected a {folder_kind} folder holding {holds} and {MANIFEST}")
     path = folder / MANIFEST
     if not path.is_file():
-        raise ArtifactError(f"{path}: missing; {folder} is not a published model pair (rerun the `{made_by}` stage)")
+        raise ArtifactError(f"{path}: missing; {folder} is not a published {published} (rerun the `{made_by}` stage)")
     try:
         manifest = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise ArtifactError(f"{path}: not a readable manifest: {e}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != PAIR_FORMAT:
-        raise ArtifactError(f"{path}: not a {PAIR_FORMAT} manifest")
+    if not isinstance(manifest, dict) or manifest.get("format") != fmt:
+        raise ArtifactError(f"{path}: not a {fmt} manifest")
     return manifest
+
+
+def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict:
+    """The pair's manifest; refuses a folder that is missing, not a folder, or has none."""
+    return folder_manifest(folder, PAIR_FORMAT, folder_kind="model", published="model pair", holds="cav.pt, hdv.pt", made_by=made_by)
 
 
 def check_pair(folder: Path | str, *, kind: str, window: int, ensemble: dict | None = None, made_by: str = "train_predictors") -> dict:

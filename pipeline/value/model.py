@@ -27,12 +27,11 @@ import torch
 from torch import nn
 
 from pipeline.io import publish
-from pipeline.predictors.artifact import ArtifactError
+from pipeline.predictors.artifact import MANIFEST, ArtifactError, folder_manifest
 from pipeline.sim.features import STATE_FEATURES
 from pipeline.value.features import feature_names
 
 FORMAT = "crash-avoidance-value/1"
-MANIFEST = "manifest.json"
 WEIGHTS = "value.pt"
 MADE_BY = "train_value"
 
@@ -172,19 +171,7 @@ def save_value(model: ValueModel, folder: Path | str, meta: dict | None = None) 
 
 def read_value_manifest(folder: Path | str) -> dict:
     """The value folder's manifest; refuses a folder that is missing or is not a value artifact."""
-    folder = Path(folder)
-    path = folder / MANIFEST
-    if not folder.is_dir():
-        raise ArtifactError(f"{folder}: no such value folder (it is written by the `{MADE_BY}` stage)")
-    if not path.is_file():
-        raise ArtifactError(f"{path}: missing; {folder} is not a published value (rerun the `{MADE_BY}` stage)")
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        raise ArtifactError(f"{path}: not a readable manifest: {e}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise ArtifactError(f"{path}: not a {FORMAT} manifest (format {manifest.get('format') if isinstance(manifest, dict) else None!r})")
-    return manifest
+    return folder_manifest(folder, FORMAT, folder_kind="value", published="value", holds=WEIGHTS, made_by=MADE_BY)
 
 
 def check_value(folder: Path | str) -> dict:
