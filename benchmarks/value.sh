@@ -7,22 +7,24 @@
 # (`python -m pipeline.summary`: Wilson intervals, the exact McNemar test against the default,
 # decision p50 / p99), published as docs/results/$PAGE.md; the value's honesty on its held-out
 # episodes (Spearman's rho of predicted against realised remaining cost) as docs/results/${PAGE}_fit.md.
-# Jobs run one at a time, so the decision times are not shared with a second job.
 #
 #   bash benchmarks/value.sh [OVERRIDE ...]     (overrides for every stage)
 #
 # Settings, from the environment: PRESETS (presets, `default` or an experiment such as `hard`;
-# "default hard"), WEIGHT (planner.terminal_value.weight, 1), SPEED (25), EPISODES (300), SEED
+# "default hard"), WEIGHT (planner.terminal_value.weight, 1), VALUE_ARGS (overrides for train_value alone,
+# e.g. "value.experience=false"), JOBS (presets run at the same time, 1: their decision times are
+# not shared with another job), SPEED (25), EPISODES (300), SEED
 # (plan_eval's seed, 1: episodes no warm-up, collection or training uses), WARMUP_EPISODES (50),
 # COLLECT_EPISODES (planning episodes a speed in the retraining round, 30), OUT
 # (outputs/benchmarks/$PAGE), PAGE (value), RESULTS_DIR (docs/results).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS WEIGHT SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES; do
+for var in PRESETS JOBS WEIGHT VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
+read -r -a VALUE_OVERRIDES <<< "${VALUE_ARGS:-}"
 PAGE=${PAGE:-value}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
 for preset in $PRESETS; do  # every name checked before any run
@@ -34,29 +36,39 @@ done
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 
-GROUPS_ARGS=() TITLES=() FITS=()
-for preset in $PRESETS; do
-    dir="$OUT/$preset"
-    args=(paths.data_dir="$dir/data" paths.output_dir="$dir/outputs" "$@")
+run_preset() {  # the pipeline, the value and both evaluations of one preset, under $OUT/<preset>
+    local preset=$1 dir="$OUT/$1"
+    local args=(paths.data_dir="$dir/data" paths.output_dir="$dir/outputs" "${OVERRIDES[@]}")
     [ "$preset" = default ] || args+=("+experiment=$preset")
-    pair="$dir/models/fcn" retrained="$dir/models/fcn-retrained" value="$dir/models/value"
-    python -m stages.warmup_collect "${args[@]}" episodes="${WARMUP_EPISODES:-50}" paths.warmup_buffer="$dir/data/warmup.parquet" \
-        hydra.run.dir="$dir/runs/warmup"
-    python -m stages.train_predictors "${args[@]}" paths.warmup_buffer="$dir/data/warmup.parquet" predictor.artifact="$pair" \
-        hydra.run.dir="$dir/runs/train"
-    python -m stages.retrain "${args[@]}" paths.warmup_buffer="$dir/data/warmup.parquet" predictor.artifact="$pair" \
-        retrain.artifact="$retrained" retrain.replace=true retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 \
-        paths.experience_dir="$dir/data/experience" hydra.run.dir="$dir/runs/retrain"
-    python -m stages.train_value "${args[@]}" paths.warmup_buffer="$dir/data/warmup.parquet" paths.experience_dir="$dir/data/experience" \
-        value.artifact="$value" hydra.run.dir="$dir/runs/value"
-    FITS+=("$preset=$dir/runs/value")
-    eval_args=("${args[@]}" hydra/launcher=basic predictor.artifact="$retrained" speed="${SPEED:-25}" episodes="${EPISODES:-300}" seed="${SEED:-1}")
+    local pair="$dir/models/fcn" retrained="$dir/models/fcn-retrained" value="$dir/models/value"
+    local warmup=(paths.warmup_buffer="$dir/data/warmup.parquet")
+    python -m stages.warmup_collect "${args[@]}" "${warmup[@]}" episodes="${WARMUP_EPISODES:-50}" hydra.run.dir="$dir/runs/warmup"
+    python -m stages.train_predictors "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" hydra.run.dir="$dir/runs/train"
+    python -m stages.retrain "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" retrain.artifact="$retrained" retrain.replace=true \
+        retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 paths.experience_dir="$dir/data/experience" \
+        hydra.run.dir="$dir/runs/retrain"
+    python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" value.artifact="$value" \
+        "${VALUE_OVERRIDES[@]}" hydra.run.dir="$dir/runs/value"
+    local eval_args=("${args[@]}" hydra/launcher=basic predictor.artifact="$retrained" speed="${SPEED:-25}" episodes="${EPISODES:-300}"
+                     seed="${SEED:-1}")
     python -m stages.plan_eval -m "${eval_args[@]}" hydra.sweep.dir="$dir/eval/default" paths.experience_dir="$dir/eval/default/experience"
     python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$value" \
         planner.terminal_value.weight="${WEIGHT:-1}" hydra.sweep.dir="$dir/eval/value" paths.experience_dir="$dir/eval/value/experience"
-    GROUPS_ARGS+=(--rows "default=$dir/eval/default" "default + terminal value=$dir/eval/value")
+}
+
+OVERRIDES=("$@")
+GROUPS_ARGS=() TITLES=() FITS=() PIDS=()
+for preset in $PRESETS; do
+    if [ "${JOBS:-1}" -gt 1 ]; then
+        run_preset "$preset" & PIDS+=($!)
+    else
+        run_preset "$preset"
+    fi
+    GROUPS_ARGS+=(--rows "default=$OUT/$preset/eval/default" "default + terminal value=$OUT/$preset/eval/value")
     TITLES+=("$preset")
+    FITS+=("$preset=$OUT/$preset/runs/value")
 done
+for pid in "${PIDS[@]}"; do wait "$pid"; done  # a preset that failed stops the script here (set -e)
 python -m pipeline.summary "${GROUPS_ARGS[@]}" --titles "${TITLES[@]}" --reference default --page "$PAGE" \
     --command "${settings}bash benchmarks/value.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
 python -m pipeline.summary --rows "${FITS[@]}" --metrics val_spearman_rho val_step_cost_spearman_rho val_crash_brier val_episodes \

@@ -17,7 +17,8 @@ hydra:
 
       Main keys:
         value.artifact=...          the folder it publishes (default: <models_dir>/value)
-        value.warmup=true           also learn from the warm-up buffer (random actions)
+        value.warmup=true           learn from the warm-up buffer (random actions)
+        value.experience=true       learn from the experience buffers in paths.experience_dir
         value.discount=0.98 value.crash_cost=1e6 value.vehicles=6
         value.members=3 value.hidden=64 value.epochs=60 value.lr=1e-3
         planner=escape              whose cost terms define the step cost

@@ -229,7 +229,8 @@ class ValueConfig:
     uses it through its `terminal_value` node (+planner/terminal_value=learned)."""
 
     artifact: str = "${paths.models_dir}/value"  # folder holding value.pt and manifest.json
-    warmup: bool = True  # also learn from the warm-up buffer (random actions), beside the buffers in paths.experience_dir
+    warmup: bool = True  # learn from the warm-up buffer (random actions)
+    experience: bool = True  # learn from every planning experience buffer in paths.experience_dir
     discount: Annotated[float, OPEN_FRACTION] = 0.98  # [per step of 0.05 s] of the remaining cost the value predicts
     crash_cost: Annotated[float, NON_NEGATIVE] = 1.0e6  # [cost units] what a crash costs, once (the crash term's weight)
     vehicles: Annotated[int, AT_LEAST_ONE, at_most(64)] = 6  # HDV slots of the features, nearest first
@@ -243,6 +244,7 @@ class ValueConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, "value.")
+        _check(self.warmup or self.experience, "value.experience", "value.warmup and value.experience are both false: nothing to learn from")
 
 
 PEER_REWARDS = ("sparse", "ttc")

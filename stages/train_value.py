@@ -1,9 +1,9 @@
 """train_value: learn the terminal value from the warm-up and planning experience buffers.
 
-    python -m stages.train_value [value.artifact=...] [value.warmup=true] [paths.experience_dir=...]
+    python -m stages.train_value [value.artifact=...] [value.warmup=true] [value.experience=true] [paths.experience_dir=...]
 
 Reads the warm-up buffer (unless `value.warmup=false`) and every experience buffer in
-`paths.experience_dir`, computes each CAV state's remaining cost with the configured planner's
+`paths.experience_dir` (unless `value.experience=false`), computes each CAV state's remaining cost with the configured planner's
 own step costs and `value.crash_cost` (`pipeline.value.targets`), fits the value on all episodes
 but a held-out share (`pipeline.value.training`), publishes it to `value.artifact` (`value.pt`,
 `manifest.json`, one folder swapped in whole) and reports its honesty on the held-out episodes:
@@ -29,8 +29,8 @@ log = logging.getLogger(__name__)
 
 
 def buffers(app: AppConfig) -> list[Path]:
-    """The buffers the value learns from: the warm-up (with `value.warmup`), then the experience."""
-    return ([Path(app.paths.warmup_buffer)] if app.value.warmup else []) + experience_buffers(app)
+    """The buffers the value learns from: the warm-up (`value.warmup`), then the experience (`value.experience`)."""
+    return ([Path(app.paths.warmup_buffer)] if app.value.warmup else []) + (experience_buffers(app) if app.value.experience else [])
 
 
 def _inputs(app: AppConfig) -> None:
@@ -38,7 +38,7 @@ def _inputs(app: AppConfig) -> None:
         raise ConfigError(f"planner: {app.planner['name']} has no `cost` node, whose terms define the value's step cost; use an MPC planner")
     files = buffers(app)
     if not files:
-        raise BufferFileError(f"{app.paths.experience_dir}: no experience buffers, and value.warmup=false: nothing to learn from")
+        raise BufferFileError(f"{app.paths.experience_dir}: no experience buffers (written by plan_eval and retrain), and value.warmup=false: nothing to learn from")
     for path in files:
         check_buffer_file(path, made_by="warmup_collect" if path == Path(app.paths.warmup_buffer) else "plan_eval")
     check_same_scenario(files, app.scenario)
