@@ -39,3 +39,11 @@ def test_bad_value_settings_are_named_before_any_work(tiny, trained):
         train_value.run(tiny("train_value", "value.discount=1.5"))
     with pytest.raises(ConfigError, match="planner: brake has no `cost` node"):
         train_value.run(tiny("train_value", "planner=brake"))
+    with pytest.raises(ConfigError, match="value.experience: value.warmup and value.experience are both false"):
+        train_value.run(tiny("train_value", "value.warmup=false", "value.experience=false"))
+
+
+def test_the_value_learns_from_the_warm_up_alone_when_told(tiny, trained):
+    plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", run="experience"))
+    metrics = train_value.run(tiny("train_value", *QUICK, "value.experience=false", run="value"))
+    assert metrics["buffers"] == 1 and metrics["train_episodes"] + metrics["val_episodes"] == 4
