@@ -65,7 +65,8 @@ class MPCAgent(TimedPolicy):
         self._first = False
         scene = Scene.observe(env, self.history.array())
         self.dynamics.prepare(scene)
-        plan = np.asarray(self.optimizer.optimize(self.cost.of(self.dynamics, scene, self.terminal_value)))
+        terminal = {} if self.terminal_value is None else {"terminal": self.terminal_value}
+        plan = np.asarray(self.optimizer.optimize(self.cost.of(self.dynamics, scene, **terminal)))
         self.model_evaluations.append(self.dynamics.evaluations)
         return int(plan[0])
 

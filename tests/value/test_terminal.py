@@ -59,3 +59,24 @@ def test_the_node_is_checked_like_every_component(value_dir):
         components.check(node, "planner.terminal_value")
     with pytest.raises(Exception, match="did you mean `planner.terminal_value.weight`"):
         components.check({**node, "weight": 1.0, "wieght": 1.0}, "planner.terminal_value")
+
+
+def test_the_mpc_agent_scores_its_plans_with_its_terminal_value(value_dir):
+    from pipeline.planning.agents import MPCAgent
+    from tests.planning.helpers import Fixed
+
+    env, _ = env_after(0)
+    obs = env.state_matrix()
+    seen = []
+
+    class Spy:
+        def of(self, dynamics, scene, **terminal):
+            seen.append(terminal)
+            return COST.of(dynamics, scene, **terminal)
+
+    terminal = TerminalValue(str(value_dir), weight=1.0)
+    for value in (None, terminal):
+        agent = MPCAgent(learned(env), Fixed(np.full(H, 4)), Spy(), window=5, terminal_value=value)
+        agent.reset(env, obs)
+        assert agent.act(env, obs) == 4
+    assert seen == [{}, {"terminal": terminal}]
