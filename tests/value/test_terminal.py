@@ -10,7 +10,9 @@ from pipeline.planning.dynamics import Rollout, Scene
 from pipeline.value.features import value_features
 from pipeline.value.model import ValueModel, save_value
 from pipeline.value.terminal import TerminalValue
-from tests.planning.helpers import COST, H, env_after, learned
+from tests.planning.helpers import H, env_after, learned, ttc_objective
+
+COST = ttc_objective()  # its own: a test elsewhere replaces the shared objective's `of` on its instance
 
 
 @pytest.fixture
