@@ -115,4 +115,4 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     fit = page_of(tmp_path, "value_fit")
     assert "| run | val_spearman_rho | val_step_cost_spearman_rho |" in fit and "| default | " in fit
     runs = tracked_runs(tmp_path)  # the two evaluations are sweeps of MLflow runs
-    assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1.0"]
+    assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1"]
