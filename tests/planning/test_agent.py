@@ -61,7 +61,7 @@ def test_agent_decisions_are_timed():
 
 
 @pytest.mark.parametrize("seed", [0, 3])
-def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed):
+def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed, monkeypatch):
     """side_left: the at-fault car comes from the left (low y). After 12 keep steps, keep/keep
     and every left-steering constant sequence crash within the horizon; the planner must steer
     right (away), and the plan it picked does not crash."""
@@ -86,7 +86,7 @@ def test_mpc_on_true_dynamics_swerves_away_from_the_at_fault(seed):
 
         return recorded
 
-    agent.cost.of = spy
+    monkeypatch.setattr(agent.cost, "of", spy)  # the objective is shared by other tests: restored after this one
     agent.reset(env, obs)
     action = agent.act(env, obs)
     lon, lat = decompose(action)
