@@ -120,8 +120,8 @@ def test_a_ray_instance_the_sweep_starts_requires_a_token(tmp_path, monkeypatch,
     extra = [f"hydra.launcher.ray.init.address={address}"] if address else []
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose("plan_eval", ["hydra/launcher=ray", f"paths.run_dir={tmp_path}", *extra], return_hydra_config=True)
-    for callback in cfg.hydra.callbacks.values():  # as Hydra runs them when the sweep starts
-        instantiate(callback).on_multirun_start(config=cfg)
+    (ray_callback,) = [c for c in cfg.hydra.callbacks.values() if c._target_ == "pipeline.sweep.LocalRayCallback"]  # configured
+    instantiate(ray_callback).on_multirun_start(config=cfg)  # as Hydra runs it when the sweep starts
     assert os.environ.get("RAY_AUTH_MODE") == mode
     assert os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") == ("0" if mode else None)
 
