@@ -163,12 +163,7 @@ def retraining_lines(dvc_dir: Path, rows: dict) -> list[str]:
 def pareto_figure(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], path: Path, title: str) -> Path:
     """Success (Wilson 95% bars) against decision time p50 (the slowest speed's run, log axis),
     one labelled point a row: which planner buys its success with how much compute."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pipeline.io import atomic_path
+    from pipeline.reporting.figures import plt, save_figure  # matplotlib (Agg) only when a figure is drawn
 
     fig, ax = plt.subplots(figsize=(7.0, 4.6))
     for i, (row, (frame, metrics)) in enumerate(rows.items()):
@@ -181,11 +176,7 @@ def pareto_figure(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], path: Path, 
     ax.set_xscale("log")
     ax.set(xlabel="decision time p50 [ms] (log)", ylabel="success rate (Wilson 95%)", title=title, ylim=(-0.02, 1.02))
     ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def render(dvc_dir: Path = DVC_DIR, rows: tuple[Row, ...] = ROWS, reference_stage: str = f"eval_{REFERENCE}",

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from pipeline import components
 from pipeline.config import AppConfig, portable_path
-from pipeline.io import atomic_path, write_text_atomic
+from pipeline.io import write_text_atomic
 from pipeline.peers.algorithms import algorithm_of, check_arch
 from pipeline.peers.artifact import read_manifest, save_policy
 from pipeline.peers.envs import TRAINING_SEED_OFFSET, make_env, training_seeds
@@ -153,17 +153,10 @@ def curve_csv(points: list[dict]) -> str:
 
 
 def save_curve_figure(points: list[dict], path: Path, title: str) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from pipeline.reporting.figures import plt, save_figure  # matplotlib (Agg) only when a figure is drawn
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot([p["env_steps"] for p in points], [p["success_rate"] for p in points], marker=".")
     ax.set(xlabel="env steps", ylabel="success rate (training episodes)", ylim=(-0.02, 1.02), title=title)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -12,13 +12,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 from pipeline.io import atomic_path  # noqa: E402
 
 
-def save_figure(fig, path: Path, *, tight: bool = True, **savefig_kwargs) -> Path:
+def save_figure(fig, path: Path, *, tight: bool = True, dpi: int = 110, **savefig_kwargs) -> Path:
     """Save atomically (never a half-written PNG) and close the figure."""
     if tight:
         fig.tight_layout()
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=110, format=Path(path).suffix.lstrip(".") or "png", **savefig_kwargs)
+            fig.savefig(tmp, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png", **savefig_kwargs)
     finally:
         plt.close(fig)
     return Path(path)

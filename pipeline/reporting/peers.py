@@ -399,12 +399,7 @@ PROFILE_TAUS = np.linspace(0.0, 1.0, 41)
 def success_figure(rows: list[dict], agents: dict[tuple, list[Agent]], model_based: list[Agent], path: Path) -> Path:
     """Success vs env steps (log axis), one panel per preset: each training seed's success
     with its Wilson 95% interval, a line through the seeds' pooled success, the model-based point."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pipeline.io import atomic_path
+    from pipeline.reporting.figures import plt, save_figure  # matplotlib (Agg) only when a figure is drawn
 
     presets = sorted({r["preset"] for r in rows} | {a.preset for a in model_based})
     fig, axes = plt.subplots(1, len(presets), figsize=(6.4 * len(presets), 4.6), squeeze=False, sharey=True)
@@ -432,21 +427,12 @@ def success_figure(rows: list[dict], agents: dict[tuple, list[Agent]], model_bas
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8, loc="lower right")  # the model-based star sits top left
     axes[0][0].set_ylabel("success rate (Wilson 95%)")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def profile_figure(curves: dict[str, tuple], path: Path, title: str) -> Path:
     """Performance profiles: label -> (profile, low, high) over PROFILE_TAUS."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pipeline.io import atomic_path
+    from pipeline.reporting.figures import plt, save_figure  # matplotlib (Agg) only when a figure is drawn
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for label, (profile, low, high) in curves.items():
@@ -455,8 +441,4 @@ def profile_figure(curves: dict[str, tuple], path: Path, title: str) -> Path:
     ax.set(xlabel="success rate tau", ylabel="share of runs x families with success > tau", title=title, ylim=(-0.02, 1.02))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
