@@ -23,6 +23,7 @@ tracking:
   experiment: crash-avoidance
 
 record: false   # plan_eval: save an animated GIF of the first episode
+jobs: 0         # plan_eval: processes sharing the episodes (0: every core; 1 in a parallel sweep's job); results do not depend on it
 
 warmup: {}      # defaults: the paper's speeds and every registered family (pipeline/config.py:WarmupConfig);
                 # set warmup.speeds / warmup.families here or on the command line to change them

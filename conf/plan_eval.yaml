@@ -21,6 +21,7 @@ hydra:
         +experiment=<name>          a named configuration (conf/experiment/)
         predictor=<name>            (predictor.source=<run id> to load from a tracking run)
         speed=20 n=30 h=3 episodes=20 seed=0
+        jobs=2                      processes sharing the episodes (default 0: every core)
         scenario=<family>           scenario.<family>.<key>=... a family's own keys
         record=true                 an animated GIF of the first episode
         -m speed=15,20,25 n=5,10,20,30 h=1,3,5,7,10   a sweep

@@ -66,10 +66,12 @@ def run_episodes(
     desc: str = "episodes",
     render_mode: str | None = None,
     configs: Sequence[Mapping] | None = None,
+    reseed: Callable[[int], None] | None = None,
 ) -> list[EpisodeResult]:
     """Run one episode per seed. Episode k uses speeds[k % S] and families[(k // S) % F]
     when given (else the scenario's own speed and family), and `configs[k]` on top when given
-    (the cell of a grid family, `{"<family>": {"cell": id}}`)."""
+    (the cell of a grid family, `{"<family>": {"cell": id}}`). `reseed(seed)`, if given, is
+    called before each episode's `policy.reset` (to give its policy the episode's own draws)."""
     speeds = list(speeds or [scenario.speed])
     families = list(families or [scenario.family])
     if configs is not None and len(configs) != len(seeds):
@@ -82,6 +84,8 @@ def run_episodes(
         family = families[(k // len(speeds)) % len(families)]
         episode_config = {"speed": speed, "family": family, **(configs[k] if configs else {})}
         obs, info = env.reset(seed=int(seed), options={"config": episode_config})
+        if reseed is not None:
+            reseed(int(seed))
         policy.reset(env, obs)
         if recorder is not None:
             recorder.start(

@@ -284,6 +284,7 @@ class PeerConfig:
 MAX_SEQUENCES = 10_000  # n: a decision's candidate array is n x h x agents x state
 MAX_HORIZON = 200  # h: 10 s of look-ahead, twice the default episode
 MAX_EPISODES = 1_000_000
+MAX_JOBS = 256  # jobs: processes on one machine
 
 
 @dataclass
@@ -304,6 +305,7 @@ class AppConfig:
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
     planner: Any = None  # a `_target_` node (conf/planner/<name>.yaml) plus its `name`; required
     record: bool = False  # plan_eval: save an animated GIF of the first episode
+    jobs: Annotated[int, NON_NEGATIVE, at_most(MAX_JOBS)] = 0  # plan_eval: processes sharing the episodes (0: every core; 1 in a parallel sweep's job)
     configuration: Optional[str] = None  # the named configuration this run is (conf/configuration/<name>.yaml); reports group runs by it
     report: ReportConfig = field(default_factory=ReportConfig)
     regulatory: RegulatoryConfig = field(default_factory=RegulatoryConfig)
@@ -486,7 +488,7 @@ def recorded_config(app: AppConfig, stage: str) -> dict:
     """The config as recorded inside outputs (buffer metadata): everything that shapes the
     data, without machine-specific locations and tracking (two clones give identical files)."""
     values = dataclasses.asdict(app)
-    for key in ("paths", "tracking", "report", "regulatory", "record", "configuration"):
+    for key in ("paths", "tracking", "report", "regulatory", "record", "configuration", "jobs"):
         values.pop(key, None)
     values["predictor"].pop("artifact", None)
     if app.predictor.base is None:  # a plain predictor records as before ensembles existed

@@ -6,13 +6,17 @@ decision-time percentiles (Algorithm 1, #3). A grid family runs one episode per 
 from __future__ import annotations
 
 import dataclasses
+import zlib
 
 import numpy as np
+import pandas as pd
 import torch
+from tqdm.auto import tqdm
 
-from pipeline.collect import episode_seeds, results_frame, run_episodes
+from pipeline.collect import SEEDS_PER_BASE, episode_seeds, results_frame, run_episodes
 from pipeline.config import AppConfig
 from pipeline.criticality import Criticality, distribution_metrics
+from pipeline.data.buffer import renumbered
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner, needs_models
 from pipeline.planning.cost import TTCCost
@@ -67,12 +71,15 @@ class SideSlip:
             self.per_episode.append(self._current)
             self._current = 0.0
 
-    def metrics(self) -> dict:
-        peaks = np.asarray(self.per_episode)
-        return {
-            "cav_peak_side_slip_rad": float(peaks.max()) if len(peaks) else None,
-            "cav_spin_episodes": int((peaks > SPIN_SIDE_SLIP_RAD).sum()),
-        }
+
+def side_slip_metrics(peaks: list[float]) -> dict:
+    """A run's peak |side slip| [rad] of the CAV and its number of episodes that spun, from the
+    episodes' peaks (`SideSlip.per_episode`)."""
+    peaks = np.asarray(peaks)
+    return {
+        "cav_peak_side_slip_rad": float(peaks.max()) if len(peaks) else None,
+        "cav_spin_episodes": int((peaks > SPIN_SIDE_SLIP_RAD).sum()),
+    }
 
 
 def grid_cells(scenario) -> list[str] | None:
@@ -104,21 +111,43 @@ def episode_records(table, criticality: list[dict], min_ttc: list[float], scenar
     return rows
 
 
-def evaluate(
-    app: AppConfig,
-    *,
-    models_dir: str | None = None,
-    record: bool = False,
-    progress: bool | None = None,
-    outcomes: list | None = None,
-    episode_rows: list | None = None,
-    first_episode: int = 0,
-):
-    """Run the evaluation episodes (a grid family: one per cell, whatever `app.episodes`);
-    returns (metrics, transitions frame, rgb frames). `outcomes`, if given, receives one (seed,
-    success) per episode, in seed order (for paired comparisons of planners on the same seeds);
-    `episode_rows` one dict per episode (`episode_records`). `first_episode`: start at that
-    episode of the seed's sequence (a share of a run's episodes, for parallel workers)."""
+PLANNER_STREAM = 1
+"""An episode's planner draws come from the stream (episode seed, PLANNER_STREAM); the
+environment's own come from the seed alone."""
+
+
+def reseed(rng: np.random.Generator, seed: int) -> None:
+    """Set `rng` (the one generator a planner's components share) to episode `seed`'s own
+    stream, in place: an episode's decisions then depend on its seed only, not on the episodes
+    run before it in the same process, so a run split across processes gives the same episodes."""
+    rng.bit_generator.state = np.random.default_rng([int(seed), PLANNER_STREAM]).bit_generator.state
+
+
+def cell_seeds(seed: int, cells: list[str]) -> np.ndarray:
+    """Reset seeds of grid cells, from each cell's id: a cell run alone
+    (`scenario.<family>.cell=<id>`) is then the episode it is inside its whole grid, planner
+    draws included, whatever the grid's other cells."""
+    return np.array([seed * SEEDS_PER_BASE + zlib.crc32(cell.encode()) % SEEDS_PER_BASE for cell in cells], dtype=np.int64)
+
+
+@dataclasses.dataclass
+class Share:
+    """What consecutive episodes of a run produced in one process (`run_share`)."""
+
+    results: list
+    transitions: pd.DataFrame
+    decision_ms: list[float]
+    model_evaluations: list[int]
+    min_ttc: list[float]
+    side_slip: list[float]
+    criticality: list[dict]
+    frames: list[np.ndarray]
+
+
+def run_share(app: AppConfig, models_dir: str | None, first: int, count: int, *, record: bool = False,
+              progress: bool | None = None) -> Share:  # fmt: skip
+    """Episodes first .. first + count - 1 of the run `app` (a grid family: those cells), with
+    a planner of their own; `record`: the frames of the share's first episode."""
     torch.set_num_threads(1)  # batches of a few dozen sequences: threads cost more than they give
     rng = np.random.default_rng(app.seed)
 
@@ -139,37 +168,101 @@ def evaluate(
         if record and first_episode:  # up to and including the crash frame
             frames.append(env.render())
 
-    render_mode = "rgb_array" if record else None
     cells = grid_cells(app.scenario)
     results = run_episodes(
         app.scenario,
         policy,
-        episode_seeds(app.seed, len(cells) if cells else app.episodes, offset=first_episode),
+        cell_seeds(app.seed, cells[first : first + count]) if cells else episode_seeds(app.seed, count, offset=first),
         recorder=recorder,
         on_step=on_step,
         progress=progress,
         desc=f"{app.planner['name']} v={app.speed} n={app.n} h={app.h}",
-        render_mode=render_mode,
-        configs=[{app.scenario.family: {"cell": cell}} for cell in cells] if cells else None,
+        render_mode="rgb_array" if record else None,
+        configs=[{app.scenario.family: {"cell": cell}} for cell in cells[first : first + count]] if cells else None,
+        reseed=lambda seed: reseed(rng, seed),
     )
-    table = results_frame(results)
+    return Share(results, recorder.frame(), list(policy.decision_ms), list(getattr(policy, "model_evaluations", None) or []),
+                 min_ttc.per_episode, side_slip.per_episode, criticality.per_episode, frames)  # fmt: skip
+
+
+def shares_of(total: int, jobs: int) -> list[tuple[int, int]]:
+    """(first, count) of consecutive shares of `total` episodes for `jobs` processes: about four
+    shares a process, so that the progress bar moves and uneven episodes even out."""
+    pieces = min(total, 4 * jobs) if jobs > 1 else 1
+    bounds = [round(i * total / pieces) for i in range(pieces + 1)]
+    return [(a, b - a) for a, b in zip(bounds, bounds[1:]) if b > a]
+
+
+def evaluate(
+    app: AppConfig,
+    *,
+    models_dir: str | None = None,
+    record: bool = False,
+    progress: bool | None = None,
+    outcomes: list | None = None,
+    episode_rows: list | None = None,
+    first_episode: int = 0,
+    jobs: int = 1,
+):
+    """Run the evaluation episodes (a grid family: one per cell, whatever `app.episodes`);
+    returns (metrics, transitions frame, rgb frames). `outcomes`, if given, receives one (seed,
+    success) per episode, in seed order (for paired comparisons of planners on the same seeds);
+    `episode_rows` one dict per episode (`episode_records`). `first_episode`: start at that
+    episode of the seed's sequence (a share of a run's episodes, for parallel workers).
+    `jobs`: processes sharing the episodes; every episode's outcome is the same whatever it is."""
+    cells = grid_cells(app.scenario)
+    total = len(cells) if cells else app.episodes
+    shares = [(first_episode + first, count) for first, count in shares_of(total, max(1, min(jobs, total)))]
+    if len(shares) == 1:
+        done = [run_share(app, models_dir, *shares[0], record=record, progress=progress)]
+    else:
+        if models_dir is None and uses_models(app):  # fetched once (a tracking run's pair), not per share
+            models_dir = str(models_folder(app.predictor, app.paths, app.tracking))
+        done = _parallel(app, models_dir, shares, jobs, record, progress)
+    table = results_frame([r for share in done for r in share.results])
+    per_episode = [c for share in done for c in share.criticality]
+    min_ttc = [t for share in done for t in share.min_ttc]
     if outcomes is not None:
         outcomes.extend(zip(table["seed"].astype(int), table["success"].astype(bool)))
     if episode_rows is not None:
-        episode_rows.extend(episode_records(table, criticality.per_episode, min_ttc.per_episode, app.scenario, cells))
-    metrics = run_metrics(table, policy, min_ttc, side_slip)
-    metrics.update(cav_acceleration_metrics(recorder.frame(), app.scenario.friction_coefficient))
-    metrics.update(distribution_metrics(criticality.per_episode))
+        rows_cells = cells[first_episode : first_episode + total] if cells else None
+        episode_rows.extend(episode_records(table, per_episode, min_ttc, app.scenario, rows_cells))
+    transitions = renumbered([share.transitions for share in done])
+    metrics = run_metrics(
+        table,
+        decision_ms=[t for share in done for t in share.decision_ms],
+        model_evaluations=[e for share in done for e in share.model_evaluations],
+        min_ttc=min_ttc,
+        side_slip=[s for share in done for s in share.side_slip],
+    )
+    metrics.update(cav_acceleration_metrics(transitions, app.scenario.friction_coefficient))
+    metrics.update(distribution_metrics(per_episode))
     if cells:
         metrics["grid_cells"] = len(cells)
-    return metrics, recorder.frame(), frames
+    return metrics, transitions, done[0].frames
 
 
-def run_metrics(table, policy, min_ttc: MinTTC, side_slip: SideSlip) -> dict:
-    """A run's metrics from its episodes (`results_frame`), the policy's decision times and model
-    evaluations, and the per-episode trackers."""
-    decision_ms = np.asarray(policy.decision_ms)
-    median_min_ttc = float(np.median(min_ttc.per_episode))
+def _parallel(app: AppConfig, models_dir, shares: list[tuple[int, int]], jobs: int, record: bool, progress) -> list[Share]:
+    """`run_share` of each share on `jobs` processes, in order, with one progress bar of episodes."""
+    from joblib import Parallel, delayed
+
+    calls = (delayed(run_share)(app, models_dir, first, count, record=record and k == 0, progress=False)
+             for k, (first, count) in enumerate(shares))  # fmt: skip
+    total = sum(count for _, count in shares)
+    done = []
+    with tqdm(total=total, desc=f"{app.planner['name']} v={app.speed} n={app.n} h={app.h} ({jobs} processes)",
+              disable=(not progress) if progress is not None else None) as bar:  # fmt: skip
+        for share in Parallel(n_jobs=jobs, return_as="generator")(calls):
+            done.append(share)
+            bar.update(len(share.results))
+    return done
+
+
+def run_metrics(table, *, decision_ms: list[float], model_evaluations: list[int], min_ttc: list[float], side_slip: list[float]) -> dict:
+    """A run's metrics from its episodes (`results_frame`), the planner's decision times and model
+    evaluations, and the per-episode minimum TTC and peak side slip."""
+    decision_ms = np.asarray(decision_ms)
+    median_min_ttc = float(np.median(min_ttc))
     successes = int(table["success"].sum())
     ci_low, ci_high = wilson_interval(successes, len(table))
     metrics = {
@@ -184,10 +277,9 @@ def run_metrics(table, policy, min_ttc: MinTTC, side_slip: SideSlip) -> dict:
         "decision_ms_p99": float(np.percentile(decision_ms, 99)),
         "decisions": len(decision_ms),
     }
-    evaluations = getattr(policy, "model_evaluations", None)
-    if evaluations:  # an MPC planner: members x particles x sequences x steps, per decision
-        metrics["model_evaluations_per_decision"] = float(np.mean(evaluations))
-    metrics.update(side_slip.metrics())
+    if model_evaluations:  # an MPC planner: members x particles x sequences x steps, per decision
+        metrics["model_evaluations_per_decision"] = float(np.mean(model_evaluations))
+    metrics.update(side_slip_metrics(side_slip))
     for family, group in table.groupby("family"):
         metrics[f"success_rate_{family}"] = float(group["success"].mean())
     return metrics

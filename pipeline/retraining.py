@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.config import AppConfig, recorded_config
-from pipeline.data.buffer import read_buffers, write_buffer
+from pipeline.data.buffer import read_buffers, renumbered, write_buffer
 from pipeline.training import FitResult, fit_agents, save_artifacts
 
 log = logging.getLogger(__name__)
@@ -64,17 +64,6 @@ def collect(app: AppConfig, pair_dir: Path, round_: int) -> list[tuple[AppConfig
         log.info("round %d collected %d episodes at %g m/s", round_, frame["episode"].nunique(), cell.speed)
         out.append((cell, frame))
     return out
-
-
-def renumbered(parts: list[pd.DataFrame]) -> pd.DataFrame:
-    """Frames of consecutive shares of one run as one frame, episodes numbered on."""
-    frames, offset = [], 0
-    for part in parts:
-        if len(part):
-            part = part.assign(episode=part["episode"] + offset)
-            offset = int(part["episode"].max()) + 1
-        frames.append(part)
-    return pd.concat(frames, ignore_index=True)
 
 
 def refit(app: AppConfig, previous: dict, experience: list[Path], log_metrics=None) -> tuple[FitResult, int]:

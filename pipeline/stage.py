@@ -157,6 +157,19 @@ def _set_on_command_line(key: str) -> bool:
     return any(o.split("=", 1)[0].lstrip("+~") == key for o in HydraConfig.get().overrides.task)
 
 
+def episode_processes(jobs: int) -> int:
+    """The processes a run shares its episodes among: `jobs`; for 0, every core, except in a
+    job of a multirun whose launcher runs jobs side by side (it already keeps the cores busy): 1."""
+    if jobs:
+        return jobs
+    if _sweep_dir():
+        from hydra.core.hydra_config import HydraConfig
+
+        if not str(HydraConfig.get().launcher.get("_target_", "")).endswith("BasicLauncher"):
+            return 1
+    return os.cpu_count() or 1
+
+
 def _sweep_dir() -> str | None:
     """The sweep directory when running as a Hydra multirun job, else None."""
     from hydra.core.hydra_config import HydraConfig

@@ -24,7 +24,7 @@ from pipeline.data.buffer import write_buffer
 from pipeline.evaluation import COLLISION_KINDS, EPISODES_FILE, drives_saved_policy, evaluate, uses_models
 from pipeline.io import write_text_atomic
 from pipeline.predictors.source import describe_models
-from pipeline.stage import main_of, stage_run
+from pipeline.stage import episode_processes, main_of, stage_run
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +60,8 @@ def run(cfg: DictConfig) -> dict:
     with stage_run(cfg, extra_params=extra, inputs=_inputs, outputs=_outputs, model=_model) as sr:
         app = sr.cfg
         rows: list[dict] = []
-        metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows)
+        jobs = episode_processes(app.jobs)
+        metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows, jobs=jobs)
         # one row per episode (seed, family, speed, cell, success, collision, criticality): paired
         # tests across runs, and what the regulatory report reads back from MLflow
         episodes = write_text_atomic(sr.run_dir / EPISODES_FILE, pd.DataFrame(rows).to_csv(index=False))

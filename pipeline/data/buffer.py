@@ -261,14 +261,18 @@ def episode_params(df: pd.DataFrame) -> dict[int, dict]:
 
 def read_buffers(paths, *, made_by: str = "warmup_collect") -> pd.DataFrame:
     """Read several buffers into one frame; episodes are renumbered to stay unique."""
-    frames = []
-    offset = 0
-    for path in paths:
-        df = read_buffer(path, made_by=made_by)
+    frames = [read_buffer(path, made_by=made_by) for path in paths]
+    if not frames:
+        raise BufferFileError("no buffer files given")
+    return renumbered(frames)
+
+
+def renumbered(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    """Transition frames as one frame, each frame's episodes numbered on after the last one's."""
+    parts, offset = [], 0
+    for df in frames:
         if len(df):
             df = df.assign(episode=df["episode"] + offset)
             offset = int(df["episode"].max()) + 1
-        frames.append(df)
-    if not frames:
-        raise BufferFileError("no buffer files given")
-    return pd.concat(frames, ignore_index=True)
+        parts.append(df)
+    return pd.concat(parts, ignore_index=True)

@@ -193,7 +193,7 @@ def test_side_slip_tracker_counts_the_episodes_that_spin():
     CAV's vehicle state, closed at the episode's last step (time out or collision)."""
     from types import SimpleNamespace
 
-    from pipeline.evaluation import SPIN_SIDE_SLIP_RAD, SideSlip
+    from pipeline.evaluation import SPIN_SIDE_SLIP_RAD, SideSlip, side_slip_metrics
 
     tracker = SideSlip()
     env = SimpleNamespace(max_steps=3, collision=None, steps=0, vehicle=SimpleNamespace(dynamics=SimpleNamespace(beta=0.0)))
@@ -203,5 +203,5 @@ def test_side_slip_tracker_counts_the_episodes_that_spin():
             env.collision = "road_edge" if len(episode) == 1 else None
             tracker.on_step(env, None, 4)
     assert tracker.per_episode == [0.4, 0.1, 0.2]
-    assert tracker.metrics() == {"cav_peak_side_slip_rad": 0.4, "cav_spin_episodes": 2}
+    assert side_slip_metrics(tracker.per_episode) == {"cav_peak_side_slip_rad": 0.4, "cav_spin_episodes": 2}
     assert 0.1 < SPIN_SIDE_SLIP_RAD < 0.2
