@@ -23,7 +23,7 @@ from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields, one_of
-from pipeline.errors import ConfigError, did_you_mean
+from pipeline.errors import ConfigError, did_you_mean, nearest
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
 from pipeline.sim.families import grid_families, stochastic_families
 
@@ -332,10 +332,9 @@ def unknown_key(dotted: str, key: str, schema, prefix: str) -> str:
     declare, with a did-you-mean: the nearest key there, else the same key at the top level (a
     key given under the wrong node), else the keys there are."""
     fields = [f.name for f in dataclasses.fields(schema)]
-    near = did_you_mean(key, fields, prefix)
-    if "did you mean" not in near and prefix and key in {f.name for f in dataclasses.fields(AppConfig)}:
-        near = f"; did you mean `{key}`?"
-    return f"{dotted}: unknown key (not in the {schema.__name__} schema){near}"
+    if nearest(key, fields) is None and prefix and key in {f.name for f in dataclasses.fields(AppConfig)}:
+        return f"{dotted}: unknown key (not in the {schema.__name__} schema); did you mean `{key}`?"
+    return f"{dotted}: unknown key (not in the {schema.__name__} schema){did_you_mean(key, fields, prefix)}"
 
 
 def _unknown_keys(node: DictConfig, prefix: str = "") -> None:

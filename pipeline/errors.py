@@ -38,9 +38,15 @@ class Refused(BaseException):
         self.error = error
 
 
+def nearest(key: str, valid: Iterable[str]) -> str | None:
+    """The valid name nearest to `key` (difflib's closest match), or None when none is near."""
+    hint = difflib.get_close_matches(str(key), sorted(valid), n=1)
+    return hint[0] if hint else None
+
+
 def did_you_mean(key: str, valid: Iterable[str], prefix: str = "") -> str:
     """The tail of an unknown-key error: "; did you mean `<prefix><nearest>`?", or the valid
     keys (sorted) when none is near."""
     valid = sorted(valid)
-    hint = difflib.get_close_matches(str(key), valid, n=1)
-    return f"; did you mean `{prefix}{hint[0]}`?" if hint else f"; valid keys here: {valid}"
+    near = nearest(key, valid)
+    return f"; did you mean `{prefix}{near}`?" if near is not None else f"; valid keys here: {valid}"
