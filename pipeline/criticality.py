@@ -361,6 +361,18 @@ class PhysicsManoeuvres:
         return self._run("swerve", speed, brake, -wheel)[:steps] * np.array([1.0, -1.0, -1.0])
 
 
+_MANOEUVRES: dict[tuple, PhysicsManoeuvres] = {}
+
+
+def manoeuvres_of(params, dt_s: float, max_steps: int) -> PhysicsManoeuvres:
+    """This process's `PhysicsManoeuvres` for a car (`VehicleParams`) and step: every tracker of
+    the process shares its profiles (a run split into shares on one worker computes each once)."""
+    key = (params, dt_s, max_steps)
+    if key not in _MANOEUVRES:
+        _MANOEUVRES[key] = PhysicsManoeuvres(params, dt_s, max_steps)
+    return _MANOEUVRES[key]
+
+
 class Criticality:
     """Per-episode criticality of an evaluation (an `on_step` tracker like `evaluation.MinTTC`):
     records the truth of every vehicle after each step and, when the episode ends, its
@@ -369,7 +381,6 @@ class Criticality:
     def __init__(self):
         self.per_episode: list[dict[str, float]] = []
         self._rows: list[tuple] = []
-        self._manoeuvres: PhysicsManoeuvres | None = None
 
     def on_step(self, env, obs, action) -> None:
         truth = env.state_matrix()
@@ -383,12 +394,8 @@ class Criticality:
     def _summary(self, env) -> dict[str, float]:
         from pipeline.sim.env import DT_S
 
-        params = env.scenario.vehicle_params()
-        horizon = int(round(HORIZON_S / DT_S))
-        if self._manoeuvres is None or self._manoeuvres.params != params:
-            self._manoeuvres = PhysicsManoeuvres(params, DT_S, horizon)
+        m = manoeuvres_of(env.scenario.vehicle_params(), DT_S, int(round(HORIZON_S / DT_S)))
         pos, vel, acc, heading, actuators = (np.array(x) for x in zip(*self._rows))
-        m = self._manoeuvres
         sc = env.scenario
         return episode_criticality(pos, vel, acc, heading, DT_S, sc.lane_width_m, m.brake, [m.swerve_left, m.swerve_right],
                                    actuators=actuators)  # fmt: skip

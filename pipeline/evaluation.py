@@ -185,10 +185,14 @@ def run_share(app: AppConfig, models_dir: str | None, first: int, count: int, *,
                  min_ttc.per_episode, side_slip.per_episode, criticality.per_episode, frames)  # fmt: skip
 
 
+SHARES_PER_PROCESS = 16
+
+
 def shares_of(total: int, jobs: int) -> list[tuple[int, int]]:
-    """(first, count) of consecutive shares of `total` episodes for `jobs` processes: about four
-    shares a process, so that the progress bar moves and uneven episodes even out."""
-    pieces = min(total, 4 * jobs) if jobs > 1 else 1
+    """(first, count) of consecutive shares of `total` episodes for `jobs` processes: up to
+    SHARES_PER_PROCESS a process, so that the progress bar moves and no process waits long for
+    the last share at the end."""
+    pieces = min(total, SHARES_PER_PROCESS * jobs) if jobs > 1 else 1
     bounds = [round(i * total / pieces) for i in range(pieces + 1)]
     return [(a, b - a) for a, b in zip(bounds, bounds[1:]) if b > a]
 

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from pipeline.config import validate
-from pipeline.evaluation import evaluate, shares_of
+from pipeline.evaluation import SHARES_PER_PROCESS, evaluate, shares_of
 from pipeline.predictors.artifact import save_pair
 from tests.planning.test_golden_decisions import handmade_pair
 
@@ -30,7 +30,7 @@ def test_shares_cover_every_episode_once():
             shares = shares_of(total, jobs)
             assert [first for first, _ in shares] == [0] + list(pd.Series([c for _, c in shares]).cumsum()[:-1])
             assert sum(count for _, count in shares) == total and all(count > 0 for _, count in shares)
-            assert len(shares) == (1 if jobs == 1 else min(total, 4 * jobs))
+            assert len(shares) == (1 if jobs == 1 else min(total, SHARES_PER_PROCESS * jobs))
 
 
 def test_a_run_shared_by_two_processes_gives_the_same_episodes(tiny, pair):
