@@ -364,6 +364,31 @@ def test_a_signal_closes_the_run_as_killed_with_one_line(tmp_path, sig, code, wo
     assert not (tmp_path / "data" / "warmup.parquet").exists() and not temporaries(tmp_path)
 
 
+def test_sigterm_to_a_run_shared_across_processes_stops_its_workers_and_writes_no_experience(tmp_path):
+    """plan_eval with jobs=2: the signal closes the run KILLED, the worker processes go with it,
+    and no experience buffer (nor metrics) appears."""
+    import psutil
+
+    run_dir = tmp_path / "run"
+    cmd = stage_cmd(tmp_path, "plan_eval", "planner=brake", "episodes=5000", "jobs=2", f"hydra.run.dir={run_dir}")
+    proc = subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=interruptible)  # fmt: skip
+    parent = psutil.Process(proc.pid)
+    deadline = time.time() + 120
+    while len([c for c in parent.children(recursive=True) if "loky" in " ".join(c.cmdline())]) < 2:  # both workers up
+        assert proc.poll() is None and time.time() < deadline, proc.communicate()[1][-2000:]
+        time.sleep(0.2)
+    workers = parent.children(recursive=True)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err[-2000:]
+    _, alive = psutil.wait_procs(workers, timeout=30)
+    assert not alive, [p.cmdline() for p in alive]
+    assert runs_of(tmp_path).iloc[0]["status"] == "KILLED"
+    assert not list((tmp_path / "data").rglob("*.parquet")) and not (run_dir / "metrics.json").exists()
+
+
 def test_a_validation_error_is_one_line_naming_the_key(tmp_path):
     proc = subprocess.run(stage_cmd(tmp_path, "warmup_collect", "+spead=20"), cwd=REPO, env=clean_env(),
                           capture_output=True, text=True, timeout=120)  # fmt: skip
