@@ -23,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 import pandas as pd
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from pipeline.config import validate
@@ -33,7 +34,7 @@ from pipeline.reporting import regulatory_report as rr
 from pipeline.reporting.results import write_results_page
 from pipeline.reporting.sweep_report import ReportError
 from pipeline.sim.families import FAMILIES, grid_families
-from pipeline.stage import check_outputs, main_of
+from pipeline.stage import check_outputs, command_of, main_of
 from pipeline.tracking import SWEEP_TAG, Tracker
 
 log = logging.getLogger(__name__)
@@ -150,7 +151,8 @@ def run(cfg: DictConfig) -> dict:
         f"{unfinished} job(s) not finished. Evaluations:\n\n" + "\n".join(f"    {c}" for c in sorted(set(commands))) +
         "\n\nCriteria and grids: docs/regulatory.md.\n"
     )  # fmt: skip
-    command = "python -m stages.regulatory_report" + (f" regulatory.experiments=[{','.join(app.regulatory.experiments)}]" if app.regulatory.experiments else "")
+    command = command_of("regulatory_report") if HydraConfig.initialized() else "python -m stages.regulatory_report" + (
+        f" regulatory.experiments=[{','.join(app.regulatory.experiments)}]" if app.regulatory.experiments else "")  # fmt: skip
     per_road = judged.groupby("road")["cell"].size().to_dict()
     episodes_note = "; ".join(f"{road}: {n} episodes" for road, n in per_road.items()) + " (one per cell and configuration)"
     page = write_results_page(app.regulatory.page, "Regulatory test catalogue: UN R157 and Euro NCAP CCRb grids", intro + "\n" + body,
