@@ -1,7 +1,7 @@
 """Decision time of the learned-model MPC planner against a per-sequence Python loop, and of any
 planner configuration against the same configuration at another git revision.
 
-    python -m benchmarks.planner_latency [--models DIR] [--decisions 200] [--loop-decisions 20]
+    python -m benchmarks.planner_latency [--models DIR] [--decisions 200] [--loop-decisions 20] [--page planner_latency]
     python -m benchmarks.planner_latency --against REV [--configs "" "planner=mpc h=3"] [--episodes 4] [--rounds 3]
 
 Random shooting with the linreg predictors (f_CAV, f_HDV) and the project's default TTC
@@ -21,6 +21,7 @@ difference.
 Without `--models` the linreg artifacts are trained in a temporary folder first
 (`stages.warmup_collect` with 20 episodes, then `stages.train_predictors`, ~10 s).
 Targets: vectorised p50 <= 1 ms at n=30, h=10, and >= 20x faster than the loop there.
+`--page NAME` also publishes the table as docs/results/NAME.md (`--results-dir` elsewhere).
 
 `--against REV`: plan_eval's decision times (p50, p99) of each configuration (plan_eval overrides;
 "" is the default planner) in this tree and in a checkout of REV (a temporary git worktree),
@@ -51,6 +52,7 @@ from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene
 from pipeline.planning.objective import Objective
 from pipeline.planning.optimizers import RandomShooting
 from pipeline.predictors import Predictor, load_pair
+from pipeline.reporting.results import RESULTS_DIR, write_results_page
 from pipeline.sim import N_ACTIONS, ControlState, CrashImminentEnv, apply_action
 
 REPO = Path(__file__).resolve().parents[1]
@@ -250,6 +252,8 @@ def main() -> None:
     parser.add_argument("--decisions", type=int, default=200, help="vectorised decisions per cell")
     parser.add_argument("--loop-decisions", type=int, default=20, help="loop decisions per cell")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--page", help="publish the table as docs/results/PAGE.md")
+    parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--against", metavar="REV", help="compare plan_eval decision times with this git revision instead")
     parser.add_argument("--configs", nargs="+", default=[""], help="with --against: plan_eval overrides per configuration")
     parser.add_argument("--predictor", default="linreg", help="with --against: the predictor kind both trees use")
@@ -279,7 +283,7 @@ def main() -> None:
 
     print(f"\n{args.decisions} vectorised / {args.loop_decisions} loop decisions per cell; times in ms")
     print(f"{'n':>3}{'h':>4}{'vec p50':>10}{'vec p99':>10}{'loop p50':>10}{'speed-up':>10}")
-    results = {}
+    results, rows = {}, []
     for n in NS:
         for h in HS:
             v = decision_times("vectorised", f_cav, f_hdv, n, h, args.decisions, args.seed)
@@ -287,6 +291,7 @@ def main() -> None:
             v50, v99, l50 = np.percentile(v, 50), np.percentile(v, 99), np.percentile(lo, 50)
             results[(n, h)] = (v50, l50 / v50)
             print(f"{n:>3}{h:>4}{v50:>10.3f}{v99:>10.3f}{l50:>10.2f}{l50 / v50:>9.1f}x", flush=True)
+            rows.append(f"| {n} | {h} | {v50:.2f} | {v99:.2f} | {l50:.1f} | {l50 / v50:.0f}x |")
 
     p50, speedup = results[TARGET_CELL]
     n, h = TARGET_CELL
@@ -296,6 +301,24 @@ def main() -> None:
         f"vectorised >= {TARGET_SPEEDUP:g}x faster than the loop at n={n}, h={h}: "
         f"{'yes' if speedup >= TARGET_SPEEDUP else 'NO'} ({speedup:.1f}x, p50 / p50)"
     )
+    if args.page:
+        body = "\n".join([
+            f"Random shooting on the linreg pair (`{args.models}`) with the TTC cost, one CPU thread, decisions on real "
+            "states of `mixed` episodes at 20 m/s; the loop scores each sequence step by step in Python, measured "
+            f"in the same run. Largest relative cost difference between the two on one fixed batch: {rel:.1e}.",
+            "",
+            "| n | h | vectorised p50 (ms) | p99 (ms) | loop p50 (ms) | speed-up (p50 / p50) |",
+            "| --- | --- | --- | --- | --- | --- |",
+            *rows,
+            "",
+            f"At n={n}, h={h}: vectorised p50 {p50:.2f} ms (target <= {TARGET_P50_MS:g} ms: {'met' if ok else 'missed'}), "
+            f"{speedup:.0f}x the loop (target >= {TARGET_SPEEDUP:g}x: {'met' if speedup >= TARGET_SPEEDUP else 'missed'}).",
+        ])  # fmt: skip
+        command = " ".join(["python -m benchmarks.planner_latency", *sys.argv[1:]])
+        page = write_results_page(args.page, "Planner latency: vectorised against a per-sequence loop", body, command=command,
+                                  episodes=f"{args.decisions} vectorised and {args.loop_decisions} loop decisions a cell",
+                                  folder=args.results_dir)  # fmt: skip
+        print(f"results page: {page}")
     print(f"total runtime {time.perf_counter() - start:.1f} s")
 
 

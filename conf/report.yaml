@@ -6,6 +6,8 @@ defaults:
 stage: report
 report:
   experiment: null    # an MLflow experiment name; null = the newest sweep
+  page: null          # a name: also publish the tables and heatmaps as docs/results/<page>.md
+  results_dir: ${repo:}/docs/results
 
 hydra:
   help:
@@ -16,6 +18,7 @@ hydra:
 
       Main keys:
         report.experiment=<name>    the sweep's MLflow experiment (default: the newest with finished jobs)
+        report.page=<name>          also publish the tables and heatmaps as docs/results/<name>.md
 
       Usage: python -m stages.report [key=value ...]   (or cav-report [key=value ...])
       Hydra's own options: --hydra-help; the composed config: --cfg job [--resolve]

@@ -179,6 +179,12 @@ class ReportConfig:
     """report: which sweep to read (an MLflow experiment name); None = the newest sweep."""
 
     experiment: Optional[str] = None
+    page: Optional[str] = None  # also publish the tables and the heatmaps as <results_dir>/<page>.md; None: not published
+    results_dir: str = "${repo:}/docs/results"
+
+    def __post_init__(self) -> None:
+        if self.page is not None:
+            _check(bool(_NAME.fullmatch(self.page)), "report.page", f"must be a plain name, got {self.page!r}")
 
 
 @dataclass

@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.config import AppConfig, recorded_config
-from pipeline.data.buffer import read_buffers, renumbered, write_buffer
+from pipeline.data.buffer import read_buffers, write_buffer
 from pipeline.training import FitResult, fit_agents, save_artifacts
 
 log = logging.getLogger(__name__)
@@ -29,38 +29,18 @@ def experience_buffers(app: AppConfig) -> list[Path]:
     return sorted(Path(app.paths.experience_dir).glob("*.parquet"))
 
 
-def _collect_share(app: AppConfig, pair_dir: str, first: int) -> pd.DataFrame:
-    """Episodes first .. first + app.episodes - 1 of one speed's collection (in a worker process
-    when collecting in parallel; `evaluate` runs torch on one thread)."""
+def collect(app: AppConfig, pair_dir: Path, round_: int) -> list[tuple[AppConfig, pd.DataFrame]]:
+    """Round `round_`'s planning experience with the pair in `pair_dir`: one frame per speed,
+    each speed's episodes shared among `retrain.jobs` processes (`evaluate`'s shares: the
+    episodes are the same whatever their number)."""
     from pipeline.evaluation import evaluate
 
-    return evaluate(app, models_dir=pair_dir, progress=False, first_episode=first)[1]
-
-
-def collect(app: AppConfig, pair_dir: Path, round_: int) -> list[tuple[AppConfig, pd.DataFrame]]:
-    """Round `round_`'s planning experience with the pair in `pair_dir`: one frame per speed.
-    Each speed's episodes are split into `retrain.jobs` shares run on as many processes, so the
-    cores stay busy whatever the number of speeds."""
     rt = app.retrain
-    cells = [
-        dataclasses.replace(app, speed=float(v), episodes=rt.collect_episodes, seed=rt.collect_seed + round_,
-                            scenario=dataclasses.replace(app.scenario, speed=float(v)))
-        for v in rt.collect_speeds
-    ]  # fmt: skip
-    jobs = min(rt.jobs, os.cpu_count() or 1, rt.collect_episodes)
-    bounds = [round(i * rt.collect_episodes / jobs) for i in range(jobs + 1)]
-    shares = [(c, first, last - first) for c in cells for first, last in zip(bounds, bounds[1:]) if last > first]
-    if jobs <= 1:
-        frames = [_collect_share(dataclasses.replace(c, episodes=k), str(pair_dir), first) for c, first, k in shares]
-    else:
-        from joblib import Parallel, delayed
-
-        frames = Parallel(n_jobs=jobs)(delayed(_collect_share)(dataclasses.replace(c, episodes=k), str(pair_dir), first)
-                                       for c, first, k in shares)  # fmt: skip
     out = []
-    for cell in cells:
-        parts = [f for (c, _, _), f in zip(shares, frames) if c is cell]
-        frame = renumbered(parts)
+    for v in rt.collect_speeds:
+        cell = dataclasses.replace(app, speed=float(v), episodes=rt.collect_episodes, seed=rt.collect_seed + round_,
+                                   scenario=dataclasses.replace(app.scenario, speed=float(v)))  # fmt: skip
+        frame = evaluate(cell, models_dir=str(pair_dir), progress=False, jobs=min(rt.jobs, os.cpu_count() or 1))[1]
         log.info("round %d collected %d episodes at %g m/s", round_, frame["episode"].nunique(), cell.speed)
         out.append((cell, frame))
     return out

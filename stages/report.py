@@ -5,19 +5,23 @@
 Reads the child runs of a plan_eval sweep from MLflow alone (default: the most recently
 created sweep experiment), writes `success_heatmaps.png`, `success_lines.png`,
 `success.csv` and `success.md` (with the authors' reference values beside ours) in the run
-directory, and logs them as artifacts of the sweep's parent run.
+directory, and logs them as artifacts of the sweep's parent run. `report.page=<name>` also
+publishes the tables and the heatmaps as `<report.results_dir>/<name>.md` (a results page).
 """
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from pipeline.config import validate
-from pipeline.io import write_text_atomic
+from pipeline.io import atomic_path, write_text_atomic
+from pipeline.reporting.results import write_results_page
 from pipeline.reporting.sweep_report import failed_jobs, find_sweep, heatmaps, lines, markdown, runs_table, swept_keys
-from pipeline.stage import check_outputs, main_of
+from pipeline.stage import check_outputs, command_of, main_of
 from pipeline.tracking import SWEEP_TAG, Tracker
 
 
@@ -25,7 +29,7 @@ from pipeline.tracking import SWEEP_TAG, Tracker
 def run(cfg: DictConfig) -> dict:
     app = validate(cfg)
     out = Path(app.paths.run_dir)
-    check_outputs([("paths.run_dir", out)])
+    check_outputs([("paths.run_dir", out)] + ([("report.results_dir", Path(app.report.results_dir))] if app.report.page else []))
     tracker = Tracker.from_config(app.tracking)
     exp, runs, children = find_sweep(tracker, app.report.experiment)
     job_runs = runs[runs["tags.mlflow.parentRunId"].notna()]
@@ -37,6 +41,7 @@ def run(cfg: DictConfig) -> dict:
     counts = f"{len(children)} finished job(s), {failed} failed or never ran"
     write_text_atomic(out / "success.md", f"# Success rate, sweep `{exp.name}`\n\n{counts}\n\n" + markdown(table))
     files += [out / "success.csv", out / "success.md"]
+    page = _publish(app, exp.name, counts, table, files[0]) if app.report.page else None
     client = tracker.client()
     for parent_id in parents["run_id"]:
         for f in files:
@@ -47,12 +52,31 @@ def run(cfg: DictConfig) -> dict:
         "jobs_failed": failed,
         "cells": int(table.groupby(["speed", "n", "h"]).ngroups),
         "report_dir": str(out),
+        "page": str(page) if page else None,
     }
+
+
+def _publish(app, experiment: str, counts: str, table, heatmaps_png: Path) -> Path:
+    """The tables as a results page and the heatmaps beside it (copied after the page, so the
+    page's commit is not made dirty by its own figure)."""
+    results = Path(app.report.results_dir)
+    figure = f"{app.report.page}_heatmaps.png"
+    body = f"Sweep `{experiment}`: {counts}.\n\n![success against n and h]({figure})\n\n" + markdown(table)
+    command = command_of("report") if HydraConfig.initialized() else "python -m stages.report" + (
+        f" report.experiment={experiment} report.page={app.report.page}")  # fmt: skip
+    total = table["episodes"].sum(min_count=1) if "episodes" in table else float("nan")
+    episodes = f"{int(total)} episodes over {len(table)} jobs" if total == total else f"{len(table)} jobs"
+    page = write_results_page(app.report.page, "The paper's grid (Figure 5): success against n and h", body,
+                              command=command, episodes=episodes, folder=results)  # fmt: skip
+    with atomic_path(results / figure) as tmp:
+        shutil.copyfile(heatmaps_png, tmp)
+    return page
 
 
 def _summary(m: dict) -> str:
     text = (Path(m["report_dir"]) / "success.md").read_text()
-    return f"report of {m['experiment']} ({m['jobs']} finished jobs, {m['jobs_failed']} failed) -> {m['report_dir']}/success.md\n{text}"
+    published = f"; results page {m['page']}" if m["page"] else ""
+    return f"report of {m['experiment']} ({m['jobs']} finished jobs, {m['jobs_failed']} failed) -> {m['report_dir']}/success.md{published}\n{text}"
 
 
 main = main_of("report", run, _summary)
