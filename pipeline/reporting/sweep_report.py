@@ -123,10 +123,12 @@ def heatmaps(table: pd.DataFrame, path: Path) -> Path:
             for (i, j), v in np.ndenumerate(grid.to_numpy()):
                 ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
             _hatch_indistinguishable(ax, sub, grid)
-            ax.set_title(_panel_title(label, speed, "\nhatched: CI overlaps the best cell's"))
+            ax.set_title(_panel_title(label, speed))
             ax.set_xlabel("planning horizon h [steps]")
-            ax.set_ylabel("trajectories n")
+        axes[row][0].set_ylabel("trajectories n")  # once a row: the panels sit close
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="success rate")
+    fig.text(0.45, -0.01, "hatched: the cell's Wilson 95% interval overlaps the best cell's of its panel",
+             ha="center", va="top", fontsize=9)  # once for the figure: a panel is too narrow for it  # fmt: skip
     return save_figure(fig, path, tight=False, bbox_inches="tight")
 
 
