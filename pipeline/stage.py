@@ -143,11 +143,12 @@ def job_output(path: Path | str, key: str) -> Path:
     return path.with_name(f"{path.stem}-{label}{path.suffix}" if path.suffix == ".parquet" else f"{path.name}-{label}")
 
 
-def command_of(stage: str) -> str:
-    """The command that reproduces this run: the stage and its command-line overrides."""
+def command_of(stage: str, *called: str) -> str:
+    """The command that reproduces this run: the stage and its command-line overrides; when the
+    stage was called without Hydra's command line (`run(cfg)`), the overrides in `called`."""
     from hydra.core.hydra_config import HydraConfig
 
-    overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else list(called)
     return " ".join(["python", "-m", f"stages.{stage}", *overrides])
 
 

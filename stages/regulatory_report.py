@@ -18,17 +18,15 @@ as `<regulatory.results_dir>/<regulatory.page>.md` with its figures.
 from __future__ import annotations
 
 import logging
-import shutil
 import tempfile
 from pathlib import Path
 
 import pandas as pd
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from pipeline.config import validate
 from pipeline.episodes import EPISODES_FILE
-from pipeline.io import atomic_path, write_text_atomic
+from pipeline.io import write_text_atomic
 from pipeline.regulatory import CriteriaError, cell_outcomes, failures, summary, target_checks, verdicts
 from pipeline.reporting import regulatory_report as rr
 from pipeline.reporting.results import write_results_page
@@ -151,15 +149,11 @@ def run(cfg: DictConfig) -> dict:
         f"{unfinished} job(s) not finished. Evaluations:\n\n" + "\n".join(f"    {c}" for c in sorted(set(commands))) +
         "\n\nCriteria and grids: docs/regulatory.md.\n"
     )  # fmt: skip
-    command = command_of("regulatory_report") if HydraConfig.initialized() else "python -m stages.regulatory_report" + (
-        f" regulatory.experiments=[{','.join(app.regulatory.experiments)}]" if app.regulatory.experiments else "")  # fmt: skip
+    command = command_of("regulatory_report", *([f"regulatory.experiments=[{','.join(app.regulatory.experiments)}]"] if app.regulatory.experiments else []))
     per_road = judged.groupby("road")["cell"].size().to_dict()
     episodes_note = "; ".join(f"{road}: {n} episodes" for road, n in per_road.items()) + " (one per cell and configuration)"
     page = write_results_page(app.regulatory.page, "Regulatory test catalogue: UN R157 and Euro NCAP CCRb grids", intro + "\n" + body,
-                              command=command, episodes=episodes_note, folder=results)  # fmt: skip
-    for figure in figures:  # after the page: its header's commit is not made dirty by its own figures
-        with atomic_path(results / figure.name) as tmp:
-            shutil.copyfile(figure, tmp)
+                              command=command, episodes=episodes_note, folder=results, figures={f.name: f for f in figures})  # fmt: skip
     cells_csv = write_text_atomic(out / "cells.csv", judged.drop(columns=["run_id"]).to_csv(index=False))
     local_md = write_text_atomic(out / "regulatory.md", page.read_text())
     client = tracker.client()

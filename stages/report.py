@@ -11,14 +11,13 @@ publishes the tables and the heatmaps as `<report.results_dir>/<name>.md` (a res
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
-from hydra.core.hydra_config import HydraConfig
+import pandas as pd
 from omegaconf import DictConfig
 
 from pipeline.config import validate
-from pipeline.io import atomic_path, write_text_atomic
+from pipeline.io import write_text_atomic
 from pipeline.reporting.results import write_results_page
 from pipeline.reporting.sweep_report import failed_jobs, find_sweep, heatmaps, lines, markdown, runs_table, swept_keys
 from pipeline.stage import check_outputs, command_of, main_of
@@ -57,20 +56,14 @@ def run(cfg: DictConfig) -> dict:
 
 
 def _publish(app, experiment: str, counts: str, table, heatmaps_png: Path) -> Path:
-    """The tables as a results page and the heatmaps beside it (copied after the page, so the
-    page's commit is not made dirty by its own figure)."""
-    results = Path(app.report.results_dir)
+    """The tables as a results page, the heatmaps beside it."""
     figure = f"{app.report.page}_heatmaps.png"
     body = f"Sweep `{experiment}`: {counts}.\n\n![success against n and h]({figure})\n\n" + markdown(table)
-    command = command_of("report") if HydraConfig.initialized() else "python -m stages.report" + (
-        f" report.experiment={experiment} report.page={app.report.page}")  # fmt: skip
+    command = command_of("report", f"report.experiment={experiment}", f"report.page={app.report.page}")
     total = table["episodes"].sum(min_count=1) if "episodes" in table else float("nan")
-    episodes = f"{int(total)} episodes over {len(table)} jobs" if total == total else f"{len(table)} jobs"
-    page = write_results_page(app.report.page, "The paper's grid (Figure 5): success against n and h", body,
-                              command=command, episodes=episodes, folder=results)  # fmt: skip
-    with atomic_path(results / figure) as tmp:
-        shutil.copyfile(heatmaps_png, tmp)
-    return page
+    episodes = f"{int(total)} episodes over {len(table)} jobs" if pd.notna(total) else f"{len(table)} jobs"
+    return write_results_page(app.report.page, "The paper's grid (Figure 5): success against n and h", body, command=command,
+                              episodes=episodes, folder=Path(app.report.results_dir), figures={figure: heatmaps_png})  # fmt: skip
 
 
 def _summary(m: dict) -> str:

@@ -11,9 +11,11 @@ from __future__ import annotations
 import datetime
 import os
 import platform
+import shutil
+from collections.abc import Mapping
 from pathlib import Path
 
-from pipeline.io import write_text_atomic
+from pipeline.io import atomic_path, write_text_atomic
 from pipeline.tracking import git_commit
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -35,14 +37,21 @@ def page_header(title: str, *, command: str, episodes: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_results_page(name: str, title: str, body: str, *, command: str, episodes: str, folder: Path | None = None) -> Path:
+def write_results_page(name: str, title: str, body: str, *, command: str, episodes: str, folder: Path | None = None,
+                       figures: Mapping[str, Path] | None = None) -> Path:
     """Publish `docs/results/<name>.md` (or under `folder`): the header, then `body` (markdown).
-    `episodes` says how many episodes the figures rest on (e.g. `100 a speed, seeds of seed=1`)."""
+    `episodes` says how many episodes the figures rest on (e.g. `100 a speed, seeds of seed=1`).
+    `figures` (file name beside the page -> the image written elsewhere) are copied there after
+    the page, each atomically."""
     if not name or "/" in name or name.startswith("."):
         raise ValueError(f"results page name must be a plain file name, got {name!r}")
     path = (folder or RESULTS_DIR) / f"{name}.md"
     path.parent.mkdir(parents=True, exist_ok=True)
-    return write_text_atomic(path, page_header(title, command=command, episodes=episodes) + "\n" + body.rstrip() + "\n")
+    write_text_atomic(path, page_header(title, command=command, episodes=episodes) + "\n" + body.rstrip() + "\n")
+    for figure, source in (figures or {}).items():
+        with atomic_path(path.parent / figure) as tmp:
+            shutil.copyfile(source, tmp)
+    return path
 
 
 def replace_block(path: Path, name: str, text: str) -> Path:
