@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from pipeline import components
@@ -90,6 +91,7 @@ def build_model(app: AppConfig):
     cls = algorithm_of(peer.algorithm).load()
     model = cls("MlpPolicy", DummyVecEnv(envs), policy_kwargs=check_arch(peer.algorithm, peer.policy), seed=app.seed, device="cpu",
                 verbose=0, **peer.hyper)  # fmt: skip
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default logger makes a /tmp/SB3-<date> folder per run
     return model, view
 
 

@@ -95,6 +95,18 @@ def test_every_algorithm_trains_publishes_and_drives(tiny, tmp_path, algorithm):
     assert e["episodes"] == 1 and e["decisions"] > 0
 
 
+def test_training_writes_nothing_outside_its_run(tiny, tmp_path, monkeypatch):
+    """SB3's own logger makes a `SB3-<date>` folder in the temp dir for every training run."""
+    import tempfile
+
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    train_peer.run(tiny("train_peer", *TINY["ppo"], run="train"))
+    assert list(scratch.glob("SB3-*")) == []
+
+
 @pytest.mark.parametrize(
     "override, message",
     [
