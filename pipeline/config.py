@@ -362,7 +362,8 @@ def unknown_override(arguments: list[str]) -> str | None:
     """The first command-line override (`key=value`, no `+`) whose key the schema does not
     declare, as the one-line error `validate` gives (with a did-you-mean), so that it comes
     before Hydra's own advice to append the key with `+`; None if every key is known. Keys under
-    an untyped node (the planner's) and config groups are left to Hydra."""
+    an untyped node (the planner's) and config groups, nested ones too (`planner/dynamics=...`,
+    `planner/cost/terms@planner.cost.terms.x=...`), are left to Hydra."""
     import typing
 
     groups = {p.name for p in (REPO_ROOT / "conf").iterdir() if p.is_dir()}
@@ -370,7 +371,7 @@ def unknown_override(arguments: list[str]) -> str | None:
         if arg.startswith(("-", "+", "~")) or "=" not in arg:
             continue
         key = arg.split("=", 1)[0]
-        if key.startswith("hydra") or key in groups:
+        if key.startswith("hydra") or key.split("@")[0].split("/")[0] in groups:
             continue
         schema, done = AppConfig, []
         for part in key.split("."):

@@ -254,6 +254,14 @@ def test_a_run_is_labelled_by_what_it_runs(tiny, overrides, message):
     assert validate(tiny("plan_eval", "speed=25", "n=5", "h=4")).scenario.speed == 25
 
 
+def test_config_group_overrides_pass_the_early_key_check_nested_ones_too():
+    from pipeline.config import unknown_override
+
+    groups = ["planner=cem", "planner/dynamics=known_ego", "planner/optimizer=cem", "planner/cost/terms@planner.cost.terms.e=envelope"]
+    assert unknown_override(groups) is None
+    assert unknown_override(["planer/dynamics=known_ego"]).startswith("planer/dynamics: unknown key")
+
+
 def test_an_unknown_key_is_told_the_nearest_valid_one_or_all_of_them():
     assert did_you_mean("epoch", ["epochs", "lr"], "predictor.") == "; did you mean `predictor.epochs`?"
     assert did_you_mean("zzz", ["lr", "epochs"]) == "; valid keys here: ['epochs', 'lr']"

@@ -1,12 +1,9 @@
 """The stable handling envelope: how far a plan's commands ask the tyres for more than they have.
 
-The CAV's escapes at 25 m/s fail mostly by losing yaw stability: full braking (0.82 g) with the
-wheel at 0.2-0.6 (0.05-0.15 rad) at 20-25 m/s saturates the tyres, the car yaws away from its
+Hard braking with the wheel turned at 20-25 m/s saturates the tyres: the car yaws away from its
 course (side slip up to 1 rad) and its rotated footprint reaches the road edge or the follower.
-Of the 25 failures of the retrained fcn pair's long_horizon_cem (crash_check on) on `mixed` at
-25 m/s, 19 had a side slip above 0.15 rad (README, "Loss of yaw stability"). Neither the learned
-states (x, y, vx, vy, ax, ay) nor the TTC cost can see it: the CoG keeps its course while the
-body turns.
+Neither the learned states (x, y, vx, vy, ax, ay) nor the TTC cost can see it: the CoG keeps its
+course while the body turns.
 
 So the commands themselves are checked, as the friction-circle envelope of vehicle MPC does
 (Brown, Funke, Erlien & Gerdes 2017, "Safe driving envelopes for path tracking in autonomous
@@ -14,8 +11,10 @@ vehicles"; Beal & Gerdes 2013): at each step of a plan, the commanded longitudin
 (`pipeline.sim.actions.actuator_targets`) and the lateral acceleration that the commanded
 front-wheel angle asks for in steady state at the predicted speed v (the kinematic single
 track: v^2 tan(delta) / wheelbase, an over-estimate since the car understeers) are combined,
-and what exceeds `margin * mu * g` is the excess [m/s^2]. The agent charges
-`planner.envelope_cost` per step per m/s^2 of excess. mu is the scenario's
+and what exceeds `margin * mu * g` is the excess [m/s^2]. The longitudinal part counts up to that
+limit only: the simulator's brakes act through an ideal ABS, which clips each axle's force to its
+friction, so braking straight at full pedal on a wet road decelerates at mu g and does not yaw
+the car; what the tyres cannot give is the lateral demand on top. mu is the scenario's
 `friction_coefficient`: the planner is assumed to know the road's friction.
 """
 
@@ -35,4 +34,4 @@ def demand_excess(controls: np.ndarray, speed: np.ndarray, scenario, margin: flo
     wheel_angle, longitudinal = actuator_targets(controls[..., 0], controls[..., 1], controls[..., 2], scenario)
     lateral = speed**2 * np.tan(wheel_angle) / scenario.vehicle_params().wheelbase_m
     limit = margin * scenario.friction_coefficient * G_MPS2
-    return np.maximum(np.hypot(longitudinal, lateral) - limit, 0.0)
+    return np.maximum(np.hypot(np.minimum(np.abs(longitudinal), limit), lateral) - limit, 0.0)

@@ -29,30 +29,46 @@ def test_excess_by_hand():
     # the same wheel to the left, braking too: combined in the circle
     both = demand_excess(controls(wheel=-0.2, brake=1.0), np.array([[25.0]]), SC, 1.0)[0, 0]
     assert both == pytest.approx(np.hypot(SC.max_decel_mps2, lateral) - G_MPS2)
-    # a smaller margin or a slower car: less room, more speed: more excess
-    assert demand_excess(controls(brake=1.0), np.array([[25.0]]), SC, 0.5)[0, 0] == pytest.approx(8.0 - 0.5 * G_MPS2)
+    # a smaller margin: less room for the wheel; braking straight counts only up to the limit (ABS)
+    assert demand_excess(controls(brake=1.0), np.array([[25.0]]), SC, 0.5)[0, 0] == 0.0
+    assert demand_excess(controls(wheel=0.2, brake=1.0), np.array([[25.0]]), SC, 0.5)[0, 0] == pytest.approx(
+        np.hypot(0.5 * G_MPS2, lateral) - 0.5 * G_MPS2
+    )
+    # a wet road: full braking (8 m/s^2 asked, mu g = 5.9 given) is free straight, charged with the wheel turned
+    wet = ScenarioConfig(friction_coefficient=0.6)
+    assert demand_excess(controls(brake=1.0), np.array([[25.0]]), wet, 1.0)[0, 0] == 0.0
+    small = 0.3 * G_MPS2 * wheelbase / 25.0**2  # a wheel angle asking for 0.3 g at 25 m/s
+    wheel = np.arctan(small) / SC.max_steering_rad
+    assert demand_excess(controls(wheel=wheel), np.array([[25.0]]), wet, 1.0)[0, 0] == 0.0
+    assert demand_excess(controls(wheel=wheel, brake=1.0), np.array([[25.0]]), wet, 1.0)[0, 0] == pytest.approx(
+        np.hypot(0.6 * G_MPS2, 0.3 * G_MPS2) - 0.6 * G_MPS2
+    )
     assert demand_excess(controls(wheel=0.2), np.array([[10.0]]), SC, 1.0)[0, 0] == 0.0
     # particles broadcast: speed (P, B, H)
     assert demand_excess(controls(wheel=0.2, steps=3), np.full((4, 1, 3), 25.0), SC, 1.0).shape == (4, 1, 3)
 
 
-@pytest.mark.parametrize("wheel, spins", [(0.0, False), (0.4, True)])
-def test_commands_beyond_the_envelope_spin_the_simulated_car(wheel, spins):
+@pytest.mark.parametrize("mu, wheel, spins", [(1.0, 0.0, False), (1.0, 0.4, True), (0.6, 0.0, False), (0.6, 0.4, True)])
+def test_commands_beyond_the_envelope_spin_the_simulated_car(mu, wheel, spins):
     """The simulator's vehicle model (`SingleTrack`, driven as the env drives the CAV): full
     braking with the wheel turned to 0.4 from 25 m/s yaws the car off its course (side slip
     > 0.15 rad within 1.5 s), and the envelope flags those commands; braking straight does
-    neither."""
-    car = SingleTrack(SC.vehicle_params(), 0.0, 4.0, 0.0, 25.0)
+    neither, on a wet road too (where the pedal asks for more than mu g and the ABS gives mu g)."""
+    sc = ScenarioConfig(friction_coefficient=mu)
+    car = SingleTrack(sc.vehicle_params(), 0.0, 4.0, 0.0, 25.0)
     state = ControlState()
     steps = int(round(10 * wheel))
-    beta, flagged = [], []
+    beta, flagged, speed = [], [], []
     for action in [2] * steps + [1] * (30 - steps):  # brake + right until the wheel is at `wheel`, then brake
-        state = apply_action(state, action, SC)
-        car.step(*actuator_targets(*state.as_tuple(), SC), DT_S)
+        state = apply_action(state, action, sc)
+        car.step(*actuator_targets(*state.as_tuple(), sc), DT_S)
         beta.append(abs(car.beta))
-        flagged.append(demand_excess(np.array([[state.as_tuple()]]), np.array([[car.v]]), SC, 1.0)[0, 0] > 0)
+        speed.append(car.v)
+        flagged.append(demand_excess(np.array([[state.as_tuple()]]), np.array([[car.v]]), sc, 1.0)[0, 0] > 0)
     assert (max(beta) > 0.15) is spins
     assert any(flagged) is spins
+    if not spins:  # at the end, braking straight at the lesser of the brakes' and the road's limit
+        assert (speed[-2] - speed[-1]) / DT_S == pytest.approx(min(sc.max_decel_mps2, mu * G_MPS2), rel=0.05)
 
 
 def test_the_envelope_term_charges_the_excess_per_step_discounted():
