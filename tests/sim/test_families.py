@@ -215,20 +215,24 @@ def test_a_grid_cell_is_the_same_episode_whatever_the_seed(name):
     assert episodes[0][1] == episodes[1][1]
 
 
-def must_avoid_cells(name: str) -> list[str]:
-    params, scenario = FAMILIES[name].params(), ScenarioConfig()
+def must_avoid_cells(name: str, mu: float) -> list[str]:
+    params, scenario = FAMILIES[name].params(), ScenarioConfig(friction_coefficient=mu)
     return [c.id for c in params.cells() if params.must_avoid(c.values, scenario)]
 
 
+ROADS = [1.0, 0.6]  # dry, wet
+
+
+@pytest.mark.parametrize("mu", ROADS)
 @pytest.mark.parametrize("name", GRIDS)
-def test_keep_keep_collides_in_must_avoid_cells_a_fast_subset(name):
-    """Where the regulation says a collision is never acceptable, driving on unchanged collides:
-    the cells are real tests (every such cell: the slow test below). Grids whose catalogue has
-    no such rule have none, and nothing is asserted of their cells."""
-    cells = must_avoid_cells(name)
+def test_keep_keep_collides_in_must_avoid_cells_a_fast_subset(name, mu):
+    """Where the regulation says a collision is never acceptable, driving on unchanged collides,
+    on the dry and the wet road: the cells are real tests (every such cell: the slow test below).
+    Grids whose catalogue has no such rule have none, and nothing is asserted of their cells."""
+    cells = must_avoid_cells(name, mu)
     if name in ("r157_cut_in", "r157_lead_brake"):
         assert cells, f"{name}: the regulation's rule marks no cell"
-    env = CrashImminentEnv(config=scene_config(name))
+    env = CrashImminentEnv(config={**scene_config(name), "friction_coefficient": mu})
     for cell in cells[:: max(1, len(cells) // 6)]:
         env.reset(seed=0, options={"config": {name: {"cell": cell}}})
         _, info = run_on(env, KEEP)
@@ -236,11 +240,12 @@ def test_keep_keep_collides_in_must_avoid_cells_a_fast_subset(name):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("mu", ROADS)
 @pytest.mark.parametrize("name", GRIDS)
-def test_keep_keep_collides_in_every_must_avoid_cell(name):
-    env = CrashImminentEnv(config=scene_config(name))
+def test_keep_keep_collides_in_every_must_avoid_cell(name, mu):
+    env = CrashImminentEnv(config={**scene_config(name), "friction_coefficient": mu})
     missed = []
-    for cell in must_avoid_cells(name):
+    for cell in must_avoid_cells(name, mu):
         env.reset(seed=0, options={"config": {name: {"cell": cell}}})
         if not run_on(env, KEEP)[1]["crashed"]:
             missed.append(cell)

@@ -108,6 +108,22 @@ def test_r157_cut_in_must_avoid_rule_by_hand():
     assert params.must_avoid(near, scenario) is False and params.must_avoid(far, scenario) is True
 
 
+def test_the_must_avoid_rule_does_not_apply_where_the_cutting_in_car_cannot_hold_its_lane_change():
+    """A 3 m/s lateral speed at 33 m/s (130 km/h less 10) on a wet road overshoots the lane and
+    spins the cutting-in car before it reaches the CAV; on the dry road it holds. At 30 km/h the
+    same lateral speed needs a 0.35 rad heading, and holds on both roads."""
+    params = R157CutInParams()
+    fast = params.cell_of("v130kph_dv-10kph_gap40m_vy3mps_left").values
+    slow = params.cell_of("v40kph_dv-10kph_gap40m_vy3mps_left").values
+    dry, wet = ScenarioConfig(), ScenarioConfig(friction_coefficient=0.6)
+    assert params.must_avoid(fast, dry) is True and params.must_avoid(fast, wet) is None
+    assert params.must_avoid(slow, dry) is True and params.must_avoid(slow, wet) is True
+    env = env_at("r157_cut_in", "v130kph_dv-10kph_gap40m_vy3mps_left", friction_coefficient=0.6)
+    car = next(v for v in env.road.vehicles if v.role == "at_fault")
+    headings = [abs(car.heading) for _ in range(120) if env.step(KEEP)[2] is False]
+    assert max(headings) > 0.5 and not env.vehicle.crashed  # it spun, the CAV untouched
+
+
 def test_r157_minimum_time_gap_matches_the_catalogues_lead_braking_pairs():
     for speed_kph, gap_s in ((7.2, 1.0), (10, 1.1), (20, 1.2), (30, 1.3), (40, 1.4), (50, 1.5), (60, 1.6)):
         assert min_time_gap_s(speed_kph) == pytest.approx(gap_s, abs=1e-9)

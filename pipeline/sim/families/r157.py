@@ -16,6 +16,8 @@ give (mu g = 5.9 m/s^2 at mu 0.6).
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Mapping
@@ -50,6 +52,9 @@ STEERING_MARGIN = 0.8  # a lane change may ask for this share of the wheel's ang
 INTRUSION_M = 0.3  # [m] R157 cut-in: lane intrusion at which the TTC is taken
 MUST_AVOID_DECEL_MPS2 = 6.0  # [m/s^2] R157 cut-in: TTC > v_rel / (2 x 6 m/s^2) + 0.35 s must be avoided
 MUST_AVOID_MARGIN_S = 0.35  # [s]
+
+LOST_CONTROL_RAD = 0.2  # [rad] a cutting-in car whose heading exceeds its lane change's own peak by more has lost control
+RECOVERY_S = 2.0  # [s] after its lane change, in which the cutting-in car must settle in its new lane
 
 SIDE_LANE = {"left": 0, "right": 2}  # the adjacent lane on each side of the CAV's (lane 1)
 SIDES = tuple(SIDE_LANE)
@@ -87,6 +92,28 @@ def lane_change_drivable(lateral_speed_mps: float, speed_mps: float) -> bool:
     angle = wheelbase_m * 2.0 * lateral_speed_mps**2 / (DESIGN_LANE_WIDTH_M * speed_mps**2)
     rate = angle * 2.0 * lateral_speed_mps / DESIGN_LANE_WIDTH_M
     return angle <= STEERING_MARGIN * DESIGN_MAX_STEERING_RAD and rate <= STEERING_MARGIN * DESIGN_STEERING_RATE_RADPS
+
+
+@functools.lru_cache(maxsize=1024)
+def lane_change_holds(scenario_json: str, until_s: float, peak_heading_rad: float) -> bool:
+    """Whether the cutting-in car of the cell that `scenario_json` (a ScenarioConfig's
+    `to_dict()`, its cell selected) selects drives its lane change on that road: its heading stays
+    within `LOST_CONTROL_RAD` of the lane change's own peak (`peak_heading_rad`) until `until_s`
+    (the lane change's end and `RECOVERY_S`) or until it meets the CAV (which keeps its lane and
+    pedals off). Cached per cell and road."""
+    from pipeline.sim.actions import KEEP
+    from pipeline.sim.env import DT_S, CrashImminentEnv
+
+    env = CrashImminentEnv(config=json.loads(scenario_json))
+    env.reset(seed=0)
+    (car,) = [v for v in env.road.vehicles if getattr(v, "role", None) == "at_fault"]
+    for _ in range(int(math.ceil(until_s / DT_S))):
+        _, _, terminated, truncated, _ = env.step(KEEP)
+        if abs(math.remainder(car.heading, 2 * math.pi)) > peak_heading_rad + LOST_CONTROL_RAD:
+            return False
+        if terminated or truncated:
+            break
+    return True
 
 
 def _positive_points(params: GridParams, points: Mapping[str, tuple], names: tuple[str, ...]) -> None:
@@ -148,15 +175,24 @@ class R157CutInParams(GridParams):
         speeds = _common_speeds(cav, cav + values["relative_speed_kph"] / KPH)
         return FixedScene(speeds, follower_out_of_reach(cav, duration), duration)
 
-    def must_avoid(self, values, scenario) -> bool:
+    def must_avoid(self, values, scenario) -> bool | None:
         """R157's rule: a collision is never acceptable when the TTC at 0.3 m of lane intrusion
-        exceeds v_rel / (2 x 6 m/s^2) + 0.35 s (both cars at their initial speeds)."""
+        exceeds v_rel / (2 x 6 m/s^2) + 0.35 s (both cars at their initial speeds). The rule
+        presumes the cut-in the cell specifies: on a road where the cutting-in car cannot hold its
+        lane change (`lane_change_holds`; a 3 m/s lateral speed at 28-33 m/s on a wet road
+        overshoots into a spin), it does not apply (None)."""
         closing_mps = -values["relative_speed_kph"] / KPH
         lane_change_s, _ = self.timing(values, scenario.lane_width_m)
         gap_at_intrusion_m = values["gap_m"] - closing_mps * intrusion_time_s(lane_change_s, scenario.lane_width_m)
         if gap_at_intrusion_m <= 0:
             return False
-        return gap_at_intrusion_m / closing_mps > closing_mps / (2 * MUST_AVOID_DECEL_MPS2) + MUST_AVOID_MARGIN_S
+        if gap_at_intrusion_m / closing_mps <= closing_mps / (2 * MUST_AVOID_DECEL_MPS2) + MUST_AVOID_MARGIN_S:
+            return False
+        cell = scenario.merged({"family": self.FAMILY, self.FAMILY: {"cell": self.cell_id(values)}})
+        cut_in_mps = (values["ego_speed_kph"] + values["relative_speed_kph"]) / KPH
+        peak_heading_rad = math.atan2(values["lateral_speed_mps"], cut_in_mps)
+        holds = lane_change_holds(json.dumps(cell.to_dict(), sort_keys=True), LEAD_IN_S + lane_change_s + RECOVERY_S, peak_heading_rad)
+        return True if holds else None
 
 
 def build_cut_in(params: R157CutInParams, scene: Scene) -> dict[str, Vehicle]:
