@@ -106,7 +106,7 @@ def lane_change_holds(scenario_json: str, until_s: float, peak_heading_rad: floa
 
     env = CrashImminentEnv(config=json.loads(scenario_json))
     env.reset(seed=0)
-    (car,) = [v for v in env.road.vehicles if getattr(v, "role", None) == "at_fault"]
+    car = env.road.vehicles[env.vehicle_roles.index("at_fault")]
     for _ in range(int(math.ceil(until_s / DT_S))):
         _, _, terminated, truncated, _ = env.step(KEEP)
         if abs(math.remainder(car.heading, 2 * math.pi)) > peak_heading_rad + LOST_CONTROL_RAD:
