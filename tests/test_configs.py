@@ -215,7 +215,7 @@ def test_an_env_experiment_adds_the_envelope_term_to_what_it_names(tmp_path, exp
         app = validate(compose("plan_eval", [f"+experiment={experiment}", f"paths.run_dir={tmp_path}"]))
     terms = app.planner["cost"]["terms"]
     assert terms["envelope"]["weight"] > 0
-    assert terms["crash"]["predicted"] == (experiment not in ("paper_env", "paper_small_env", "icem_third_env"))
+    assert terms["crash"]["predicted"] == (experiment != "paper_env")
 
 
 def test_the_named_variants_change_only_what_their_names_say(tmp_path):
@@ -231,7 +231,6 @@ def test_the_named_variants_change_only_what_their_names_say(tmp_path):
     assert planner_of("+experiment=long_horizon_cem2_env") == planner_of("planner.optimizer.iterations=2")  # the default, escape
     assert planner_of("+experiment=long_horizon_env") == planner_of("+experiment=long_horizon", "planner.cost.terms.crash.predicted=true",
                                                                     "+planner/cost/terms=envelope")  # fmt: skip
-    assert planner_of("+experiment=short_plan_small_env") == planner_of("+experiment=short_plan_env", "n=4")
 
 
 @pytest.mark.parametrize("term", sorted(p.stem for p in (CONF_DIR / "planner" / "cost" / "terms").glob("*.yaml")))
