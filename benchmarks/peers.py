@@ -26,6 +26,7 @@ from pipeline.collect import SEEDS_PER_BASE
 from pipeline.reporting import peers as rp
 from pipeline.reporting.results import RESULTS_DIR, write_results_page
 from pipeline.stats import wilson_interval
+from pipeline.tracking import QUIET
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -60,6 +61,8 @@ def p_value(p: float) -> str:
 def load(args) -> dict:
     from mlflow.tracking import MlflowClient
 
+    for key, value in QUIET.items():  # no progress bar per downloaded evaluation
+        os.environ.setdefault(key, value)
     client = MlflowClient(tracking_uri(args.tracking_uri))
     proto = protocol(args)
     peers = rp.attach(rp.peer_agents(client), rp.evaluations(client, proto, "policy_id"))
