@@ -124,10 +124,18 @@ def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
              "model on the same episodes (exact McNemar):", "",
              "| peer | budget | seed | env steps | its success | model-based only | peer only | points (model-based - peer) | McNemar p |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for r in sorted(t["rows"], key=lambda r: (r["agent"].name, r["agent"].budget, r["agent"].seed)):
+    def pair_row(r: dict) -> str:
         a = r["agent"]
-        lines.append(f"| {a.name} | {a.budget:,} | {a.seed} | {a.env_steps:,} | {pct(a.evaluation.rate())} | {r['only_a']} | {r['only_b']} | "
-                     f"{r['points']:+.1f} | {p_value(r['p'])} |")  # fmt: skip
+        return (f"| {a.name} | {a.budget:,} | {a.seed} | {a.env_steps:,} | {pct(a.evaluation.rate())} | {r['only_a']} | {r['only_b']} | "
+                f"{r['points']:+.1f} | {p_value(r['p'])} |")  # fmt: skip
+
+    def order(r: dict) -> tuple:
+        return r["agent"].name, r["agent"].budget, r["agent"].seed
+
+    lines += [pair_row(r) for r in sorted(t["rows"], key=order)]
+    if t["beyond"]:
+        lines += ["", f"Peers trained with more than {FACTOR:.0f}x its env steps (outside the target), on the same episodes:", "",
+                  lines[2], lines[3], *(pair_row(r) for r in sorted(t["beyond"], key=order))]  # fmt: skip
     best = t["best"]
     if best is None:
         verdict = f"no peer was trained with at most {t['limit']:,.0f} env steps: the target cannot be checked"

@@ -350,11 +350,14 @@ def group_row(key: tuple, agents: list[Agent], rng: np.random.Generator) -> dict
 
 def target(model_based: Agent, peers: list[Agent], factor: float = 100.0) -> dict:
     """The model-based final model against every peer trained with at most `factor` times its
-    env steps, on the same episodes; `best` is the peer with the most successes among them."""
-    within = [a for a in peers if a.env_steps <= factor * model_based.env_steps and a.preset == model_based.preset]
-    rows = [{"agent": a, **paired(model_based.evaluation, a.evaluation)} for a in within]
+    env steps, on the same episodes; `best` is the peer with the most successes among them;
+    `beyond` pairs the peers of the same preset trained with more (outside the target, for reference)."""
+    limit = factor * model_based.env_steps
+    same = [a for a in peers if a.preset == model_based.preset]
+    rows = [{"agent": a, **paired(model_based.evaluation, a.evaluation)} for a in same if a.env_steps <= limit]
+    beyond = [{"agent": a, **paired(model_based.evaluation, a.evaluation)} for a in same if a.env_steps > limit]
     best = max(rows, key=lambda r: (r["agent"].evaluation.successes, -r["agent"].env_steps), default=None)
-    return {"factor": factor, "limit": factor * model_based.env_steps, "rows": rows, "best": best}
+    return {"factor": factor, "limit": limit, "rows": rows, "best": best, "beyond": beyond}
 
 
 def crossover(rows: list[dict], reference_rate: float) -> dict[tuple, dict]:

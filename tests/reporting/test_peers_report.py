@@ -115,6 +115,20 @@ def test_the_target_pairs_the_model_based_model_with_every_peer_within_100x_and_
     best = t["best"]
     assert best["agent"] is within and (best["only_a"], best["only_b"]) == (2, 4) and best["p"] == mcnemar_exact(2, 4)
     assert best["points"] == pytest.approx(-20.0)
+    assert [r["agent"] for r in t["beyond"]] == [beyond] and t["beyond"][0]["points"] == pytest.approx(-40.0)
+
+
+def test_peers_beyond_the_limit_are_paired_apart_and_named_outside_the_target():
+    sys.path.insert(0, str(REPO))
+    from benchmarks import peers as bench
+
+    mb = agent(rp.MODEL_BASED, 1_000, [True] * 30 + [False] * 10)
+    short = agent("ppo/sparse", 10_000, [False] * 40)
+    beyond = agent("ppo/sparse", 104_700, [False] * 40)  # just over 100x: not the target's, still shown
+    lines, verdict = bench.target_section(mb, [short, beyond])
+    assert verdict.startswith("NOT CHECKED (peers were trained with at most 10,000 env steps")
+    head, tail = lines.split("more than 100x its env steps (outside the target)")
+    assert "| ppo/sparse | 104,700 |" not in head and "| ppo/sparse | 104,700 | 0 | 104,700 | 0.0% | 30 | 0 | +75.0 |" in tail
 
 
 def test_unpaired_evaluations_are_refused():
