@@ -26,7 +26,7 @@ from pipeline.collect import SEEDS_PER_BASE
 from pipeline.reporting import peers as rp
 from pipeline.reporting.results import RESULTS_DIR, write_results_page
 from pipeline.stats import wilson_interval
-from pipeline.tracking import QUIET
+from pipeline.tracking import Tracker, TrackingError
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -59,11 +59,9 @@ def p_value(p: float) -> str:
 
 
 def load(args) -> dict:
-    from mlflow.tracking import MlflowClient
-
-    for key, value in QUIET.items():  # no progress bar per downloaded evaluation
-        os.environ.setdefault(key, value)
-    client = MlflowClient(tracking_uri(args.tracking_uri))
+    # the stages' own client: MLflow's quiet settings (no progress bar per downloaded evaluation)
+    # and a one-line error for a store that cannot be used
+    client = Tracker(tracking_uri(args.tracking_uri), experiment="", artifact_root="").client()
     proto = protocol(args)
     peers = rp.attach(rp.peer_agents(client), rp.evaluations(client, proto, "policy_id"))
     if not peers:
@@ -120,10 +118,10 @@ def model_based_section(mb: rp.Agent) -> str:
 
 def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
     t = rp.target(mb, peers, FACTOR)
+    head = ["| peer | budget | seed | env steps | its success | model-based only | peer only | points (model-based - peer) | McNemar p |",
+            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     lines = [f"Peers trained with at most {FACTOR:.0f} x {mb.env_steps:,} = {t['limit']:,.0f} env steps, each against the model-based "
-             "model on the same episodes (exact McNemar):", "",
-             "| peer | budget | seed | env steps | its success | model-based only | peer only | points (model-based - peer) | McNemar p |",
-             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "model on the same episodes (exact McNemar):", "", *head]  # fmt: skip
     def pair_row(r: dict) -> str:
         a = r["agent"]
         return (f"| {a.name} | {a.budget:,} | {a.seed} | {a.env_steps:,} | {pct(a.evaluation.rate())} | {r['only_a']} | {r['only_b']} | "
@@ -135,7 +133,7 @@ def target_section(mb: rp.Agent, peers: list[rp.Agent]) -> tuple[str, str]:
     lines += [pair_row(r) for r in sorted(t["rows"], key=order)]
     if t["beyond"]:
         lines += ["", f"Peers trained with more than {FACTOR:.0f}x its env steps (outside the target), on the same episodes:", "",
-                  lines[2], lines[3], *(pair_row(r) for r in sorted(t["beyond"], key=order))]  # fmt: skip
+                  *head, *(pair_row(r) for r in sorted(t["beyond"], key=order))]  # fmt: skip
     best = t["best"]
     if best is None:
         verdict = f"no peer was trained with at most {t['limit']:,.0f} env steps: the target cannot be checked"
@@ -249,7 +247,7 @@ def main(argv=None) -> None:
             print(" ".join(final_model_overrides(rp.main_job(Path(args.main_job[0])))))
             return
         report(args, argv)
-    except rp.PeerReportError as e:
+    except (rp.PeerReportError, TrackingError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
 
