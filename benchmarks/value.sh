@@ -11,7 +11,8 @@
 #   bash benchmarks/value.sh [OVERRIDE ...]     (overrides for every stage)
 #
 # Settings, from the environment: PRESETS (presets, `default` or an experiment such as `hard`;
-# "default hard"), WEIGHT (planner.terminal_value.weight, 1), VALUE_ARGS (overrides for train_value alone,
+# "default hard"), WEIGHT (planner.terminal_value.weight, 1), SPREAD (planner.terminal_value.spread,
+# 0: the ensemble's disagreement added per unit), VALUE_ARGS (overrides for train_value alone,
 # e.g. "value.experience=false"), JOBS (presets run at the same time, 1: their decision times are
 # not shared with another job), SPEED (25), EPISODES (300), SEED
 # (plan_eval's seed, 1: episodes no warm-up, collection or training uses), WARMUP_EPISODES (50),
@@ -20,7 +21,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
@@ -53,7 +54,7 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
                      seed="${SEED:-1}")
     python -m stages.plan_eval -m "${eval_args[@]}" hydra.sweep.dir="$dir/eval/default" paths.experience_dir="$dir/eval/default/experience"
     python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$value" \
-        planner.terminal_value.weight="${WEIGHT:-1}" hydra.sweep.dir="$dir/eval/value" paths.experience_dir="$dir/eval/value/experience"
+        planner.terminal_value.weight="${WEIGHT:-1}" planner.terminal_value.spread="${SPREAD:-0}" hydra.sweep.dir="$dir/eval/value" paths.experience_dir="$dir/eval/value/experience"
 }
 
 OVERRIDES=("$@")

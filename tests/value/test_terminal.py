@@ -38,6 +38,20 @@ def test_the_terminal_cost_is_the_discounted_weighted_value_of_each_end_state(va
     assert np.ptp(v) > 0  # the end states differ, so do their values
 
 
+def test_spread_adds_the_members_disagreement_on_each_end_state(value_dir):
+    env, hist = env_after(3)
+    dyn = learned(env)
+    scene = Scene.observe(env, hist.array())
+    dyn.prepare(scene)
+    actions = np.random.default_rng(2).integers(9, size=(7, H))
+    plain, pessimistic = TerminalValue(str(value_dir), weight=2.0), TerminalValue(str(value_dir), weight=2.0, spread=3.0)
+    out = dyn.rollout(actions)
+    _, sigma = plain.model.predict(value_features(out.states[0, :, -1], out.controls[:, -1, 1], scene.edges_y, 6))
+    diff = COST.of(dyn, scene, pessimistic)(actions) - COST.of(dyn, scene, plain)(actions)
+    np.testing.assert_allclose(diff, COST.discount ** H * 2.0 * 3.0 * sigma, rtol=1e-9)
+    assert sigma.min() > 0  # two members that disagree
+
+
 def test_an_end_state_after_a_true_crash_adds_nothing(value_dir):
     class Crashed:
         def rollout(self, actions):
@@ -59,6 +73,8 @@ def test_the_node_is_checked_like_every_component(value_dir):
     node = {"_target_": "pipeline.value.terminal.TerminalValue", "artifact": str(value_dir), "weight": -1.0}
     with pytest.raises(Exception, match="planner.terminal_value.weight: must be >= 0"):
         components.check(node, "planner.terminal_value")
+    with pytest.raises(Exception, match="planner.terminal_value.spread: must be >= 0"):
+        components.check({**node, "weight": 1.0, "spread": -0.5}, "planner.terminal_value")
     with pytest.raises(Exception, match="did you mean `planner.terminal_value.weight`"):
         components.check({**node, "weight": 1.0, "wieght": 1.0}, "planner.terminal_value")
 

@@ -5,3 +5,4 @@
 _target_: pipeline.value.terminal.TerminalValue
 artifact: ${value.artifact}   # the value's folder (value.pt, manifest.json)
 weight: 1.0
+spread: 0.0                   # + spread x the ensemble members' spread of V: pessimism where they disagree
