@@ -16,12 +16,15 @@
 # e.g. "value.experience=false"), JOBS (presets run at the same time, 1: their decision times are
 # not shared with another job), SPEED (25), EPISODES (300), SEED
 # (plan_eval's seed, 1: episodes no warm-up, collection or training uses), WARMUP_EPISODES (50),
-# COLLECT_EPISODES (planning episodes a speed in the retraining round, 30), OUT
+# COLLECT_EPISODES (planning episodes a speed in the retraining round, 30), MAIN_JOBS ("PRESET=FOLDER
+# ...": that preset's chain is the main job already run in FOLDER, by scripts/main.sh or
+# scripts/hard.sh: its warm-up, its retrained pair, and the experience the default planner wrote
+# there, from plan_eval, the retraining rounds and plan_eval of the retrained pair), OUT
 # (outputs/benchmarks/$PAGE), PAGE (value), RESULTS_DIR (docs/results).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
@@ -34,6 +37,15 @@ for preset in $PRESETS; do  # every name checked before any run
         exit 1
     }
 done
+declare -A MAIN_JOB=()
+for pair in ${MAIN_JOBS:-}; do  # every folder checked before any run
+    preset=${pair%%=*} job=${pair#*=}
+    [ "$pair" != "$preset" ] && [ -f "$job/dvc.yaml" ] && [ -d "$job/data/dvc-experience" ] || {
+        echo "value.sh: MAIN_JOBS entry $pair is not PRESET=FOLDER with FOLDER a main job's checkout (dvc.yaml, data/dvc-experience)" >&2
+        exit 1
+    }
+    MAIN_JOB[$preset]=$job
+done
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 
@@ -42,12 +54,27 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
     local args=(paths.data_dir="$dir/data" paths.output_dir="$dir/outputs" "${OVERRIDES[@]}")
     [ "$preset" = default ] || args+=("+experiment=$preset")
     local pair="$dir/models/fcn" retrained="$dir/models/fcn-retrained" value="$dir/models/value"
-    local warmup=(paths.warmup_buffer="$dir/data/warmup.parquet")
-    python -m stages.warmup_collect "${args[@]}" "${warmup[@]}" episodes="${WARMUP_EPISODES:-50}" hydra.run.dir="$dir/runs/warmup"
-    python -m stages.train_predictors "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" hydra.run.dir="$dir/runs/train"
-    python -m stages.retrain "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" retrain.artifact="$retrained" retrain.replace=true \
-        retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 paths.experience_dir="$dir/data/experience" \
-        hydra.run.dir="$dir/runs/retrain"
+    local warmup=(paths.warmup_buffer="$dir/data/warmup.parquet") job=${MAIN_JOB[$preset]:-}
+    if [ -n "$job" ]; then  # the main job's chain: its buffers linked into one experience folder, its pair used as it is
+        retrained="$job/outputs/models/fcn-retrained" warmup=(paths.warmup_buffer="$job/data/warmup.parquet")
+        mkdir -p "$dir/data/experience"
+        for stage in plan_eval retrain plan_eval_retrained; do
+            for buffer in "$job/data/dvc-experience/$stage"/*.parquet; do
+                [ -e "$buffer" ] || continue  # a stage that wrote none
+                ln -sfn "$(cd "$(dirname "$buffer")" && pwd)/$(basename "$buffer")" "$dir/data/experience/$stage-$(basename "$buffer")"
+            done
+        done
+        compgen -G "$dir/data/experience/*.parquet" >/dev/null || {
+            echo "value.sh: $job/data/dvc-experience holds no experience of plan_eval, retrain or plan_eval_retrained" >&2
+            return 1
+        }
+    else
+        python -m stages.warmup_collect "${args[@]}" "${warmup[@]}" episodes="${WARMUP_EPISODES:-50}" hydra.run.dir="$dir/runs/warmup"
+        python -m stages.train_predictors "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" hydra.run.dir="$dir/runs/train"
+        python -m stages.retrain "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" retrain.artifact="$retrained" retrain.replace=true \
+            retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 paths.experience_dir="$dir/data/experience" \
+            hydra.run.dir="$dir/runs/retrain"
+    fi
     python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" value.artifact="$value" \
         "${VALUE_OVERRIDES[@]}" hydra.run.dir="$dir/runs/value"
     local eval_args=("${args[@]}" hydra/launcher=basic predictor.artifact="$retrained" speed="${SPEED:-25}" episodes="${EPISODES:-300}"

@@ -116,3 +116,32 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     assert "| run | val_spearman_rho | val_step_cost_spearman_rho |" in fit and "| default | " in fit
     runs = tracked_runs(tmp_path)  # the two evaluations are sweeps of MLflow runs
     assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1"]
+
+    # MAIN_JOBS: the same preset on a main job's folder, laid out as scripts/main.sh leaves it
+    import json
+    import shutil
+
+    chain, job = tmp_path / "out" / "default", tmp_path / "job"
+    (job / "data" / "dvc-experience" / "retrain").mkdir(parents=True)
+    (job / "dvc.yaml").write_text("stages: {}\n")
+    shutil.copy(chain / "data" / "warmup.parquet", job / "data" / "warmup.parquet")
+    for buffer in (chain / "data" / "experience").glob("*.parquet"):
+        shutil.copy(buffer, job / "data" / "dvc-experience" / "retrain" / buffer.name)
+    shutil.copytree(chain / "models" / "fcn-retrained", job / "outputs" / "models" / "fcn-retrained")
+    again = tmp_path / "again"
+    again.mkdir()
+    proc = run_script("value", again, "predictor=linreg", "value.epochs=2", timeout=900, MAIN_JOBS=f"default={job}", **settings)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not (again / "out" / "default" / "runs" / "warmup").exists()  # no chain of its own
+    learned = json.loads((again / "out" / "default" / "runs" / "value" / "metrics.json").read_text())
+    assert learned["buffers"] == 1 + len(list((chain / "data" / "experience").glob("*.parquet")))
+    evaluated = (again / "out" / "default" / "eval" / "value").glob("*/config.resolved.yaml")
+    assert all(str(job / "outputs" / "models" / "fcn-retrained") in f.read_text() for f in evaluated)
+
+
+def test_the_value_benchmark_refuses_a_main_job_that_is_not_one_before_any_run(tmp_path):
+    proc = run_script("value", tmp_path, MAIN_JOBS=f"default={tmp_path}/nowhere")
+    assert proc.returncode == 1 and f"MAIN_JOBS entry default={tmp_path}/nowhere" in proc.stderr
+    assert not (tmp_path / "out").exists()
+    proc = run_script("value", tmp_path, MAIN_JOBS=str(tmp_path))
+    assert proc.returncode == 1 and "not PRESET=FOLDER" in proc.stderr
