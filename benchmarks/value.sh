@@ -44,7 +44,7 @@ for pair in ${MAIN_JOBS:-}; do  # every folder checked before any run
         echo "value.sh: MAIN_JOBS entry $pair is not PRESET=FOLDER with FOLDER a main job's checkout (dvc.yaml, data/dvc-experience)" >&2
         exit 1
     }
-    MAIN_JOB[$preset]=$job
+    MAIN_JOB[$preset]=$(cd "$job" && pwd)  # absolute: the experience folder links to its buffers
 done
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
@@ -61,7 +61,7 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
         for stage in plan_eval retrain plan_eval_retrained; do
             for buffer in "$job/data/dvc-experience/$stage"/*.parquet; do
                 [ -e "$buffer" ] || continue  # a stage that wrote none
-                ln -sfn "$(cd "$(dirname "$buffer")" && pwd)/$(basename "$buffer")" "$dir/data/experience/$stage-$(basename "$buffer")"
+                ln -sfn "$buffer" "$dir/data/experience/$stage-$(basename "$buffer")"
             done
         done
         compgen -G "$dir/data/experience/*.parquet" >/dev/null || {

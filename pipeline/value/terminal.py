@@ -40,4 +40,4 @@ class TerminalValue:
         wheel = p.controls[:, -1, STEERING]  # (B,)
         features = value_features(end, wheel[None, :], p.scene.edges_y, self.model.vehicles)
         value, sigma = self.model.predict(features)
-        return value + self.spread * sigma if self.spread else value
+        return value + self.spread * sigma

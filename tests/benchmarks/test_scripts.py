@@ -1,7 +1,9 @@
 """benchmarks/*.sh: each comparison is stage multiruns with MLflow on, tabulated by one report
 command (`pipeline.summary`); a tiny run of each writes its results page from the runs it made."""
 
+import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -118,9 +120,6 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1"]
 
     # MAIN_JOBS: the same preset on a main job's folder, laid out as scripts/main.sh leaves it
-    import json
-    import shutil
-
     chain, job = tmp_path / "out" / "default", tmp_path / "job"
     (job / "data" / "dvc-experience" / "retrain").mkdir(parents=True)
     (job / "dvc.yaml").write_text("stages: {}\n")
