@@ -3,6 +3,7 @@
 
     python -m benchmarks.calibration [--seeds 100] [--escape-seeds N] [--jobs 2] [--out outputs/calibration.json]
                                      [--families F ...] [--speeds 15 20 25] [--preset hard] [--reactive DELAY_S]
+                                     [--page NAME [--results-dir docs/results]]
 
 For every stochastic family (pipeline.sim.families.stochastic_families(): a new one is calibrated by
 being registered) and speed in SPEEDS_MPS {15, 20, 25}: the share
@@ -19,6 +20,7 @@ What each family demands of a model-free driver is a plan_eval comparison, not a
 keeps on until then: `pipeline.planning.search.keep_until_error`): whether a driver who reacts
 to what it sees, and does not know the scripted timing, can still escape. The search from the
 first step (the default) is the calibration's; the oracle planner has the same foreknowledge.
+`--page NAME` publishes the table, with Wilson 95% intervals, as docs/results/NAME.md.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -34,11 +37,13 @@ from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
 from pipeline.io import write_text_atomic
+from pipeline.reporting.results import RESULTS_DIR, write_results_page
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
 from pipeline.sim.families import stochastic_families
 from pipeline.planning.search import escape_rate
+from pipeline.stats import wilson_interval
 
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = ("hard",)
@@ -112,7 +117,25 @@ def _percent(rate: float) -> str:
     return "not run" if rate != rate else f"{100 * rate:.0f}%"
 
 
-def main() -> None:
+def _with_interval(rate: float, n: int) -> str:
+    """`rate` of `n` seeds with its Wilson 95% interval ("not run" for no seeds)."""
+    if n == 0 or rate != rate:
+        return "not run"
+    low, high = wilson_interval(round(rate * n), n)
+    return f"{100 * rate:.0f}% ({100 * low:.0f}-{100 * high:.0f}%) of {n}"
+
+
+def table(rows: list[dict], search: str) -> list[str]:
+    """The cells as markdown: keep/keep crash rate and escape rate with Wilson 95% intervals."""
+    lines = [f"| family | speed (m/s) | keep/keep crash | escape found, {search} | seeds without an escape |", "|---|---|---|---|---|"]
+    for r in rows:
+        failed = ", ".join(map(str, r["escape_failed_seeds"])) or ("none" if r["escape_seeds"] else "-")
+        lines.append(f"| {r['family']} | {r['speed']} | {_with_interval(r['keep_crash_rate'], r['seeds'])} "
+                     f"| {_with_interval(r['escape_rate'], r['escape_seeds'])} | {failed} |")  # fmt: skip
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--escape-seeds", type=int, default=None)
@@ -123,25 +146,42 @@ def main() -> None:
     parser.add_argument("--preset", choices=PRESETS, default=None, help="calibrate a preset (mixed over its families)")
     parser.add_argument("--reactive", type=float, default=None, metavar="DELAY_S",
                         help="search only DELAY_S after the error becomes visible (keep/keep until then)")  # fmt: skip
-    args = parser.parse_args()
+    parser.add_argument("--page", help="publish the table as docs/results/PAGE.md")
+    parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
+    args = parser.parse_args(argv)
     if args.reactive is not None and args.reactive < 0:
         parser.error(f"--reactive: must be >= 0 s, got {args.reactive}")
+    if args.seeds < 1 or (args.escape_seeds is not None and not 0 <= args.escape_seeds <= args.seeds):
+        parser.error(f"--seeds must be >= 1 and --escape-seeds in [0, --seeds], got {args.seeds} and {args.escape_seeds}")
 
     families = [preset_scenario(args.preset)["family"]] if args.preset else args.families
+    start = time.perf_counter()
     rows = cells(
         [(family, int(speed)) for family, speed in itertools.product(families, args.speeds)],
         args.seeds, args.escape_seeds, args.preset, jobs=args.jobs, reactive_delay_s=args.reactive,
     )
+    minutes = (time.perf_counter() - start) / 60
     search = "true-sim search" if args.reactive is None else f"search from {args.reactive:g} s after the error shows"
-    print(f"| family | speed (m/s) | keep/keep crash (seeds) | escape found, {search} (seeds) | failed seeds |")
-    print("|---|---|---|---|---|")
-    for r in rows:
-        print(
-            f"| {r['family']} | {r['speed']} | {100 * r['keep_crash_rate']:.0f}% ({r['seeds']}) "
-            f"| {_percent(r['escape_rate'])} ({r['escape_seeds']}) | {r['escape_failed_seeds']} |"
-        )
+    lines = table(rows, search)
+    print("\n".join(lines))
     write_text_atomic(args.out, json.dumps(rows, indent=2))
     print(f"written {args.out}")
+    if args.page:
+        when = ("from the first step, with the scripted timing known" if args.reactive is None else
+                f"only {args.reactive:g} s after the error shows (the CAV keeps on until then), as a driver who reacts")  # fmt: skip
+        body = "\n".join([
+            f"Seeds 0-{args.seeds - 1} of each cell ({args.preset + ' preset' if args.preset else 'default ranges'}): "
+            "the share in which keep/keep crashes (target 100%: the scenarios are crash-imminent), and the "
+            "share in which a search on copies of the true simulator finds an action sequence that, replayed on a "
+            f"fresh reset, ends with no collision (target >= 95%: they are solvable); the search starts {when}. "
+            f"Wall time {minutes:.1f} min with {args.jobs} workers.",
+            "",
+            *lines,
+        ])  # fmt: skip
+        command = " ".join(["python -m benchmarks.calibration", *(sys.argv[1:] if argv is None else argv)])
+        page = write_results_page(args.page, "Scenario calibration: crash-imminent and solvable", body, command=command,
+                                  episodes=f"{args.seeds} seeds a cell ({len(rows)} cells)", folder=args.results_dir)  # fmt: skip
+        print(f"results page: {page}")
 
 
 if __name__ == "__main__":
