@@ -19,7 +19,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESET PREDICTORS MODELS EXTRA SPEEDS EPISODES SEED $(compgen -v EPISODES_ || true); do
+for var in PRESET PREDICTORS MODELS EXTRA SPEEDS EPISODES SEED PAGE $(compgen -v EPISODES_ || true); do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 CONFIGS=("$@")

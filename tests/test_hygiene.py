@@ -12,10 +12,6 @@ Two checks over `git ls-files` (skipped outside a git checkout):
   one stamped commit in prose is the `- Commit:` header line that `pipeline.reporting.results`
   writes at the top of every `docs/results/*.md` page (the commit the figures ran at); that line
   is exempt.
-
-README.md and docs/ are checked by their own test, `test_readme_and_docs_...`: they are being
-rewritten separately and still cite work items, so that test is an expected failure until the
-rewrite lands (strict: once it passes, drop the marker and it guards them like every other file).
 """
 
 from __future__ import annotations
@@ -38,7 +34,6 @@ COMMIT_HASH = re.compile(r"(?<![\w-])(?=[0-9a-f]*[0-9])(?=[0-9a-f]*[a-f])[0-9a-f
 HASH_COMMENTS = {".sh", ".yaml", ".yml", ".toml", ".cfg", ".ini"}  # `#` starts a comment
 PROSE = {".md", ".txt", ".rst"}
 RESULTS_STAMP = re.compile(r"^- Commit: ")  # pipeline.reporting.results' header line
-SEPARATE = ("README.md", "docs/")  # rewritten separately: see test_readme_and_docs_cite_no_work_items_or_commits
 
 
 def tracked_files() -> list[str]:
@@ -116,14 +111,8 @@ def findings(names: list[str], root: Path = REPO) -> list[str]:
 
 
 def test_no_tracked_file_cites_work_items_or_commits():
-    names = [name for name in tracked_files() if not name.startswith(SEPARATE)]
-    assert names, "git ls-files listed nothing"
-    found = findings(names)
-    assert not found, "say what it is, not where it came from:\n" + "\n".join(found)
-
-
-def test_readme_and_docs_cite_no_work_items_or_commits():
-    names = [name for name in tracked_files() if name.startswith(SEPARATE)]
+    names = tracked_files()
+    assert "README.md" in names and any(name.startswith("docs/") for name in names), "git ls-files missed the docs"
     found = findings(names)
     assert not found, "say what it is, not where it came from:\n" + "\n".join(found)
 

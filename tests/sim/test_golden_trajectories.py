@@ -2,7 +2,7 @@
 
 For each family (and `mixed`) at 15/20/25 m/s and a few seeds, fixed action sequences (seeded
 random actions, 70% of them keep; brake throughout, which lets the follower close in; and, on
-seed 3, the escape `pipeline.sim.search.find_escape` found, a full 100-step episode), stopping
+seed 3, the escape `pipeline.planning.search.find_escape` found, a full 100-step episode), stopping
 when the episode ends, are run through
 `gymnasium.make("CrashImminent-v0", config={"family": ..., "speed": ...})`; the SHA-256 of every
 step's true state (`state_matrix()`, rows by vehicle id: what the physics did, whatever the sensor
@@ -12,8 +12,7 @@ digest recorded below.
 A deliberate behaviour change (e.g. new vehicle physics in `pipeline/sim/dynamics.py`) changes
 these digests: re-record them with `PYTHONPATH=. python tests/sim/test_golden_trajectories.py`
 (prints the table) and say why in the commit; the escapes then need finding again, they may crash.
-A physics change may land from another branch: the digests are then re-recorded at merge time, on
-the merged code. A refactor must leave them unchanged.
+Digests are recorded on the code they describe; a refactor must leave them unchanged.
 """
 
 from __future__ import annotations

@@ -232,3 +232,15 @@ def test_dvc_keeps_the_previous_warm_up_and_pairs_while_a_stage_reruns():
     persistent = {next(iter(o)) for s in stages.values() for o in s.get("outs", []) if isinstance(o, dict) and next(iter(o.values())).get("persist")}
     assert {"data/warmup.parquet", "outputs/models/fcn", "outputs/models/linreg", "outputs/models/fcn-retrained"} <= persistent
     assert "retrain.replace=true" in stages["retrain"]["cmd"]
+
+
+def test_every_stage_has_its_console_script():
+    """README: every stage is `python -m stages.<name>` or `cav-<name>`."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[2]
+    scripts = tomllib.loads((root / "pyproject.toml").read_text())["project"]["scripts"]
+    stages = sorted(p.stem for p in (root / "stages").glob("*.py") if "\nmain = main_of(" in p.read_text())
+    assert len(stages) >= 8
+    for stage in stages:
+        assert scripts.get("cav-" + stage.replace("_", "-")) == f"stages.{stage}:main", stage
