@@ -49,15 +49,16 @@ class Row:
 
 
 ROWS = (
-    Row("plan_eval_retrained", "default (escape, fcn after the retraining rounds)"),
+    Row("plan_eval_retrained", "default (escape, fcn retrained on planning experience)"),
     Row("plan_eval", "default before retraining (fcn on the warm-up only)"),
     Row("eval_paper", "paper (+experiment=paper: random shooting, n=30, h=3, linreg)"),
     Row("eval_brake", "brake (full braking at TTC < 1.5 s)"),
     Row("eval_cc_driver", "cc_driver (UN R157 careful and competent driver)"),
     Row("eval_oracle", "oracle (random shooting on the simulator itself)",
-        absent="The oracle (a planner on copies of the simulator itself) is not in the main job: it does not fit its "
-               "8 minutes. `python -m stages.plan_eval -m speed=15,20,25 planner=oracle` runs it (random shooting on the "
-               "simulator, n=30, h=10)."),  # fmt: skip
+        absent="The oracle (a planner on copies of the simulator itself) is not in the main job: its decisions take "
+               "tens of times as long, beyond the main job's budget of 8 minutes on 2 cores. "
+               "`python -m stages.plan_eval -m speed=15,20,25 planner=oracle` runs it (random shooting on the simulator, "
+               "n=30, h=10)."),  # fmt: skip
 )
 
 
