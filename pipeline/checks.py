@@ -152,6 +152,16 @@ def check_fields(obj: Any, prefix: str = "") -> None:
         check_value(f"{prefix}{name}", getattr(obj, name), rules, ranged)
 
 
+def check_numbers(cls: type, values: Any, prefix: str = "") -> None:
+    """The numbers among `values` (a mapping of `cls`'s field names, e.g. a config node not yet
+    built into `cls`) against the rules `cls` declares for them; other values are left to the
+    type checks that building `cls` makes."""
+    for name, rules, ranged in _field_rules(cls):
+        value = values.get(name) if name in values else None
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            check_value(f"{prefix}{name}", value, rules, ranged)
+
+
 def checked(cls: type) -> type:
     """Class decorator: its constructor checks its arguments' declared rules (as a config node
     of it would be checked), so a component built directly refuses what a config would."""

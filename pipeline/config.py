@@ -22,7 +22,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import II, MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields, one_of
+from pipeline.checks import AT_LEAST_ONE, NON_NEGATIVE, OPEN_FRACTION, POSITIVE, Rule, at_most, check_fields, check_numbers, one_of
 from pipeline.errors import ConfigError, did_you_mean, nearest
 from pipeline.sim.config import MAX_SPEED_MPS, SPEEDS_MPS, ScenarioConfig
 from pipeline.sim.families import grid_families, stochastic_families
@@ -302,7 +302,7 @@ class AppConfig:
     h: Annotated[int, POSITIVE, at_most(MAX_HORIZON, f"{MAX_HORIZON} steps (10 s)")] = 3  # planning horizon [steps of 0.05 s]
     episodes: Annotated[int, POSITIVE, at_most(MAX_EPISODES)] = 20  # episodes of the stage (warmup_collect: 50, plan_eval: 20)
     seed: Annotated[int, NON_NEGATIVE] = 0
-    window: Annotated[int, POSITIVE] = 5  # history window of the predictors [steps] (paper: 5)
+    window: Annotated[int, POSITIVE, at_most(100, "100 steps (5 s, an episode's length)")] = 5  # history window of the predictors [steps] (paper: 5)
     stage: str = MISSING
     paths: PathsConfig = field(default_factory=PathsConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
@@ -408,6 +408,7 @@ def validate(cfg: DictConfig) -> AppConfig:
     _anchor_paths(cfg)
     try:
         OmegaConf.resolve(cfg)
+        _check_root_numbers(cfg)
         obj = OmegaConf.to_object(cfg)
     except ConfigError:
         raise
@@ -429,6 +430,13 @@ def validate(cfg: DictConfig) -> AppConfig:
 
         components.check(obj.peer.cost, "peer.cost")
     return obj
+
+
+def _check_root_numbers(cfg: DictConfig) -> None:
+    """The top-level numbers (`episodes`, `seed`, `speed`, ...) against their rules before the
+    groups that interpolate them are built, so an error names the key that was given, not a
+    group's copy of it (`episodes=-3`, not `retrain.eval_episodes`)."""
+    check_numbers(AppConfig, cfg)
 
 
 PATH_KEYS = (*(f"paths.{f.name}" for f in dataclasses.fields(PathsConfig)), "predictor.artifact", "retrain.artifact")

@@ -20,7 +20,7 @@ from pipeline.data.buffer import renumbered
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.planning.agents import build_planner, needs_models
 from pipeline.planning.cost import TTCCost
-from pipeline.predictors.artifact import ensemble_expected, load_pair
+from pipeline.predictors.artifact import ArtifactError, ensemble_expected, load_pair, read_manifest
 from pipeline.predictors.source import models_folder
 from pipeline.sim.families import FAMILIES, GRID
 from pipeline.sim.motion import cav_acceleration_metrics
@@ -145,15 +145,21 @@ class Share:
 
 
 def run_share(app: AppConfig, models_dir: str | None, first: int, count: int, *, record: bool = False,
-              progress: bool | None = None) -> Share:  # fmt: skip
+              progress: bool | None = None, pair_id: str | None = None) -> Share:  # fmt: skip
     """Episodes first .. first + count - 1 of the run `app` (a grid family: those cells), with
-    a planner of their own; `record`: the frames of the share's first episode."""
+    a planner of their own; `record`: the frames of the share's first episode. `pair_id`: the
+    pair the run was started with; a folder that holds another pair by the time this share
+    loads it (replaced by a training run meanwhile) is refused, so one run never mixes two."""
     torch.set_num_threads(1)  # batches of a few dozen sequences: threads cost more than they give
     rng = np.random.default_rng(app.seed)
 
     def load_models():
         folder = models_dir or models_folder(app.predictor, app.paths, app.tracking)
-        return load_pair(folder, window=app.window, kind=app.predictor.kind, ensemble=ensemble_expected(app.predictor))
+        pair = load_pair(folder, window=app.window, kind=app.predictor.kind, ensemble=ensemble_expected(app.predictor))
+        if pair_id is not None and pair[0].meta.get("pair_id") != pair_id:
+            raise ArtifactError(f"{folder}: holds pair {pair[0].meta.get('pair_id')!r}, not the pair {pair_id!r} this run "
+                                "started with (replaced while it ran); run it again")  # fmt: skip
+        return pair
 
     policy = build_planner(app.planner, rng=rng, window=app.window, scenario=app.scenario, load_models=load_models)
     recorder = EpisodeRecorder()
@@ -207,22 +213,26 @@ def evaluate(
     episode_rows: list | None = None,
     first_episode: int = 0,
     jobs: int = 1,
+    pair_id: str | None = None,
 ):
     """Run the evaluation episodes (a grid family: one per cell, whatever `app.episodes`);
     returns (metrics, transitions frame, rgb frames). `outcomes`, if given, receives one (seed,
     success) per episode, in seed order (for paired comparisons of planners on the same seeds);
     `episode_rows` one dict per episode (`episode_records`). `first_episode`: start at that
     episode of the seed's sequence (a share of a run's episodes, for parallel workers).
-    `jobs`: processes sharing the episodes; every episode's outcome is the same whatever it is."""
+    `jobs`: processes sharing the episodes; every episode's outcome is the same whatever it is.
+    `pair_id`: the pair every share must load (default: the one in the folder now)."""
     cells = grid_cells(app.scenario)
     total = len(cells) if cells else app.episodes
     shares = [(first_episode + first, count) for first, count in shares_of(total, max(1, min(jobs, total)))]
-    if len(shares) == 1:
-        done = [run_share(app, models_dir, *shares[0], record=record, progress=progress)]
-    else:
-        if models_dir is None and uses_models(app):  # fetched once (a tracking run's pair), not per share
+    if uses_models(app):
+        if models_dir is None:  # fetched once (a tracking run's pair), not per share
             models_dir = str(models_folder(app.predictor, app.paths, app.tracking))
-        done = _parallel(app, models_dir, shares, jobs, record, progress)
+        pair_id = pair_id or read_manifest(models_dir).get("pair_id")
+    if len(shares) == 1:
+        done = [run_share(app, models_dir, *shares[0], record=record, progress=progress, pair_id=pair_id)]
+    else:
+        done = _parallel(app, models_dir, shares, jobs, record, progress, pair_id)
     table = results_frame([r for share in done for r in share.results])
     per_episode = [c for share in done for c in share.criticality]
     min_ttc = [t for share in done for t in share.min_ttc]
@@ -246,11 +256,12 @@ def evaluate(
     return metrics, transitions, done[0].frames
 
 
-def _parallel(app: AppConfig, models_dir, shares: list[tuple[int, int]], jobs: int, record: bool, progress) -> list[Share]:
+def _parallel(app: AppConfig, models_dir, shares: list[tuple[int, int]], jobs: int, record: bool, progress,
+              pair_id: str | None) -> list[Share]:  # fmt: skip
     """`run_share` of each share on `jobs` processes, in order, with one progress bar of episodes."""
     from joblib import Parallel, delayed
 
-    calls = (delayed(run_share)(app, models_dir, first, count, record=record and k == 0, progress=False)
+    calls = (delayed(run_share)(app, models_dir, first, count, record=record and k == 0, progress=False, pair_id=pair_id)
              for k, (first, count) in enumerate(shares))  # fmt: skip
     total = sum(count for _, count in shares)
     done = []

@@ -61,7 +61,8 @@ def run(cfg: DictConfig) -> dict:
         app = sr.cfg
         rows: list[dict] = []
         jobs = episode_processes(app.jobs)
-        metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows, jobs=jobs)
+        metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows, jobs=jobs,
+                                                pair_id=(sr.model or {}).get("pair_id"))
         # one row per episode (seed, family, speed, cell, success, collision, criticality): paired
         # tests across runs, and what the regulatory report reads back from MLflow
         episodes = write_text_atomic(sr.run_dir / EPISODES_FILE, pd.DataFrame(rows).to_csv(index=False))

@@ -190,6 +190,7 @@ def load_predictor(
     if bad:
         raise ArtifactError(f"{path}: non-finite (NaN or inf) values in {bad}; retrain (stage `{made_by}`)")
     check_recorded_net(payload.get("net"), path)
+    check_recorded_sizes(payload.get("net"), payload.get("state_dict", {}), path)
     record = payload.get("ensemble")
     if record and not (isinstance(record, dict) and all(isinstance(k, str) and not k.startswith("_") and _plain(v) for k, v in record.items())):
         raise ArtifactError(f"{path}: the ensemble record is not plain values; refused")
@@ -205,6 +206,18 @@ def load_predictor(
     pred.eval()
     pred.meta = payload.get("meta", {})
     return pred
+
+
+def check_recorded_sizes(net: dict, state_dict: dict, path: Path) -> None:
+    """Before the network is built: no integer argument of the recorded network (a layer's width,
+    a count) exceeds the largest dimension of the weights stored beside it, so a file cannot ask
+    for a network far larger than the one it holds."""
+    dims = [d for v in (state_dict or {}).values() if torch.is_tensor(v) for d in v.shape]
+    largest = max(dims, default=0)
+    big = sorted(k for k, v in net.items() if isinstance(v, int) and not isinstance(v, bool) and v > largest)
+    if big:
+        raise ArtifactError(f"{path}: the recorded network's {big} exceed every dimension of its weights ({largest}); "
+                            "the file does not hold that network; refused")  # fmt: skip
 
 
 def folder_manifest(folder: Path | str, fmt: str, *, folder_kind: str, published: str, holds: str, made_by: str) -> dict:

@@ -15,7 +15,12 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from pipeline.checks import PositiveInt, checked
+from typing import Annotated
+
+from pipeline.checks import POSITIVE, at_most, checked
+
+MAX_HIDDEN = 8192
+Hidden = Annotated[int, POSITIVE, at_most(MAX_HIDDEN, f"{MAX_HIDDEN} units (a wider layer does not fit a CPU run)")]
 
 N_OUT = 6
 
@@ -39,7 +44,7 @@ class FCN(nn.Module):
 
     LINEAR_CHAIN = True
 
-    def __init__(self, window: int, in_features: int, hidden: PositiveInt, out_features: int = N_OUT):
+    def __init__(self, window: int, in_features: int, hidden: Hidden, out_features: int = N_OUT):
         super().__init__()
         self.net = nn.Sequential(
             nn.Linear(window * in_features, hidden),
@@ -57,7 +62,7 @@ class FCN(nn.Module):
 class LSTM(nn.Module):
     """One LSTM layer over the window; a linear head on its last output."""
 
-    def __init__(self, window: int, in_features: int, hidden: PositiveInt, out_features: int = N_OUT):
+    def __init__(self, window: int, in_features: int, hidden: Hidden, out_features: int = N_OUT):
         super().__init__()
         self.lstm = nn.LSTM(in_features, hidden, num_layers=1, batch_first=True)
         self.head = nn.Linear(hidden, out_features)

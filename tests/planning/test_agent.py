@@ -145,3 +145,16 @@ POLICIES = [
 def test_no_policy_takes_more_than_eight_arguments(cls):
     params = [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
     assert len(params) <= 8, params
+
+
+def test_a_non_finite_cost_is_refused_naming_the_predictor():
+    """NaN states from a broken model give NaN costs, which no optimizer can rank: refused with a
+    message that points at the pair, not an index error deep in the optimizer."""
+    from pipeline.errors import NonFiniteError
+    from pipeline.planning.agents import finite_costs
+
+    fine = finite_costs(lambda actions: np.zeros(len(actions)))
+    assert fine(np.zeros((3, 2), dtype=int)).tolist() == [0.0, 0.0, 0.0]
+    broken = finite_costs(lambda actions: np.array([0.0, np.nan, np.inf]))
+    with pytest.raises(NonFiniteError, match=r"2 of 3 candidate plans.*predictor\.artifact"):
+        broken(np.zeros((3, 2), dtype=int))

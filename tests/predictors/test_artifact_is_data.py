@@ -70,3 +70,16 @@ def test_a_run_source_stays_inside_the_run_artifacts(path):
     with pytest.raises(ArtifactError, match="inside the run's artifacts"):
         parse_source(f"runs:/{'a' * 32}/{path}")
     assert parse_source(f"runs:/{'a' * 32}/model") == ("a" * 32, "model")
+
+
+@pytest.mark.parametrize("kind", ["fcn", "lstm"])
+def test_a_recorded_network_larger_than_its_weights_is_refused_before_it_is_built(tmp_path, kind):
+    """A file asking for a layer of 1e9 units would allocate gigabytes before the weights are
+    found not to fit; the sizes are checked against the stored weights first."""
+    folder = save_pair({a: make_predictor(kind, a, 5, hidden=8) for a in ("cav", "hdv")}, tmp_path / "pair")
+    path = folder / "cav.pt"
+    payload = torch.load(path, weights_only=True)
+    payload["net"] = {**payload["net"], "hidden": 10**9}
+    torch.save(payload, path)
+    with pytest.raises(ArtifactError, match=r"cav\.pt: the recorded network's \['hidden'\] exceed every dimension"):
+        load_pair(folder, window=5, kind=kind)

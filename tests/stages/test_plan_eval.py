@@ -110,6 +110,26 @@ def test_missing_model_artifact_names_the_path_and_the_stage(tiny, tmp_path):
     assert not (tmp_path / "data" / "experience").exists()  # no experience from a failed run
 
 
+def test_a_pair_replaced_while_the_run_starts_is_refused_not_mixed_in(tiny, trained, monkeypatch):
+    """The run records the pair it checked; a training run that publishes another pair into the
+    same folder before the episodes load it makes the run fail naming the folder, instead of
+    driving (some of) its episodes with a pair its params do not name."""
+    from pipeline import evaluation
+
+    real_share = evaluation.run_share
+
+    def retrained_first(*args, **kwargs):
+        train_predictors.run(tiny("train_predictors", "predictor.epochs=2", "seed=5", run="again"))
+        return real_share(*args, **kwargs)
+
+    monkeypatch.setattr(evaluation, "run_share", retrained_first)
+    with pytest.raises(ArtifactError, match=r"replaced while it ran") as info:
+        plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", "jobs=1"))
+    assert str(trained / "outputs" / "models" / "linreg") in str(info.value)
+    assert not (trained / "run" / "metrics.json").exists()
+    assert not list((trained / "data").glob("experience/*"))  # no buffer from the refused run
+
+
 def test_record_writes_a_gif_of_the_first_episode(tiny, tmp_path, models_dir):
     from PIL import Image
 

@@ -57,6 +57,18 @@ def test_artifact_from_another_window_is_refused(tiny, tmp_path):
 def test_bad_config_fails_before_any_work(tiny, tmp_path):
     from pipeline.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="episodes"):
+    with pytest.raises(ConfigError, match="^episodes: must be positive"):  # the key given, not a group's copy of it
         warmup_collect.run(tiny("warmup_collect", "episodes=-2"))
+    with pytest.raises(ConfigError, match="^seed: must be >= 0"):
+        warmup_collect.run(tiny("warmup_collect", "seed=-1"))
     assert not (tmp_path / "data").exists() and not (tmp_path / "run").exists()
+
+
+def test_a_layer_too_wide_for_a_cpu_run_is_refused_before_any_work(tiny, tmp_path):
+    from pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"hidden: must be at most 8192"):
+        train_predictors.run(tiny("train_predictors", "predictor=fcn", "predictor.net.hidden=1000000000"))
+    with pytest.raises(ConfigError, match=r"^window: must be at most 100"):
+        train_predictors.run(tiny("train_predictors", "window=10000000"))
+    assert not (tmp_path / "outputs" / "models").exists()
