@@ -208,9 +208,20 @@ def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect", min_
 
 
 def buffer_config(path: Path | str) -> dict:
-    """The config recorded in a buffer file's metadata."""
+    """The config recorded in a buffer file's metadata: data, refused naming the file unless it
+    is a JSON object (a list of family names stays a list of names)."""
     meta = pq.read_schema(path).metadata or {}
-    return json.loads(meta.get(b"pipeline.config", b"{}"))
+    try:
+        config = json.loads(meta.get(b"pipeline.config", b"{}"))
+    except ValueError as e:
+        raise BufferFileError(f"{path}: the config recorded in its metadata is not JSON ({e}); rewrite the buffer") from None
+    warmup = config.get("warmup") if isinstance(config, dict) else None
+    families = (warmup or {}).get("families") if isinstance(warmup, dict) else None
+    if (not isinstance(config, dict) or not isinstance(config.get("scenario", {}), dict) or (warmup is not None and not isinstance(warmup, dict))
+            or (families is not None and not (isinstance(families, list) and all(isinstance(f, str) for f in families)))):  # fmt: skip
+        raise BufferFileError(f"{path}: the config recorded in its metadata is not a config (a JSON object with "
+                              "`scenario` and `warmup` objects, `warmup.families` a list of names); rewrite the buffer")  # fmt: skip
+    return config
 
 
 PHYSICS_KEYS = ("friction_coefficient", "sensor_noise_pos_m", "sensor_noise_vel_mps")

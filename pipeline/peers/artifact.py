@@ -83,6 +83,8 @@ def read_manifest(folder: Path | str) -> dict:
         algorithm_of(manifest.get("algorithm"), f"{path}: algorithm")
         check_arch(manifest["algorithm"], manifest.get("policy") or {}, f"{path}: policy")
         view = manifest.get("view") or {}
+        if not isinstance(view, dict) or not isinstance(manifest.get("policy_id"), str):
+            raise ConfigError(f"{path}: needs a `policy_id` string and a `view` object; retrain (stage `{MADE_BY}`)")
         if view.get("version") != VERSION:
             raise ConfigError(f"{path}: view {view.get('version')!r}, but this code builds {VERSION!r}; retrain (stage `{MADE_BY}`)")
         if FixedView(view.get("vehicles")).spec() != view:

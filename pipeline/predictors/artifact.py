@@ -242,8 +242,14 @@ def folder_manifest(folder: Path | str, fmt: str, *, folder_kind: str, published
 
 
 def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict:
-    """The pair's manifest; refuses a folder that is missing, not a folder, or has none."""
-    return folder_manifest(folder, PAIR_FORMAT, folder_kind="model", published="model pair", holds="cav.pt, hdv.pt", made_by=made_by)
+    """The pair's manifest; refuses a folder that is missing, not a folder, or has none, and a
+    manifest without a `pair_id` string or a `files` object of name -> SHA-256 strings."""
+    manifest = folder_manifest(folder, PAIR_FORMAT, folder_kind="model", published="model pair", holds="cav.pt, hdv.pt", made_by=made_by)
+    files = manifest.get("files")
+    if not isinstance(manifest.get("pair_id"), str) or not (isinstance(files, dict) and all(isinstance(v, str) for v in files.values())):
+        raise ArtifactError(f"{Path(folder) / MANIFEST}: needs a `pair_id` string and `files` (name -> SHA-256 strings); "
+                            f"not a published pair (rerun the `{made_by}` stage)")  # fmt: skip
+    return manifest
 
 
 def check_pair(folder: Path | str, *, kind: str, window: int, ensemble: dict | None = None, made_by: str = "train_predictors") -> dict:

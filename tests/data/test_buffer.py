@@ -150,3 +150,18 @@ def test_a_warm_up_of_every_family_matches_a_mixed_run(tmp_path, frame):
     check_same_scenario([warm], ScenarioConfig(family="mixed"))
     with pytest.raises(BufferFileError, match=r"warm\.parquet: recorded on the families"):
         check_same_scenario([warm], ScenarioConfig(family="drift"))
+
+
+@pytest.mark.parametrize(
+    "recorded",
+    [b"{not json", b"[1, 2]", b'{"scenario": "mixed"}', b'{"warmup": {"families": "cut_in"}}', b'{"warmup": [1]}'],
+    ids=["not-json", "a-list", "scenario-not-an-object", "families-a-string", "warmup-not-an-object"],
+)
+def test_a_recorded_config_that_is_not_one_is_refused_naming_the_file(tmp_path, frame, recorded):
+    """The config in a buffer's metadata is data: whatever it holds, reading it gives a
+    `BufferFileError` naming the file, never a parse traceback or a string read as families."""
+    path = write_buffer(frame, tmp_path / "b.parquet", config={"stage": "warmup_collect"})
+    table = pq.read_table(path)
+    pq.write_table(table.replace_schema_metadata({**table.schema.metadata, b"pipeline.config": recorded}), path)
+    with pytest.raises(BufferFileError, match=r"b\.parquet: the config recorded in its metadata is not"):
+        buffer_config(path)

@@ -92,6 +92,8 @@ def test_a_file_that_would_run_code_when_unpickled_is_refused_and_runs_nothing(t
         (lambda m: m["view"].update(size=7), "is not what FixedView builds"),
         (lambda m: m.update(actions=5), "5 actions"),
         (lambda m: m.update(format="something-else"), "not a crash-avoidance-peer-policy/1 manifest"),
+        (lambda m: m.pop("policy_id"), "needs a `policy_id` string"),
+        (lambda m: m.update(view="abc"), "a `view` object"),
     ],
 )
 def test_a_manifest_that_does_not_describe_a_policy_this_code_builds_is_refused_naming_it(tmp_path, edit, message):

@@ -83,3 +83,21 @@ def test_a_recorded_network_larger_than_its_weights_is_refused_before_it_is_buil
     torch.save(payload, path)
     with pytest.raises(ArtifactError, match=r"cav\.pt: the recorded network's \['hidden'\] exceed every dimension"):
         load_pair(folder, window=5, kind=kind)
+
+
+@pytest.mark.parametrize(
+    "edit", [lambda m: m.pop("pair_id"), lambda m: m.update(files=["cav.pt"]), lambda m: m.update(pair_id=7)],
+    ids=["no-pair-id", "files-a-list", "pair-id-a-number"],
+)
+def test_a_pair_manifest_missing_its_fields_is_refused_naming_it(tmp_path, edit):
+    import json
+
+    from pipeline.predictors.artifact import MANIFEST, read_manifest
+
+    folder = save_pair({a: make_predictor("linreg", a, 5) for a in ("cav", "hdv")}, tmp_path / "pair")
+    manifest = json.loads((folder / MANIFEST).read_text())
+    edit(manifest)
+    (folder / MANIFEST).write_text(json.dumps(manifest))
+    for read in (lambda: read_manifest(folder), lambda: load_pair(folder, window=5, kind="linreg")):
+        with pytest.raises(ArtifactError, match=r"manifest\.json: needs a `pair_id` string and `files`"):
+            read()
