@@ -277,6 +277,16 @@ def check_writable_dir(folder: Path | str, key: str) -> Path:
     return folder
 
 
+def target_parent(key: str, target: Path | str, *, folder: bool) -> Path:
+    """The folder a published `target` (a `folder`, or a file) goes in, after refusing, before
+    any work, a target that already exists as the other kind (it could never be replaced)."""
+    target = Path(target)
+    if target.exists() and target.is_dir() != folder:
+        found, wanted = ("a file", "a folder") if folder else ("a folder", "a file")
+        raise OutputError(f"{key}: {target} is {found}, expected {wanted} (or nothing) there; move it or choose another {key}")
+    return target.parent
+
+
 class OutputError(UserError, RuntimeError):
     """An output location cannot be written; names the config key and the folder."""
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from pipeline.io import target_parent
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_scenario
 from pipeline.evaluation import success_before_after
@@ -47,7 +48,7 @@ def _inputs(app: AppConfig) -> None:
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
-    folders = [("retrain.artifact", Path(app.retrain.artifact).parent)]
+    folders = [("retrain.artifact", target_parent("retrain.artifact", app.retrain.artifact, folder=True))]
     if app.retrain.rounds:
         folders.append(("paths.experience_dir", Path(app.paths.experience_dir)))
     return folders

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from pipeline.io import target_parent
 from pipeline.components import flatten
 from pipeline.config import AppConfig
 from pipeline.errors import ConfigError
@@ -34,7 +35,7 @@ def _inputs(app: AppConfig) -> None:
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
-    return [("peer.artifact", Path(app.peer.artifact).parent)]
+    return [("peer.artifact", target_parent("peer.artifact", app.peer.artifact, folder=True))]
 
 
 def run(cfg: DictConfig) -> dict:

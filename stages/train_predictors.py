@@ -15,6 +15,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from pipeline.io import target_parent
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import check_buffer_file, read_buffer
 from pipeline.predictors.artifact import pair_id_of
@@ -29,7 +30,7 @@ def _inputs(app: AppConfig) -> None:
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
-    return [("predictor.artifact", Path(app.predictor.artifact).parent)]
+    return [("predictor.artifact", target_parent("predictor.artifact", app.predictor.artifact, folder=True))]
 
 
 def run(cfg: DictConfig) -> dict:

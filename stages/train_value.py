@@ -18,6 +18,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from pipeline.io import target_parent
 from pipeline import components
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_scenario, read_buffers
@@ -45,7 +46,7 @@ def _inputs(app: AppConfig) -> None:
 
 
 def _outputs(app: AppConfig) -> list[tuple[str, Path]]:
-    return [("value.artifact", Path(app.value.artifact).parent)]
+    return [("value.artifact", target_parent("value.artifact", app.value.artifact, folder=True))]
 
 
 def run(cfg: DictConfig) -> dict:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
+from pipeline.io import target_parent
 from pipeline.collect import WARMUP_SEED_OFFSET, RandomPolicy, episode_seeds, run_episodes
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
@@ -21,7 +22,7 @@ from pipeline.stage import main_of, stage_run
 log = logging.getLogger(__name__)
 
 def _outputs(app) -> list[tuple[str, Path]]:
-    return [("paths.warmup_buffer", Path(app.paths.warmup_buffer).parent)]
+    return [("paths.warmup_buffer", target_parent("paths.warmup_buffer", app.paths.warmup_buffer, folder=False))]
 
 
 def run(cfg: DictConfig) -> dict:

@@ -72,3 +72,18 @@ def test_a_layer_too_wide_for_a_cpu_run_is_refused_before_any_work(tiny, tmp_pat
     with pytest.raises(ConfigError, match=r"^window: must be at most 100"):
         train_predictors.run(tiny("train_predictors", "window=10000000"))
     assert not (tmp_path / "outputs" / "models").exists()
+
+
+def test_an_output_of_the_wrong_kind_is_refused_before_any_work(tiny, trained, monkeypatch):
+    """A warm-up buffer path that is a folder, or a model folder path that is a file, could never
+    be replaced: refused naming the key before any episode or epoch, the old contents untouched."""
+    from pipeline.io import OutputError
+
+    (trained / "taken").mkdir()
+    with pytest.raises(OutputError, match=r"^paths\.warmup_buffer: .*taken is a folder, expected a file"):
+        warmup_collect.run(tiny("warmup_collect", f"paths.warmup_buffer={trained / 'taken'}", "episodes=50"))
+    (trained / "model-file").write_text("keep me")
+    monkeypatch.setattr(train_predictors, "fit_agents", lambda *a, **k: pytest.fail("trained before the output was checked"))
+    with pytest.raises(OutputError, match=r"^predictor\.artifact: .*model-file is a file, expected a folder"):
+        train_predictors.run(tiny("train_predictors", f"predictor.artifact={trained / 'model-file'}"))
+    assert (trained / "model-file").read_text() == "keep me" and not list((trained / "taken").iterdir())
