@@ -100,6 +100,47 @@ def check_not_empty(overrides: list[str], expected: int | None) -> None:
         raise ConfigError(f"{', '.join(empty) or 'the sweep'}: the grid has no jobs; give each swept key at least one value")
 
 
+def check_cells(config_name: str, grid: list[str]) -> int:
+    """Before the first job: every value of every swept key, with the other keys at their first
+    value, composes and validates, so a sweep whose later cell is invalid fails before any job
+    runs, naming the cell. Returns the number of configs checked (0: nothing to check)."""
+    from hydra import compose
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import open_dict
+
+    from pipeline.config import validate
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(grid)
+    except Exception:  # noqa: BLE001 - not ours to validate here; Hydra reports it
+        return 0
+    lhs = {id(o): o.input_line.split("=", 1)[0] for o in parsed}
+    fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
+    swept = [(o, list(o.sweep_string_iterator())) for o in parsed if o.is_sweep_override()]
+    if not swept or any(not o.is_discrete_sweep() for o, _ in swept):
+        return 0
+    firsts = [f"{lhs[id(o)]}={values[0]}" for o, values in swept]
+    hydra_cfg = HydraConfig.instance()
+    before = hydra_cfg.cfg
+    checked = 0
+    for i, (o, values) in enumerate(swept):
+        for value in values[1:] if i else values:
+            cell = [*fixed, *firsts[:i], f"{lhs[id(o)]}={value}", *firsts[i + 1 :]]
+            cfg = compose(config_name=config_name, overrides=cell, return_hydra_config=True)
+            hydra_cfg.set_config(cfg)  # the job's own `${hydra:...}` values, as a launched job sees them
+            with open_dict(cfg):
+                del cfg["hydra"]
+            try:
+                validate(cfg)
+            except ConfigError as e:
+                raise ConfigError(f"sweep cell {lhs[id(o)]}={value}: {e}") from None
+            finally:
+                hydra_cfg.cfg = before
+            checked += 1
+    return checked
+
+
 class MlflowSweepCallback(Callback):
     def __init__(self) -> None:
         self._tracker: Tracker | None = None
@@ -120,6 +161,7 @@ class MlflowSweepCallback(Callback):
         grid = overrides + [f"{k}={v}" for k, v in self._search_space(config, overrides).items()]
         swept, self._expected = grid_of(grid)
         check_not_empty(grid, self._expected)
+        check_cells(config.hydra.job.config_name, overrides)
         sweep_dir = str(config.hydra.sweep.dir)
         self._owner = claim(sweep_dir, "hydra.sweep.dir")
         atexit.register(self._release)

@@ -28,6 +28,16 @@ def test_a_grid_with_no_jobs_is_refused_in_one_line(tmp_path):
     assert not (tmp_path / "outputs" / "mlflow.db").exists()  # refused before the tracking store was touched
 
 
+def test_a_sweep_with_an_invalid_cell_is_refused_before_its_first_job(tmp_path):
+    sweep = tmp_path / "sweep"
+    cmd = stage_cmd(tmp_path, "plan_eval", "planner=noop", "speed=15,20", "episodes=1,0", f"hydra.sweep.dir={sweep}", multirun=True)
+    proc = subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    assert error_lines(proc.stderr) == ["error: sweep cell episodes=0: episodes: must be positive, got 0"], proc.stderr[-2000:]
+    assert not sweep.exists() or not any(p.is_dir() for p in sweep.iterdir())  # no job ran
+    assert not (tmp_path / "outputs" / "mlflow.db").exists()
+
+
 def test_a_second_live_sweep_into_the_same_folder_is_refused_naming_it(tmp_path):
     sweep = tmp_path / "sweep"
     with claim(sweep, "hydra.sweep.dir"):  # a live sweep owns the folder (this process)
