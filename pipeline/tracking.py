@@ -168,6 +168,8 @@ def _create_sqlite_store(uri: str) -> None:
     if not uri.startswith("sqlite:///"):
         return
     db = Path(uri.removeprefix("sqlite:///"))
+    if db.is_dir():  # MLflow would retry opening it for minutes before failing
+        raise TrackingError(f"tracking.uri={uri}: {db} is a folder, not a sqlite database file")
     if db.exists():
         return
     from mlflow.tracking import MlflowClient

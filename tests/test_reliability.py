@@ -445,6 +445,15 @@ def test_an_interrupted_first_use_of_a_store_leaves_no_half_made_database(tmp_pa
     assert db.exists()
 
 
+def test_a_store_path_that_is_a_folder_is_refused_at_once(tmp_path):
+    """MLflow itself would retry opening a folder as a database for about two minutes."""
+    from pipeline.tracking import Tracker
+
+    (tmp_path / "mlflow.db").mkdir()
+    with pytest.raises(TrackingError, match=r"mlflow\.db is a folder, not a sqlite database file"):
+        Tracker(f"sqlite:///{tmp_path / 'mlflow.db'}", "exp", str(tmp_path / "artifacts")).client()
+
+
 def test_a_half_made_store_is_named_with_the_fix(tmp_path):
     import sqlite3
 
