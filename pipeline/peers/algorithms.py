@@ -13,6 +13,7 @@ import importlib
 import inspect
 from dataclasses import dataclass
 
+from pipeline.checks import AT_LEAST_ONE, FRACTION, FRACTION_ABOVE_ZERO, INTEGER, NON_NEGATIVE, POSITIVE, Rule, at_least, check_value
 from pipeline.errors import ConfigError, did_you_mean
 
 NOT_CONFIGURABLE = ("self", "policy", "env", "policy_kwargs", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model",
@@ -53,14 +54,42 @@ def _is_scalar(value) -> bool:
     return isinstance(value, (int, float, str, bool))
 
 
+HYPER_RULES = {  # the numeric arguments of stable-baselines3's DQN / PPO / QR-DQN, checked before any training
+    "learning_rate": (POSITIVE,),
+    "gamma": (FRACTION_ABOVE_ZERO,),
+    "gae_lambda": (FRACTION,),
+    "clip_range": (POSITIVE,),
+    "ent_coef": (NON_NEGATIVE,),
+    "vf_coef": (NON_NEGATIVE,),
+    "max_grad_norm": (POSITIVE,),
+    "tau": (FRACTION_ABOVE_ZERO,),
+    "exploration_fraction": (FRACTION,),
+    "exploration_initial_eps": (FRACTION,),
+    "exploration_final_eps": (FRACTION,),
+    "n_steps": (INTEGER, at_least(2)),
+    "batch_size": (INTEGER, AT_LEAST_ONE),
+    "n_epochs": (INTEGER, AT_LEAST_ONE),
+    "buffer_size": (INTEGER, AT_LEAST_ONE),
+    "learning_starts": (INTEGER, NON_NEGATIVE),
+    "train_freq": (INTEGER, AT_LEAST_ONE),
+    "gradient_steps": (INTEGER, Rule(lambda v: v == -1 or v >= 1, "be -1 (as many as env steps) or >= 1")),
+    "target_update_interval": (INTEGER, AT_LEAST_ONE),
+}
+
+
 def check_hyper(algorithm: str, hyper: dict, key: str = "peer.hyper") -> None:
-    """Each key must be a configurable argument of the algorithm, each value a scalar."""
+    """Each key must be a configurable argument of the algorithm, each value a scalar; the numeric
+    arguments of `HYPER_RULES` a number in their range."""
     params = [p for p in inspect.signature(algorithm_of(algorithm).load().__init__).parameters if p not in NOT_CONFIGURABLE]
     for name, value in hyper.items():
         if name not in params:
             raise ConfigError(f"{key}.{name}: unknown key (not an argument of {ALGORITHMS[algorithm].name}){did_you_mean(name, params, f'{key}.')}")
         if not _is_scalar(value):
             raise ConfigError(f"{key}.{name}: must be a number, a string or true/false, got {value!r}")
+        if name in HYPER_RULES:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{key}.{name}: must be a number, got {value!r}")
+            check_value(f"{key}.{name}", value, HYPER_RULES[name])
 
 
 def check_arch(algorithm: str, arch: dict, key: str = "peer.policy") -> dict:
