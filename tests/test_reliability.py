@@ -411,9 +411,24 @@ def test_a_pair_of_another_kind_or_window_is_refused_before_the_run_opens(tiny, 
 
 def test_training_needs_two_episodes_and_says_so_before_work(tiny, tmp_path):
     warmup_collect.run(tiny("warmup_collect", "episodes=1", run="w"))
-    with pytest.raises(BufferFileError, match=r"warmup\.parquet: holds 1 episode\(s\); training needs at least 2"):
+    with pytest.raises(BufferFileError, match=r"warmup\.parquet: holds 1 episode\(s\) with CAV rows; training needs at least 2"):
         train_predictors.run(tiny("train_predictors", run="t"))
     assert not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize("damage", ["no-cav-rows", "a-column-dropped"])
+def test_a_buffer_without_cav_rows_or_a_column_is_refused_before_the_run_opens(tiny, trained, damage):
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    path = trained / "data" / "warmup.parquet"
+    table = pq.read_table(path)
+    table = table.filter(pc.not_equal(table["role"], "cav")) if damage == "no-cav-rows" else table.drop_columns(["brake"])
+    pq.write_table(table, path)
+    message = r"holds 0 episode\(s\) with CAV rows" if damage == "no-cav-rows" else r"missing column\(s\) \['brake'\]"
+    with pytest.raises(BufferFileError, match=rf"warmup\.parquet: {message}"):
+        train_predictors.run(tiny("train_predictors", run="t"))
+    assert not (trained / "t").exists()
 
 
 def test_an_output_folder_that_is_a_file_is_named_as_such(tiny, trained):

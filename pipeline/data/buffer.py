@@ -197,11 +197,13 @@ def check_buffer_file(path: Path | str, *, made_by: str = "warmup_collect", min_
         raise BufferFileError(f"{path}: not a readable parquet file (truncated or corrupt?): {e}") from None
     if rows == 0:
         raise BufferFileError(f"{path}: holds no transitions (0 rows); rerun the `{made_by}` stage")
+    _check_schema(pq.read_schema(path), path)
     if min_episodes > 1:
-        episodes = len(pq.read_table(path, columns=["episode"])["episode"].unique())
+        cav = pq.read_table(path, columns=["episode", "role"]).to_pandas()
+        episodes = cav.loc[cav["role"] == "cav", "episode"].nunique()
         if episodes < min_episodes:
             raise BufferFileError(
-                f"{path}: holds {episodes} episode(s); training needs at least {min_episodes} "
+                f"{path}: holds {episodes} episode(s) with CAV rows; training needs at least {min_episodes} "
                 f"(a validation split by episode); rerun `{made_by}` with more episodes"
             )
     return path
