@@ -158,7 +158,8 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
 
 
 def _check_integrity(df: pd.DataFrame, path: Path) -> None:
-    """Each (episode, step, vehicle) has one row, each episode's steps are contiguous, and each
+    """Each (episode, step, vehicle) has one row, every action is one of the 9 (or -1), each
+    episode's steps are contiguous, and each
     episode has one `scenario_params` that is a JSON object: duplicated rows, repeated episode
     ids or dropped steps would train without a word on wrong data (a window spanning a gap)."""
     repeated = int(df.duplicated(["episode", "step", "vehicle_id"]).sum())
@@ -168,6 +169,10 @@ def _check_integrity(df: pd.DataFrame, path: Path) -> None:
     if (per_episode > 1).any():
         raise BufferFileError(f"{path}: episode {int(per_episode[per_episode > 1].index[0])} has several scenario_params "
                               "(two episodes under one id?); refused")  # fmt: skip
+    actions = df["action"].to_numpy()
+    outside = (actions < -1) | (actions >= 9)  # the 9 discrete actions, -1 for HDVs and the last step
+    if outside.any():
+        raise BufferFileError(f"{path}: {int(outside.sum())} rows hold an action outside -1..8 (e.g. {int(actions[outside][0])}); refused")
     steps = df.groupby("episode")["step"]
     gaps = (steps.max() - steps.min() + 1) != steps.nunique()
     if gaps.any():

@@ -21,7 +21,7 @@ from typing import Annotated
 
 import numpy as np
 
-from pipeline.checks import FINITE, FRACTION, NON_NEGATIVE, POSITIVE, RANGED, at_least, at_most, check_fields, is_range
+from pipeline.checks import FINITE, FRACTION, NON_NEGATIVE, POSITIVE, RANGED, at_least, at_most, check_fields, is_range, within
 from pipeline.errors import ConfigError
 from pipeline.sim.dynamics import DRY_ASPHALT_MU, VehicleParams
 from pipeline.sim.families import FAMILIES, MIXED, family_choices
@@ -56,9 +56,9 @@ class CommonScenarioConfig:
     # --- traffic ---
     family: str = MIXED  # a registered family (pipeline.sim.families) or `mixed`
     speed: Annotated[float, POSITIVE, at_most(MAX_SPEED_MPS, "70 m/s (252 km/h)")] = 20.0  # [m/s] nominal initial speed of the traffic (paper: 15, 20, 25)
-    speed_noise: NonNegative = 1.0  # [m/s] std of the N(0, .) noise added to each vehicle's speed
+    speed_noise: Annotated[float, within(0.0, 10.0, "m/s")] = 1.0  # [m/s] std of the N(0, .) noise added to each vehicle's speed
     duration: Annotated[float, POSITIVE, at_most(120.0, "120 s")] = 5.0  # [s] episode length; success = reaching it without a collision
-    lane_width_m: Positive = 4.0  # [m] width of each of the 3 lanes
+    lane_width_m: Annotated[float, within(2.5, 6.0, "m")] = 4.0  # [m] width of each of the 3 lanes
 
     # --- background traffic: IDM/MOBIL drivers in all three lanes, ahead of and behind the CAV ---
     # (per vehicle at reset: a lane, a start x in the span, clear of every vehicle in that lane by
@@ -73,7 +73,7 @@ class CommonScenarioConfig:
 
     # --- sensing: the vehicles within range, nearest first; Gaussian noise on the observed HDV
     # states (the truth drives the simulation and the success check) ---
-    sensor_range_m: Positive = 150.0  # [m] HDVs farther than this (centre to centre) are not observed
+    sensor_range_m: Annotated[float, POSITIVE, at_most(1000.0, "1000 m")] = 150.0  # [m] HDVs farther than this (centre to centre) are not observed
     sensor_noise_pos_m: NonNegative = 0.0  # [m] std of the noise on each HDV's observed x and y
     sensor_noise_vel_mps: NonNegative = 0.0  # [m/s] std of the noise on each HDV's observed vx and vy
 
@@ -87,16 +87,16 @@ class CommonScenarioConfig:
     # --- the CAV's control transfer logic (paper: gas/brake exclusive, wheel +-0.1 per step) ---
     throttle_level: Annotated[float, FRACTION] = 0.6  # [0-1] pedal position applied by a `gas` action
     brake_level: Annotated[float, FRACTION] = 1.0  # [0-1] pedal position applied by a `brake` action
-    max_accel_mps2: Positive = 5.0  # [m/s^2] acceleration at full throttle
-    max_decel_mps2: Positive = 8.0  # [m/s^2] deceleration at full brake
+    max_accel_mps2: Annotated[float, POSITIVE, at_most(15.0, "15 m/s^2")] = 5.0  # [m/s^2] acceleration at full throttle
+    max_decel_mps2: Annotated[float, POSITIVE, at_most(15.0, "15 m/s^2")] = 8.0  # [m/s^2] deceleration at full brake
     steering_step: Annotated[float, POSITIVE, at_most(1.0, "1 (the wheel range is [-1, 1])")] = 0.1  # wheel units moved by a left/right action (wheel in [-1, 1])
-    max_steering_rad: Positive = 0.25  # [rad] front-wheel angle at full wheel lock (|wheel| = 1)
+    max_steering_rad: Annotated[float, POSITIVE, at_most(1.0, "1 rad")] = 0.25  # [rad] front-wheel angle at full wheel lock (|wheel| = 1)
 
     # --- physics, every vehicle (pipeline/sim/dynamics.py: single track, Pacejka tyres, BMW 320i) ---
     friction_coefficient: Annotated[float, POSITIVE, at_most(1.5, "1.5 (racing tyres on dry asphalt)")] = DRY_ASPHALT_MU  # [-] mu: |acceleration| <= mu * 9.81 m/s^2; wet: 0.6
-    steering_rate_radps: Positive = 0.4  # [rad/s] front-wheel angle rate limit (CommonRoad's BMW 320i)
-    brake_build_up_s: Positive = 0.3  # [s] from the brake command to full braking force (and for release)
-    throttle_build_up_s: Positive = 0.5  # [s] from no drive force to full throttle (`max_accel_mps2`)
+    steering_rate_radps: Annotated[float, POSITIVE, at_most(10.0, "10 rad/s")] = 0.4  # [rad/s] front-wheel angle rate limit (CommonRoad's BMW 320i)
+    brake_build_up_s: Annotated[float, POSITIVE, at_most(5.0, "5 s")] = 0.3  # [s] from the brake command to full braking force (and for release)
+    throttle_build_up_s: Annotated[float, POSITIVE, at_most(5.0, "5 s")] = 0.5  # [s] from no drive force to full throttle (`max_accel_mps2`)
 
     # --- rendering ---
     screen_width: Annotated[int, POSITIVE] = 800  # [px]

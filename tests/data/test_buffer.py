@@ -118,8 +118,9 @@ def test_read_buffers_renumbers_episodes(tmp_path, frame):
         (lambda df: df.assign(scenario_params="not json"), r"scenario_params 'not json' is not a JSON object"),
         (lambda df: df.assign(scenario_params="[1, 2]"), r"scenario_params '\[1, 2\]' is not a JSON object"),
         (lambda df: df[df["step"] != df["step"].min() + 1], r"episode \d+ has missing steps"),
+        (lambda df: df.assign(action=np.where(df["role"] == "cav", 99, df["action"]).astype("int16")), r"\d+ rows hold an action outside -1\.\.8 \(e\.g\. 99\)"),
     ],
-    ids=["every-row-twice", "episode-ids-repeated", "params-not-json", "params-not-an-object", "a-step-dropped"],
+    ids=["every-row-twice", "episode-ids-repeated", "params-not-json", "params-not-an-object", "a-step-dropped", "an-action-out-of-range"],
 )
 def test_a_buffer_that_lost_its_integrity_is_refused_naming_the_file(tmp_path, frame, corrupt, message):
     path = write_buffer(corrupt(frame), tmp_path / "bad.parquet")

@@ -51,6 +51,11 @@ def test_same_seed_same_episode_and_different_seed_differs():
         ({"cut_in": {"brake": 1}}, r"cut_in\.brake\b"),
         ({"friction_coefficient": 100}, r"^scenario\.friction_coefficient: must be at most 1\.5"),
         ({"speed": 100000}, r"^scenario\.speed: must be at most 70 m/s"),
+        ({"speed_noise": 1000}, r"^scenario\.speed_noise: must lie in \[0, 10\] m/s"),  # would get round the speed bound
+        ({"lane_width_m": 1000}, r"^scenario\.lane_width_m: must lie in \[2\.5, 6\] m"),
+        ({"max_accel_mps2": 1000}, r"^scenario\.max_accel_mps2: must be at most 15"),
+        ({"max_steering_rad": 100}, r"^scenario\.max_steering_rad: must be at most 1 rad"),
+        ({"steering_rate_radps": 1000}, r"^scenario\.steering_rate_radps: must be at most 10 rad/s"),
     ],
 )
 def test_bad_config_names_the_key(config, key):
