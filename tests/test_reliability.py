@@ -312,7 +312,9 @@ def runs_of(tmp_path: Path) -> pd.DataFrame:
 
 
 def test_basic_launcher_sweep_with_a_failed_job_marks_its_parent_failed(tmp_path):
-    cmd = stage_cmd(tmp_path, "plan_eval", "hydra/launcher=basic", "planner=noop", "episodes=1", "speed=15,-1",
+    # a valid grid (the sweep checks every cell first) whose second job fails at run time: the
+    # default planner has no model pair in tmp_path
+    cmd = stage_cmd(tmp_path, "plan_eval", "hydra/launcher=basic", "planner=noop,escape", "episodes=1", "speed=15",
                     f"hydra.sweep.dir={tmp_path}/sweep", multirun=True)  # fmt: skip
     proc = subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1
@@ -320,7 +322,7 @@ def test_basic_launcher_sweep_with_a_failed_job_marks_its_parent_failed(tmp_path
     runs = runs_of(tmp_path)
     parent = runs[runs["tags.mlflow.parentRunId"].isna()].iloc[0]
     children = runs[runs["tags.mlflow.parentRunId"].notna()]
-    assert list(children["status"]) == ["FINISHED"]  # the speed=15 job ran in the sweep's process
+    assert list(children["status"]) == ["FINISHED"]  # the noop job ran in the sweep's process
     assert parent["status"] == "FAILED"
     assert (parent["tags.jobs_finished"], parent["tags.jobs_failed"], parent["tags.jobs_expected"]) == ("1", "1", "2")
 
