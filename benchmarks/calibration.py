@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -113,10 +114,6 @@ def cells(
     return rows
 
 
-def _percent(rate: float) -> str:
-    return "not run" if rate != rate else f"{100 * rate:.0f}%"
-
-
 def _with_interval(rate: float, n: int) -> str:
     """`rate` of `n` seeds with its Wilson 95% interval ("not run" for no seeds)."""
     if n == 0 or rate != rate:
@@ -178,7 +175,7 @@ def main(argv: list[str] | None = None) -> None:
             "",
             *lines,
         ])  # fmt: skip
-        command = " ".join(["python -m benchmarks.calibration", *(sys.argv[1:] if argv is None else argv)])
+        command = "python -m benchmarks.calibration " + shlex.join(sys.argv[1:] if argv is None else argv)
         page = write_results_page(args.page, "Scenario calibration: crash-imminent and solvable", body, command=command,
                                   episodes=f"{args.seeds} seeds a cell ({len(rows)} cells)", folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> None:
             "",
             f"Targets met in {met} of {len(rows)} rows.",
         ])  # fmt: skip
-        command = " ".join(["python -m benchmarks.vehicle_dynamics", *(sys.argv[1:] if argv is None else argv)])
+        command = "python -m benchmarks.vehicle_dynamics " + shlex.join(sys.argv[1:] if argv is None else argv)
         page = write_results_page(args.page, "Vehicle dynamics against CommonRoad's reference model", body, command=command,
                                   episodes=f"{len(rows)} manoeuvres x speeds, 2 s each", folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")

@@ -302,7 +302,7 @@ class AppConfig:
     h: Annotated[int, POSITIVE, at_most(MAX_HORIZON, f"{MAX_HORIZON} steps (10 s)")] = 3  # planning horizon [steps of 0.05 s]
     episodes: Annotated[int, POSITIVE, at_most(MAX_EPISODES)] = 20  # episodes of the stage (warmup_collect: 50, plan_eval: 20)
     seed: Annotated[int, NON_NEGATIVE] = 0
-    window: Annotated[int, POSITIVE, at_most(100, "100 steps (5 s, an episode's length)")] = 5  # history window of the predictors [steps] (paper: 5)
+    window: Annotated[int, POSITIVE, at_most(100, "100 steps (5 s of history)")] = 5  # history window of the predictors [steps] (paper: 5)
     stage: str = MISSING
     paths: PathsConfig = field(default_factory=PathsConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)

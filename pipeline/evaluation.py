@@ -305,13 +305,15 @@ def uses_models(app: AppConfig) -> bool:
     return needs_models(app.planner)
 
 
-def success_before_after(app: AppConfig, before_dir: str, after_dir: str, episodes: int) -> dict:
+def success_before_after(app: AppConfig, before_dir: str, after_dir: str, episodes: int, *,
+                         before_pair_id: str | None = None) -> dict:  # fmt: skip
     """Success of the configured planner with the pair in `before_dir` and with the one in
-    `after_dir`, on the same `episodes` seeds (retraining's effect); 0 episodes: not measured."""
+    `after_dir`, on the same `episodes` seeds (retraining's effect); 0 episodes: not measured.
+    `before_pair_id`: the pair the run started from (a `before_dir` republished since is refused)."""
     if episodes == 0:
         return {"success_rate_before": None, "success_rate_after": None, "success_rate_change": None}
     cfg = dataclasses.replace(app, episodes=episodes)
-    before, _, _ = evaluate(cfg, models_dir=str(before_dir))
+    before, _, _ = evaluate(cfg, models_dir=str(before_dir), pair_id=before_pair_id)
     after, _, _ = evaluate(cfg, models_dir=str(after_dir))
     return {
         "success_rate_before": before["success_rate"],

@@ -29,10 +29,10 @@ def experience_buffers(app: AppConfig) -> list[Path]:
     return sorted(Path(app.paths.experience_dir).glob("*.parquet"))
 
 
-def collect(app: AppConfig, pair_dir: Path, round_: int) -> list[tuple[AppConfig, pd.DataFrame]]:
-    """Round `round_`'s planning experience with the pair in `pair_dir`: one frame per speed,
-    each speed's episodes shared among `retrain.jobs` processes (`evaluate`'s shares: the
-    episodes are the same whatever their number)."""
+def collect(app: AppConfig, pair_dir: Path, round_: int, pair_id: str | None = None) -> list[tuple[AppConfig, pd.DataFrame]]:
+    """Round `round_`'s planning experience with the pair in `pair_dir` (`pair_id`: the one it
+    must still hold): one frame per speed, each speed's episodes shared among `retrain.jobs`
+    processes (`evaluate`'s shares: the episodes are the same whatever their number)."""
     from pipeline.evaluation import evaluate
 
     rt = app.retrain
@@ -40,7 +40,7 @@ def collect(app: AppConfig, pair_dir: Path, round_: int) -> list[tuple[AppConfig
     for v in rt.collect_speeds:
         cell = dataclasses.replace(app, speed=float(v), episodes=rt.collect_episodes, seed=rt.collect_seed + round_,
                                    scenario=dataclasses.replace(app.scenario, speed=float(v)))  # fmt: skip
-        frame = evaluate(cell, models_dir=str(pair_dir), progress=False, jobs=min(rt.jobs, os.cpu_count() or 1))[1]
+        frame = evaluate(cell, models_dir=str(pair_dir), progress=False, jobs=min(rt.jobs, os.cpu_count() or 1), pair_id=pair_id)[1]
         log.info("round %d collected %d episodes at %g m/s", round_, frame["episode"].nunique(), cell.speed)
         out.append((cell, frame))
     return out
@@ -72,7 +72,8 @@ def run_rounds(app: AppConfig, start: dict, start_dir: Path, rounds_dir: Path, *
     pair, pair_dir, epochs = start, start_dir, (app.predictor.epochs if rt.from_scratch else rt.epochs)
     for k in range(1, max(rt.rounds, 1) + 1):
         if rt.rounds:
-            for cell, frame in collect(app, pair_dir, k):
+            start_id = start["cav"].meta.get("pair_id") if k == 1 else None  # the stage's input, checked at its start
+            for cell, frame in collect(app, pair_dir, k, pair_id=start_id):
                 path = Path(app.paths.experience_dir) / f"round-{k}-v{cell.speed:g}.parquet"
                 experience.append(write_buffer(frame, path, config=recorded_config(cell, "retrain"), exclusive=True))
         offset = (k - 1) * epochs

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from pipeline.errors import ConfigError, Refused, UserError
 from pipeline.io import claim
@@ -57,7 +57,10 @@ def grid_of(overrides: list[str]) -> tuple[dict[str, str], int | None]:
     for o in parsed:
         if o.is_sweep_override():
             swept[o.key_or_group] = o.input_line.split("=", 1)[1]
-            counts.append(len(list(o.sweep_string_iterator())) if o.is_discrete_sweep() else None)
+            try:
+                counts.append(len(list(o.sweep_string_iterator())) if o.is_discrete_sweep() else None)
+            except Exception:  # noqa: BLE001 - e.g. a glob, expanded by the sweeper only
+                counts.append(None)
     return swept, (None if None in counts else math.prod(counts))
 
 
@@ -100,44 +103,58 @@ def check_not_empty(overrides: list[str], expected: int | None) -> None:
         raise ConfigError(f"{', '.join(empty) or 'the sweep'}: the grid has no jobs; give each swept key at least one value")
 
 
-def check_cells(config_name: str, grid: list[str]) -> int:
-    """Before the first job: every value of every swept key, with the other keys at their first
-    value, composes and validates, so a sweep whose later cell is invalid fails before any job
-    runs, naming the cell. Returns the number of configs checked (0: nothing to check)."""
-    from hydra import compose
+def check_cells(config: DictConfig, grid: list[str]) -> int:
+    """Before the first job of a grid (Hydra's basic sweeper): every value of every swept key, with
+    the other keys at their first value, is composed as its job will be (the launcher's own
+    `load_sweep_config`, job number and output folder) and validated, so a sweep whose later cell
+    is invalid fails before any job runs, naming the cell. A grid the check cannot expand (another
+    sweeper, a `glob`) is left to the launch. Returns the number of configs checked."""
+    from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
     from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import ConfigCompositionException, MissingConfigException
     from omegaconf import open_dict
 
     from pipeline.config import validate
 
+    if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_", default="")):
+        return 0
     try:
         parsed = OverridesParser.create().parse_overrides(grid)
-    except Exception:  # noqa: BLE001 - not ours to validate here; Hydra reports it
+        swept = [(o, list(o.sweep_string_iterator())) for o in parsed if o.is_sweep_override()]
+    except Exception:  # noqa: BLE001 - what the check cannot expand, the launch reports
         return 0
-    lhs = {id(o): o.input_line.split("=", 1)[0] for o in parsed}
+    if not swept or any(not o.is_discrete_sweep() or not values for o, values in swept):
+        return 0
     fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
-    swept = [(o, list(o.sweep_string_iterator())) for o in parsed if o.is_sweep_override()]
-    if not swept or any(not o.is_discrete_sweep() for o, _ in swept):
-        return 0
-    firsts = [f"{lhs[id(o)]}={values[0]}" for o, values in swept]
-    hydra_cfg = HydraConfig.instance()
-    before = hydra_cfg.cfg
-    checked = 0
-    for i, (o, values) in enumerate(swept):
-        for value in values[1:] if i else values:
-            cell = [*fixed, *firsts[:i], f"{lhs[id(o)]}={value}", *firsts[i + 1 :]]
-            cfg = compose(config_name=config_name, overrides=cell, return_hydra_config=True)
-            hydra_cfg.set_config(cfg)  # the job's own `${hydra:...}` values, as a launched job sees them
-            with open_dict(cfg):
-                del cfg["hydra"]
-            try:
-                validate(cfg)
-            except ConfigError as e:
-                raise ConfigError(f"sweep cell {lhs[id(o)]}={value}: {e}") from None
-            finally:
-                hydra_cfg.cfg = before
-            checked += 1
+    firsts = [f"{o.get_key_element()}={values[0]}" for o, values in swept]
+    loader, hydra_cfg = GlobalHydra.instance().config_loader(), HydraConfig.instance()
+    before, checked = hydra_cfg.cfg, 0
+    try:
+        for i, (o, values) in enumerate(swept):
+            for value in values[1:] if i else values:
+                cell = f"{o.get_key_element()}={value}"
+                try:
+                    cfg = loader.load_sweep_config(config, [*fixed, *firsts[:i], cell, *firsts[i + 1 :]])
+                except (MissingConfigException, ConfigCompositionException) as e:
+                    raise ConfigError(f"sweep cell {cell}: {str(e).splitlines()[0]}") from None
+                with open_dict(cfg):  # what the launcher sets before the job runs
+                    cfg.hydra.job.id = cfg.hydra.job.num = checked
+                    cfg.hydra.runtime.output_dir = str(Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir))
+                hydra_cfg.set_config(cfg)
+                with open_dict(cfg):
+                    del cfg["hydra"]
+                try:
+                    validate(cfg)
+                except ConfigError as e:
+                    raise ConfigError(f"sweep cell {cell}: {e}") from None
+                checked += 1
+    except ConfigError:
+        raise
+    except Exception as e:  # noqa: BLE001 - the check's own trouble never stops a sweep: its jobs report
+        log.warning("sweep: the cells were not checked before the launch (%s: %s)", type(e).__name__, e)
+    finally:
+        hydra_cfg.cfg = before
     return checked
 
 
@@ -157,11 +174,11 @@ class MlflowSweepCallback(Callback):
             raise Refused(e) from e
 
     def _start(self, config: DictConfig) -> None:
-        overrides = list(config.hydra.overrides.task)
+        overrides = list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False))  # as typed: `seed=${hydra:job.num}` too
         grid = overrides + [f"{k}={v}" for k, v in self._search_space(config, overrides).items()]
         swept, self._expected = grid_of(grid)
         check_not_empty(grid, self._expected)
-        check_cells(config.hydra.job.config_name, overrides)
+        check_cells(config, grid)
         sweep_dir = str(config.hydra.sweep.dir)
         self._owner = claim(sweep_dir, "hydra.sweep.dir")
         atexit.register(self._release)

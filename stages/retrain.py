@@ -77,7 +77,7 @@ def run(cfg: DictConfig) -> dict:
         save_figures(sr, fit, tag="_retrained")
         if rt.eval_episodes > 0:
             log.info("retrained pair -> %s; evaluating before/after on %d episodes", new_dir, rt.eval_episodes)
-        metrics.update(success_before_after(app, old_dir, new_dir, rt.eval_episodes))
+        metrics.update(success_before_after(app, old_dir, new_dir, rt.eval_episodes, before_pair_id=sr.model["pair_id"]))
         metrics.update(error_changes(metrics))
         metrics.update(
             {

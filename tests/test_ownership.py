@@ -38,6 +38,25 @@ def test_a_sweep_with_an_invalid_cell_is_refused_before_its_first_job(tmp_path):
     assert not (tmp_path / "outputs" / "mlflow.db").exists()
 
 
+def test_the_cell_check_passes_valid_sweeps_as_their_jobs_see_them(tmp_path):
+    """A group sweep and a value only a launched job has (`${hydra:job.num}`) pass the check; the
+    sweep is tracked under its parent run, each job with its own value. A group option that does
+    not exist is refused before any job, naming the cell."""
+    sweep = tmp_path / "sweep"
+    cmd = stage_cmd(tmp_path, "plan_eval", "planner=noop,brake", "speed=15", "episodes=1", "seed=${hydra:job.num}",
+                    f"hydra.sweep.dir={sweep}", multirun=True)  # fmt: skip
+    proc = subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "raised" not in proc.stderr  # no callback error turned into a warning
+    runs = runs_of(tmp_path)
+    children = runs[runs["tags.mlflow.parentRunId"].notna()]
+    assert sorted(children["params.seed"]) == ["0", "1"] and len(runs) == 3
+    typo = stage_cmd(tmp_path, "plan_eval", "planner=noop,typo", "episodes=1", f"hydra.sweep.dir={tmp_path}/typo", multirun=True)
+    proc = subprocess.run(typo, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    assert error_lines(proc.stderr) == ["error: sweep cell planner=typo: In 'config': Could not find 'planner/typo'"], proc.stderr[-2000:]
+
+
 def test_a_second_live_sweep_into_the_same_folder_is_refused_naming_it(tmp_path):
     sweep = tmp_path / "sweep"
     with claim(sweep, "hydra.sweep.dir"):  # a live sweep owns the folder (this process)

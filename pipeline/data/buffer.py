@@ -41,6 +41,7 @@ import pyarrow.parquet as pq
 
 import numpy as np
 
+from pipeline.sim.actions import N_ACTIONS
 from pipeline.errors import UserError
 from pipeline.io import publish
 
@@ -170,7 +171,7 @@ def _check_integrity(df: pd.DataFrame, path: Path) -> None:
         raise BufferFileError(f"{path}: episode {int(per_episode[per_episode > 1].index[0])} has several scenario_params "
                               "(two episodes under one id?); refused")  # fmt: skip
     actions = df["action"].to_numpy()
-    outside = (actions < -1) | (actions >= 9)  # the 9 discrete actions, -1 for HDVs and the last step
+    outside = (actions < -1) | (actions >= N_ACTIONS)  # the discrete actions, -1 for HDVs and the last step
     if outside.any():
         raise BufferFileError(f"{path}: {int(outside.sum())} rows hold an action outside -1..8 (e.g. {int(actions[outside][0])}); refused")
     steps = df.groupby("episode")["step"]

@@ -13,7 +13,7 @@ import importlib
 import inspect
 from dataclasses import dataclass
 
-from pipeline.checks import AT_LEAST_ONE, FRACTION, FRACTION_ABOVE_ZERO, INTEGER, NON_NEGATIVE, POSITIVE, Rule, at_least, check_value
+from pipeline.checks import AT_LEAST_ONE, FRACTION, FRACTION_ABOVE_ZERO, INTEGER, NON_NEGATIVE, POSITIVE, Rule, check_value
 from pipeline.errors import ConfigError, did_you_mean
 
 NOT_CONFIGURABLE = ("self", "policy", "env", "policy_kwargs", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model",
@@ -56,7 +56,7 @@ def _is_scalar(value) -> bool:
 
 HYPER_RULES = {  # the numeric arguments of stable-baselines3's DQN / PPO / QR-DQN, checked before any training
     "learning_rate": (POSITIVE,),
-    "gamma": (FRACTION_ABOVE_ZERO,),
+    "gamma": (FRACTION,),
     "gae_lambda": (FRACTION,),
     "clip_range": (POSITIVE,),
     "ent_coef": (NON_NEGATIVE,),
@@ -66,7 +66,7 @@ HYPER_RULES = {  # the numeric arguments of stable-baselines3's DQN / PPO / QR-D
     "exploration_fraction": (FRACTION,),
     "exploration_initial_eps": (FRACTION,),
     "exploration_final_eps": (FRACTION,),
-    "n_steps": (INTEGER, at_least(2)),
+    "n_steps": (INTEGER, AT_LEAST_ONE),  # PPO: rollout steps per env; DQN: n-step returns
     "batch_size": (INTEGER, AT_LEAST_ONE),
     "n_epochs": (INTEGER, AT_LEAST_ONE),
     "buffer_size": (INTEGER, AT_LEAST_ONE),

@@ -81,7 +81,8 @@ def finite_costs(obj_fun: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.nd
         if not np.all(np.isfinite(costs)):
             bad = int(np.count_nonzero(~np.isfinite(costs)))
             raise NonFiniteError(f"the planner's cost is NaN or infinite for {bad} of {len(costs)} candidate plans: the "
-                                 "predicted states are not finite (check the predictor pair, predictor.artifact)")  # fmt: skip
+                                 "predicted states are not finite (check the predictor pair, predictor.artifact or predictor.source, and a "
+                                 "terminal value, value.artifact, if one is used)")  # fmt: skip
         return costs
 
     return checked

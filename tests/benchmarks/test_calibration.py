@@ -53,8 +53,9 @@ def test_the_page_names_its_command_and_holds_one_row_a_cell_with_intervals(tmp_
     assert f"results page: {tmp_path / 'cal.md'}" in capsys.readouterr().out
 
 
-def test_escape_seeds_beyond_the_seeds_are_refused_before_any_run(tmp_path, monkeypatch):
+def test_escape_seeds_beyond_the_seeds_are_refused_before_any_run(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(calibration, "cells", lambda *a, **k: pytest.fail("ran before the arguments were checked"))
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exit_:
         calibration.main(["--seeds", "5", "--escape-seeds", "6", "--page", "cal", "--results-dir", str(tmp_path)])
+    assert exit_.value.code == 2 and "--escape-seeds in [0, --seeds], got 5 and 6" in capsys.readouterr().err
     assert not (tmp_path / "cal.md").exists()

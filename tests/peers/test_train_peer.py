@@ -115,8 +115,8 @@ def test_training_writes_nothing_outside_its_run(tiny, tmp_path, monkeypatch):
         ("+peer.hyper.clip_range={a: 1}", r"^peer\.hyper\.clip_range: must be a number"),
         ("peer.hyper.learning_rate=abc", r"^peer\.hyper\.learning_rate: must be a number, got 'abc'"),
         ("peer.hyper.learning_rate=-1", r"^peer\.hyper\.learning_rate: must be positive"),
-        ("peer.hyper.gamma=5", r"^peer\.hyper\.gamma: must lie in \(0, 1\]"),
-        ("peer.hyper.n_steps=0", r"^peer\.hyper\.n_steps: must be at least 2"),
+        ("peer.hyper.gamma=5", r"^peer\.hyper\.gamma: must lie in \[0, 1\]"),
+        ("peer.hyper.n_steps=0", r"^peer\.hyper\.n_steps: must be >= 1"),
     ],
 )
 def test_bad_training_input_is_refused_before_any_work_naming_the_key(tiny, tmp_path, override, message):
