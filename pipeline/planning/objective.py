@@ -24,6 +24,7 @@ from typing import Annotated, ClassVar
 import numpy as np
 
 from pipeline.checks import FRACTION_ABOVE_ZERO, NonNegativeInt, checked, one_of
+from pipeline.errors import NonFiniteError
 from pipeline.sim.actions import KEEP, action_controls
 from pipeline.sim.features import STATE_FEATURES
 
@@ -112,6 +113,9 @@ class Objective:
         def obj_fun(actions: np.ndarray) -> np.ndarray:
             actions = with_tail(actions, self.tail_steps)
             out = dynamics.rollout(actions)  # states (P, B, H', V, 6)
+            if not np.isfinite(out.states).all():  # NaN positions would make every TTC term 0: refused, never ranked
+                raise NonFiniteError("the predicted states are not finite (NaN or infinite) for some candidate plans: check "
+                                     "the predictor pair (predictor.artifact or predictor.source)")  # fmt: skip
             predicted = Predicted(out.states, actions, out.crashed, scene, out.controls)
             costs = self.particle_costs(predicted, out.valid)
             if terminal is not None:

@@ -148,13 +148,29 @@ def test_no_policy_takes_more_than_eight_arguments(cls):
 
 
 def test_a_non_finite_cost_is_refused_naming_the_predictor():
-    """NaN states from a broken model give NaN costs, which no optimizer can rank: refused with a
-    message that points at the pair, not an index error deep in the optimizer."""
+    """A broken model (NaN weights) gives NaN futures, whose TTC terms would all be 0 (a planner
+    blind to every HDV) or NaN (an index error deep in the optimizer): the agent refuses the
+    decision with a message that points at the pair."""
+    import torch
+
     from pipeline.errors import NonFiniteError
+
+    from pipeline.planning.dynamics import LearnedDynamics
+    from tests.planning.helpers import fresh_pair
+
+    env, _ = env_after(2)
+    f_cav, f_hdv = fresh_pair()
+    with torch.no_grad():
+        for tensor in f_hdv.state_dict().values():  # weights and normalisation alike
+            if tensor.is_floating_point():
+                tensor.fill_(float("nan"))
+    agent = mpc(LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0)), rs(10, H, np.random.default_rng(0)))
+    obs = env.state_matrix()
+    agent.reset(env, obs)
+    with pytest.raises(NonFiniteError, match=r"predicted states are not finite.*predictor\.artifact"):
+        agent.act(env, obs)
+    # a cost that is not finite on finite states (a broken term or terminal value) is refused too
     from pipeline.planning.agents import finite_costs
 
-    fine = finite_costs(lambda actions: np.zeros(len(actions)))
-    assert fine(np.zeros((3, 2), dtype=int)).tolist() == [0.0, 0.0, 0.0]
-    broken = finite_costs(lambda actions: np.array([0.0, np.nan, np.inf]))
-    with pytest.raises(NonFiniteError, match=r"2 of 3 candidate plans.*predictor\.artifact"):
-        broken(np.zeros((3, 2), dtype=int))
+    with pytest.raises(NonFiniteError, match=r"2 of 3 candidate plans"):
+        finite_costs(lambda actions: np.array([0.0, np.nan, np.inf]))(np.zeros((3, 2), dtype=int))
