@@ -28,8 +28,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import shlex
-import sys
 import time
 from pathlib import Path
 
@@ -38,7 +36,7 @@ from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
 from pipeline.io import write_text_atomic
-from pipeline.reporting.results import RESULTS_DIR, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
@@ -175,8 +173,7 @@ def main(argv: list[str] | None = None) -> None:
             "",
             *lines,
         ])  # fmt: skip
-        command = "python -m benchmarks.calibration " + shlex.join(sys.argv[1:] if argv is None else argv)
-        page = write_results_page(args.page, "Scenario calibration: crash-imminent and solvable", body, command=command,
+        page = write_results_page(args.page, "Scenario calibration: crash-imminent and solvable", body, command=module_command("benchmarks.calibration", argv),
                                   episodes=f"{args.seeds} seeds a cell ({len(rows)} cells)", folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")
 

@@ -13,7 +13,6 @@ docs/results/NAME.md (`--results-dir` elsewhere).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -21,7 +20,7 @@ import gymnasium
 import highway_env  # noqa: F401  (registers highway-v0)
 
 import pipeline  # noqa: F401
-from pipeline.reporting.results import RESULTS_DIR, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
 from pipeline.sim import ENV_ID, KEEP
 
 
@@ -75,8 +74,7 @@ def main(argv: list[str] | None = None) -> None:
             "",
             targets[0].upper() + targets[1:] + ".",
         ])  # fmt: skip
-        command = " ".join(["python -m benchmarks.env_speed", *(sys.argv[1:] if argv is None else argv)])
-        page = write_results_page(args.page, "Environment speed", body, command=command,
+        page = write_results_page(args.page, "Environment speed", body, command=module_command("benchmarks.env_speed", argv),
                                   episodes=f"{args.steps} steps an environment and traffic setting", folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")
 

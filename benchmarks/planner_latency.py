@@ -52,7 +52,7 @@ from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene
 from pipeline.planning.objective import Objective
 from pipeline.planning.optimizers import RandomShooting
 from pipeline.predictors import Predictor, load_pair
-from pipeline.reporting.results import RESULTS_DIR, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
 from pipeline.sim import N_ACTIONS, ControlState, CrashImminentEnv, apply_action
 
 REPO = Path(__file__).resolve().parents[1]
@@ -314,8 +314,7 @@ def main() -> None:
             f"At n={n}, h={h}: vectorised p50 {p50:.2f} ms (target <= {TARGET_P50_MS:g} ms: {'met' if ok else 'missed'}), "
             f"{speedup:.0f}x the loop (target >= {TARGET_SPEEDUP:g}x: {'met' if speedup >= TARGET_SPEEDUP else 'missed'}).",
         ])  # fmt: skip
-        command = " ".join(["python -m benchmarks.planner_latency", *sys.argv[1:]])
-        page = write_results_page(args.page, "Planner latency: vectorised against a per-sequence loop", body, command=command,
+        page = write_results_page(args.page, "Planner latency: vectorised against a per-sequence loop", body, command=module_command("benchmarks.planner_latency"),
                                   episodes=f"{args.decisions} vectorised and {args.loop_decisions} loop decisions a cell",
                                   folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")

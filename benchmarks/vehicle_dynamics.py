@@ -21,12 +21,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 from pathlib import Path
 
 from pipeline.io import write_text_atomic
-from pipeline.reporting.results import RESULTS_DIR, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
 from pipeline.sim.manoeuvres import MANOEUVRES, compare, reference_car
 
 SPEEDS_MPS = (15.0, 20.0, 25.0)
@@ -69,8 +67,7 @@ def main(argv: list[str] | None = None) -> None:
             "",
             f"Targets met in {met} of {len(rows)} rows.",
         ])  # fmt: skip
-        command = "python -m benchmarks.vehicle_dynamics " + shlex.join(sys.argv[1:] if argv is None else argv)
-        page = write_results_page(args.page, "Vehicle dynamics against CommonRoad's reference model", body, command=command,
+        page = write_results_page(args.page, "Vehicle dynamics against CommonRoad's reference model", body, command=module_command("benchmarks.vehicle_dynamics", argv),
                                   episodes=f"{len(rows)} manoeuvres x speeds, 2 s each", folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")
 
