@@ -17,7 +17,6 @@ from collections.abc import Callable
 import numpy as np
 
 from pipeline import components
-from pipeline.errors import NonFiniteError
 from pipeline.planning.dynamics import ObservationWindow, Scene
 from pipeline.planning.objective import Objective
 
@@ -67,25 +66,9 @@ class MPCAgent(TimedPolicy):
         scene = Scene.observe(env, self.history.array())
         self.dynamics.prepare(scene)
         terminal = {} if self.terminal_value is None else {"terminal": self.terminal_value}
-        plan = np.asarray(self.optimizer.optimize(finite_costs(self.cost.of(self.dynamics, scene, **terminal))))
+        plan = np.asarray(self.optimizer.optimize(self.cost.of(self.dynamics, scene, **terminal)))
         self.model_evaluations.append(self.dynamics.evaluations)
         return int(plan[0])
-
-
-def finite_costs(obj_fun: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
-    """`obj_fun`, refusing a NaN or infinite cost: every term is finite on finite states, so one
-    means the predictor's futures are not finite (a broken model), which no search can rank."""
-
-    def checked(actions: np.ndarray) -> np.ndarray:
-        costs = obj_fun(actions)
-        if not np.all(np.isfinite(costs)):
-            bad = int(np.count_nonzero(~np.isfinite(costs)))
-            raise NonFiniteError(f"the planner's cost is NaN or infinite for {bad} of {len(costs)} candidate plans: the "
-                                 "predicted states are not finite (check the predictor pair, predictor.artifact or predictor.source, and a "
-                                 "terminal value, value.artifact, if one is used)")  # fmt: skip
-        return costs
-
-    return checked
 
 
 def build_planner(planner: dict, *, rng: np.random.Generator, window: int, scenario, load_models: Callable):

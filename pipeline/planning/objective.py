@@ -89,6 +89,16 @@ def aggregate(costs: np.ndarray, risk: str, alpha: float) -> np.ndarray:
     return np.sort(costs, axis=0)[-worst:].mean(axis=0)
 
 
+def finite_costs(costs: np.ndarray) -> np.ndarray:
+    """`costs` (B,), refused if one is NaN or infinite: every term is finite on finite states, so
+    one means a broken term or terminal value, which no search can rank."""
+    if not np.all(np.isfinite(costs)):
+        bad = int(np.count_nonzero(~np.isfinite(costs)))
+        raise NonFiniteError(f"the planner's cost is NaN or infinite for {bad} of {len(costs)} candidate plans: check the "
+                             "predictor pair (predictor.artifact or predictor.source) and a terminal value (value.artifact) if one is used")  # fmt: skip
+    return costs
+
+
 @checked
 class Objective:
     """The planner's cost (`planner.cost`): named `terms`, discounted by `discount` per step, over
@@ -121,7 +131,7 @@ class Objective:
             if terminal is not None:
                 end = self.discount ** actions.shape[1] * terminal.weight * terminal(predicted)
                 costs = costs + np.where(out.valid[..., -1], end, 0.0)  # after a true crash: its own cost only
-            return aggregate(costs, self.risk, self.risk_alpha)
+            return finite_costs(aggregate(costs, self.risk, self.risk_alpha))
 
         return obj_fun
 

@@ -170,7 +170,7 @@ def test_a_non_finite_cost_is_refused_naming_the_predictor():
     with pytest.raises(NonFiniteError, match=r"predicted states are not finite.*predictor\.artifact"):
         agent.act(env, obs)
     # a cost that is not finite on finite states (a broken term or terminal value) is refused too
-    from pipeline.planning.agents import finite_costs
+    from pipeline.planning.objective import finite_costs
 
     with pytest.raises(NonFiniteError, match=r"2 of 3 candidate plans"):
-        finite_costs(lambda actions: np.array([0.0, np.nan, np.inf]))(np.zeros((3, 2), dtype=int))
+        finite_costs(np.array([0.0, np.nan, np.inf]))
