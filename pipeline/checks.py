@@ -157,7 +157,7 @@ def check_numbers(cls: type, values: Any, prefix: str = "") -> None:
     built into `cls`) against the rules `cls` declares for them; other values are left to the
     type checks that building `cls` makes."""
     for name, rules, ranged in _field_rules(cls):
-        value = values.get(name) if name in values else None
+        value = values.get(name)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             check_value(f"{prefix}{name}", value, rules, ranged)
 

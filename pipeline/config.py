@@ -408,7 +408,7 @@ def validate(cfg: DictConfig) -> AppConfig:
     _anchor_paths(cfg)
     try:
         OmegaConf.resolve(cfg)
-        _check_root_numbers(cfg)
+        check_numbers(AppConfig, cfg)  # the keys given, before the groups that copy them (`episodes`, not `retrain.eval_episodes`)
         obj = OmegaConf.to_object(cfg)
     except ConfigError:
         raise
@@ -430,13 +430,6 @@ def validate(cfg: DictConfig) -> AppConfig:
 
         components.check(obj.peer.cost, "peer.cost")
     return obj
-
-
-def _check_root_numbers(cfg: DictConfig) -> None:
-    """The top-level numbers (`episodes`, `seed`, `speed`, ...) against their rules before the
-    groups that interpolate them are built, so an error names the key that was given, not a
-    group's copy of it (`episodes=-3`, not `retrain.eval_episodes`)."""
-    check_numbers(AppConfig, cfg)
 
 
 PATH_KEYS = (*(f"paths.{f.name}" for f in dataclasses.fields(PathsConfig)), "predictor.artifact", "retrain.artifact")

@@ -159,10 +159,10 @@ def read_buffer(path: Path | str, *, made_by: str = "warmup_collect") -> pd.Data
 
 
 def _check_integrity(df: pd.DataFrame, path: Path) -> None:
-    """Each (episode, step, vehicle) has one row, every action is one of the 9 (or -1), each
-    episode's steps are contiguous, and each
-    episode has one `scenario_params` that is a JSON object: duplicated rows, repeated episode
-    ids or dropped steps would train without a word on wrong data (a window spanning a gap)."""
+    """Each (episode, step, vehicle) has one row, every action is one of the N_ACTIONS (or -1),
+    each episode's steps are contiguous, and each episode has one `scenario_params` that is a
+    JSON object: duplicated rows, repeated episode ids or dropped steps would train without a
+    word on wrong data (a window spanning a gap)."""
     repeated = int(df.duplicated(["episode", "step", "vehicle_id"]).sum())
     if repeated:
         raise BufferFileError(f"{path}: {repeated} rows repeat an (episode, step, vehicle_id) of another row; refused")
@@ -173,7 +173,7 @@ def _check_integrity(df: pd.DataFrame, path: Path) -> None:
     actions = df["action"].to_numpy()
     outside = (actions < -1) | (actions >= N_ACTIONS)  # the discrete actions, -1 for HDVs and the last step
     if outside.any():
-        raise BufferFileError(f"{path}: {int(outside.sum())} rows hold an action outside -1..8 (e.g. {int(actions[outside][0])}); refused")
+        raise BufferFileError(f"{path}: {int(outside.sum())} rows hold an action outside -1..{N_ACTIONS - 1} (e.g. {int(actions[outside][0])}); refused")
     steps = df.groupby("episode")["step"]
     gaps = (steps.max() - steps.min() + 1) != steps.nunique()
     if gaps.any():
@@ -223,10 +223,12 @@ def buffer_config(path: Path | str) -> dict:
         config = json.loads(meta.get(b"pipeline.config", b"{}"))
     except ValueError as e:
         raise BufferFileError(f"{path}: the config recorded in its metadata is not JSON ({e}); rewrite the buffer") from None
-    warmup = config.get("warmup") if isinstance(config, dict) else None
-    families = (warmup or {}).get("families") if isinstance(warmup, dict) else None
-    if (not isinstance(config, dict) or not isinstance(config.get("scenario", {}), dict) or (warmup is not None and not isinstance(warmup, dict))
-            or (families is not None and not (isinstance(families, list) and all(isinstance(f, str) for f in families)))):  # fmt: skip
+    is_object = isinstance(config, dict)
+    warmup = config.get("warmup") if is_object else None  # None: absent or null, none recorded
+    families = warmup.get("families") if isinstance(warmup, dict) else None
+    objects = is_object and isinstance(config.get("scenario", {}), dict) and (warmup is None or isinstance(warmup, dict))
+    names = families is None or (isinstance(families, list) and all(isinstance(f, str) for f in families))
+    if not (objects and names):
         raise BufferFileError(f"{path}: the config recorded in its metadata is not a config (a JSON object with "
                               "`scenario` and `warmup` objects, `warmup.families` a list of names); rewrite the buffer")  # fmt: skip
     return config
