@@ -126,7 +126,7 @@ class PredictorConfig:
     source: Optional[str] = None  # load from tracking instead: a run id, runs:/<id>/model, models:/<name>/<version> or @<alias>
     # ensembles only (predictor=ensemble); a plain predictor keeps base None, members 1
     base: Optional[str] = None  # the members' network option (its `net` and training keys): linreg, fcn, lstm
-    members: Annotated[int, AT_LEAST_ONE] = 1  # networks, each fitted on its own bootstrap of the training windows
+    members: Annotated[int, AT_LEAST_ONE, at_most(64)] = 1  # networks, each fitted on its own bootstrap of the training windows
     probabilistic: bool = False  # each member a Gaussian head (mean, bounded log-variance; NLL loss, as PETS)
 
     def __post_init__(self) -> None:

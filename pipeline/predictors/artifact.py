@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -194,6 +195,8 @@ def load_predictor(
     record = payload.get("ensemble")
     if record and not (isinstance(record, dict) and all(isinstance(k, str) and not k.startswith("_") and _plain(v) for k, v in record.items())):
         raise ArtifactError(f"{path}: the ensemble record is not plain values; refused")
+    if record:
+        check_recorded_members(record, payload.get("state_dict", {}), path)
     try:
         args = (payload["kind"], payload["agent"], payload["window"], payload["net"])
         pred = EnsemblePredictor(*args, **payload["ensemble"]) if payload.get("ensemble") else Predictor(*args)
@@ -206,6 +209,19 @@ def load_predictor(
     pred.eval()
     pred.meta = payload.get("meta", {})
     return pred
+
+
+MEMBER_KEY = re.compile(r"^net\.members\.(\d+)\.")
+
+
+def check_recorded_members(record: dict, state_dict: dict, path: Path) -> None:
+    """Before the ensemble is built: its record's `members` is the number of member networks
+    whose weights the file holds, so a file cannot ask for more networks than it stores."""
+    stored = {int(m.group(1)) for key in (state_dict or {}) if (m := MEMBER_KEY.match(str(key)))}
+    members = record.get("members")
+    if not (isinstance(members, int) and not isinstance(members, bool) and members == len(stored)):
+        raise ArtifactError(f"{path}: the ensemble record's members ({members!r}) is not the number of member "
+                            f"networks its weights hold ({len(stored)}); refused")  # fmt: skip
 
 
 def check_recorded_sizes(net: dict, state_dict: dict, path: Path) -> None:

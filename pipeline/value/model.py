@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -186,6 +187,19 @@ def check_value(folder: Path | str) -> dict:
     return manifest
 
 
+def check_stored_sizes(payload: dict, path: Path) -> None:
+    """Before the network is built: its recorded `members` and `hidden` are those of the weights
+    the file stores, so a file (and a manifest edited to match) cannot ask for a larger network."""
+    state = payload.get("state_dict") if isinstance(payload.get("state_dict"), dict) else {}
+    stored = {int(m.group(1)) for key in state if (m := re.match(r"^nets\.(\d+)\.", str(key)))}
+    first = state.get("nets.0.0.weight")
+    sizes = {"members": len(stored), "hidden": int(first.shape[0]) if torch.is_tensor(first) and first.dim() == 2 else None}
+    for key, size in sizes.items():
+        if payload.get(key) != size or isinstance(payload.get(key), bool):
+            raise ArtifactError(f"{path}: the recorded {key} ({payload.get(key)!r}) is not that of the weights it stores ({size}); "
+                                f"refused; retrain (stage `{MADE_BY}`)")  # fmt: skip
+
+
 def load_value(folder: Path | str) -> ValueModel:
     """The published value in `folder`, checked against its manifest and the current layout."""
     folder = Path(folder)
@@ -200,6 +214,7 @@ def load_value(folder: Path | str) -> ValueModel:
     for key in ("format", "value_id", "features", "state_features", "vehicles", "hidden", "members", "crash_cost", "discount"):
         if payload.get(key) != manifest.get(key):
             raise ArtifactError(f"{path}: {key} is {payload.get(key)!r} but its manifest says {manifest.get(key)!r}; retrain (stage `{MADE_BY}`)")
+    check_stored_sizes(payload, path)
     try:
         model = ValueModel(payload["vehicles"], payload["hidden"], payload["members"], payload["crash_cost"], payload["discount"])
         model.load_state_dict(payload["state_dict"])

@@ -204,8 +204,25 @@ def test_a_mismatched_ensemble_artifact_is_refused_naming_the_file(tmp_path):
     torch.save(bad, tmp_path / "cav.pt")
     from pipeline.predictors.artifact import load_predictor
 
-    with pytest.raises(ArtifactError, match=r"cav\.pt: weights do not fit"):
+    with pytest.raises(ArtifactError, match=r"cav\.pt: the ensemble record's members \(3\) is not the number of member networks its weights hold \(2\)"):
         load_predictor(tmp_path / "cav.pt", agent="cav", window=W)
+
+
+@pytest.mark.parametrize("members", [10**7, 0, "2", True])
+def test_an_ensemble_record_asking_for_other_members_than_it_stores_is_refused_before_it_is_built(tmp_path, members, monkeypatch):
+    """A record of 1e7 members would build 1e7 networks before the weights were found not to
+    fit; the count is checked against the stored weights first."""
+    from pipeline.predictors import artifact
+
+    folder = save_pair(pair(False), tmp_path / "ensemble-fcn")
+    payload = torch.load(folder / "cav.pt", weights_only=True)
+    payload["ensemble"]["members"] = members
+    torch.save(payload, folder / "cav.pt")
+    built = []
+    monkeypatch.setattr(artifact, "EnsemblePredictor", lambda *a, **k: built.append(k) or pytest.fail("built"))
+    with pytest.raises(ArtifactError, match=r"cav\.pt: the ensemble record's members .* is not the number of member networks its weights hold \(2\)"):
+        artifact.load_predictor(folder / "cav.pt", agent="cav", window=W)
+    assert built == []
 
 
 def test_the_mlflow_model_loads_an_ensemble_pair(tmp_path):
@@ -236,6 +253,7 @@ def test_the_ensemble_config_reads_its_base_option(tiny):
     "overrides, message",
     [
         (["predictor=ensemble", "predictor.members=0"], r"^predictor\.members: must be >= 1"),
+        (["predictor=ensemble", "predictor.members=65"], r"^predictor\.members: must be at most 64"),
         (["predictor=ensemble", "predictor.base=gru"], r"^predictor\.base: must be one of \['fcn', 'linreg', 'lstm'\]"),
         (["predictor=ensemble", "predictor.base=ensemble"], r"^predictor\.base: must be one of"),
         (["predictor=linreg", "predictor.members=3"], r"^predictor\.members: only an ensemble has it"),

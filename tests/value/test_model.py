@@ -67,6 +67,28 @@ def test_a_value_of_another_data_layout_is_refused_naming_the_manifest_and_the_k
         check_value(folder)
 
 
+@pytest.mark.parametrize("key, value", [("members", 10**6), ("hidden", 10**6), ("members", 1), ("hidden", True)])
+def test_a_value_asking_for_another_network_than_it_stores_is_refused_before_it_is_built(tmp_path, key, value, monkeypatch):
+    """The weights file and its manifest both edited to record a far larger network (the
+    checksum updated to match): the sizes are checked against the stored weights before any
+    network is built."""
+    import hashlib
+
+    from pipeline.value import model as value_model
+
+    model, _ = trained(epochs=1)
+    folder = save_value(model, tmp_path / "value")
+    payload = torch.load(folder / WEIGHTS, weights_only=True)
+    torch.save({**payload, key: value}, folder / WEIGHTS)
+    manifest = json.loads((folder / MANIFEST).read_text())
+    manifest[key] = value
+    manifest["files"][WEIGHTS] = hashlib.sha256((folder / WEIGHTS).read_bytes()).hexdigest()
+    (folder / MANIFEST).write_text(json.dumps(manifest))
+    monkeypatch.setattr(value_model, "ValueModel", lambda *a, **k: pytest.fail("a network was built"))
+    with pytest.raises(ArtifactError, match=rf"{WEIGHTS}: the recorded {key} \({value!r}\) is not that of the weights it stores"):
+        load_value(folder)
+
+
 def test_a_folder_that_is_not_a_value_is_refused_before_any_work(tmp_path):
     with pytest.raises(ArtifactError, match="no such value folder.*train_value"):
         check_value(tmp_path / "missing")
