@@ -110,21 +110,23 @@ def test_missing_model_artifact_names_the_path_and_the_stage(tiny, tmp_path):
     assert not (tmp_path / "data" / "experience").exists()  # no experience from a failed run
 
 
-def test_a_pair_replaced_while_the_run_starts_is_refused_not_mixed_in(tiny, trained, monkeypatch):
+@pytest.mark.parametrize("jobs, loads", [(1, "run_share"), (2, "_parallel")], ids=["one-process", "worker-processes"])
+def test_a_pair_replaced_while_the_run_starts_is_refused_not_mixed_in(tiny, trained, monkeypatch, jobs, loads):
     """The run records the pair it checked; a training run that publishes another pair into the
     same folder before the episodes load it makes the run fail naming the folder, instead of
-    driving (some of) its episodes with a pair its params do not name."""
+    driving (some of) its episodes with a pair its params do not name. With jobs=2 the worker
+    processes load the pair and refuse it."""
     from pipeline import evaluation
 
-    real_share = evaluation.run_share
+    real = getattr(evaluation, loads)
 
     def retrained_first(*args, **kwargs):
         train_predictors.run(tiny("train_predictors", "predictor.epochs=2", "seed=5", run="again"))
-        return real_share(*args, **kwargs)
+        return real(*args, **kwargs)
 
-    monkeypatch.setattr(evaluation, "run_share", retrained_first)
+    monkeypatch.setattr(evaluation, loads, retrained_first)
     with pytest.raises(ArtifactError, match=r"replaced while it ran") as info:
-        plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", "jobs=1"))
+        plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", f"jobs={jobs}"))
     assert str(trained / "outputs" / "models" / "linreg") in str(info.value)
     assert not (trained / "run" / "metrics.json").exists()
     assert not list((trained / "data").glob("experience/*"))  # no buffer from the refused run
