@@ -20,6 +20,8 @@ hydra:
         value.warmup=true           learn from the warm-up buffer (random actions)
         value.experience=true       learn from the experience buffers in paths.experience_dir
         value.discount=0.98 value.crash_cost=1e6 value.vehicles=6
+        value.kind=mc|fitted_q      Monte Carlo (the recorded drivers' value) or fitted Q (V = min over the 9 actions)
+        value.iterations=20         fitted_q: its Bellman backups
         value.members=3 value.hidden=64 value.epochs=60 value.lr=1e-3
         planner=escape              whose cost terms define the step cost
         paths.experience_dir=...    the planning experience to read (written by plan_eval, retrain)

@@ -228,6 +228,9 @@ class RetrainConfig:
             _check(self.eval_episodes >= 0, "retrain.eval_episodes", f"must be 0 (skip) or a positive integer, got {self.eval_episodes}")
 
 
+VALUE_KINDS = ("mc", "fitted_q")
+
+
 @dataclass
 class ValueConfig:
     """train_value: the learned terminal value (pipeline/value) and how it is trained; a planner
@@ -239,7 +242,9 @@ class ValueConfig:
     discount: Annotated[float, OPEN_FRACTION] = 0.98  # [per step of 0.05 s] of the remaining cost the value predicts
     crash_cost: Annotated[float, NON_NEGATIVE] = 1.0e6  # [cost units] what a crash costs, once (the crash term's weight)
     vehicles: Annotated[int, AT_LEAST_ONE, at_most(64)] = 6  # HDV slots of the features, nearest first
-    hidden: Annotated[int, POSITIVE] = 64  # units per hidden layer (two layers)
+    kind: Annotated[str, one_of(*VALUE_KINDS)] = "mc"  # mc: the realised remaining cost (Monte Carlo); fitted_q: Q over the 9 actions by fitted Q iteration, V = min over them
+    iterations: Annotated[int, AT_LEAST_ONE, at_most(1000)] = 20  # fitted_q: Bellman backups (the epochs are shared among them and the Monte Carlo start)
+    hidden: Annotated[int, POSITIVE, at_most(8192)] = 64  # units per hidden layer (two layers)
     members: Annotated[int, AT_LEAST_ONE, at_most(32)] = 3  # networks, each on its own bootstrap of the training rows
     epochs: Annotated[int, POSITIVE] = 60
     batch_size: Annotated[int, POSITIVE] = 256  # [rows]

@@ -9,6 +9,11 @@ log1p units, normalised) and the discounted crash indicator (a logit). Its predi
 and the members' spread of V is its uncertainty. Each member trains on its own bootstrap of
 the training rows (an ensemble of one trains on them all).
 
+With `actions` = 9 (`value.kind=fitted_q`) each member has the two heads per action, Q(s, a), and
+`train_fitted_q` fits them by fitted Q iteration; then each member's value is
+V_m(s) = min_a [expm1(cost head) + crash_cost x sigmoid(crash head)], the prediction is the mean of
+the V_m and the spread their standard deviation.
+
 The artifact is one folder published in one step (`pipeline.io.publish`): `value.pt` (plain
 values and tensors: `torch.load(weights_only=True)`) and `manifest.json` (format, value id, the
 SHA-256 of `value.pt`, and the layout it was trained on: feature names, state features, HDV
@@ -38,14 +43,16 @@ MADE_BY = "train_value"
 
 
 class ValueModel(nn.Module):
-    """`members` MLPs (F -> hidden -> hidden -> 2) behind one input normalisation."""
+    """`members` MLPs (F -> hidden -> hidden -> 2 x actions) behind one input normalisation."""
 
-    def __init__(self, vehicles: int, hidden: int, members: int, crash_cost: float, discount: float):
+    def __init__(self, vehicles: int, hidden: int, members: int, crash_cost: float, discount: float, actions: int = 1):
         super().__init__()
         self.vehicles, self.hidden, self.members, self.crash_cost, self.discount = vehicles, hidden, members, crash_cost, discount
+        self.actions = actions
         f = len(feature_names(vehicles))
         self.nets = nn.ModuleList(
-            nn.Sequential(nn.Linear(f, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 2)) for _ in range(members)
+            nn.Sequential(nn.Linear(f, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 2 * actions))
+            for _ in range(members)
         )
         self.register_buffer("x_mean", torch.zeros(f))
         self.register_buffer("x_std", torch.ones(f))
@@ -54,7 +61,8 @@ class ValueModel(nn.Module):
         self._weights: list[np.ndarray] | None = None
 
     def spec(self) -> dict:
-        return {"vehicles": self.vehicles, "hidden": self.hidden, "members": self.members, "crash_cost": self.crash_cost, "discount": self.discount}
+        return {"vehicles": self.vehicles, "hidden": self.hidden, "members": self.members, "crash_cost": self.crash_cost,
+                "discount": self.discount, "actions": self.actions}  # fmt: skip
 
     def fit_normaliser(self, features: np.ndarray, step_cost: np.ndarray) -> None:
         x, c = torch.as_tensor(features, dtype=torch.float32), torch.as_tensor(np.log1p(step_cost), dtype=torch.float32)
@@ -65,9 +73,15 @@ class ValueModel(nn.Module):
         self.cost_std.copy_(c.std().clamp_min(1e-6))
 
     def heads(self, features: torch.Tensor) -> torch.Tensor:
-        """(N, F) raw features -> (members, N, 2): normalised log1p step cost, crash logit."""
+        """(N, F) raw features -> (members, N, 2) (or (members, N, actions, 2) for a Q):
+        normalised log1p step cost, crash logit."""
         x = (features - self.x_mean) / self.x_std
-        return torch.stack([net(x) for net in self.nets])
+        out = torch.stack([net(x) for net in self.nets])
+        return out if self.actions == 1 else out.reshape(*out.shape[:-1], self.actions, 2)
+
+    def costs(self, out: torch.Tensor) -> torch.Tensor:
+        """Heads (..., 2) -> the remaining cost they predict (...): step cost + crash_cost x crash."""
+        return torch.expm1(out[..., 0] * self.cost_std + self.cost_mean).clamp_min(0.0) + self.crash_cost * torch.sigmoid(out[..., 1])
 
     def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(..., F) -> (V (...), the members' spread of V (...)). In numpy, on weights copied
@@ -79,10 +93,15 @@ class ValueModel(nn.Module):
         shape = features.shape[:-1]
         x = (features.reshape(-1, features.shape[-1]) - x_mean) / x_std
         h = _silu(x @ w1 + b1[:, None])  # (members, N, hidden)
-        out = _silu(h @ w2 + b2[:, None]) @ w3 + b3[:, None]  # (members, N, 2)
+        out = _silu(h @ w2 + b2[:, None]) @ w3 + b3[:, None]  # (members, N, 2 x actions)
+        out = out.reshape(*out.shape[:-1], self.actions, 2)
         log_step = out[..., 0] * c_std + c_mean
         crash = 1.0 / (1.0 + np.exp(-out[..., 1]))
-        values = np.maximum(np.expm1(log_step), 0.0) + self.crash_cost * crash
+        values = np.maximum(np.expm1(log_step), 0.0) + self.crash_cost * crash  # (members, N, actions)
+        if self.actions > 1:  # a Q: each member's value is its best action's
+            values = values.min(-1)
+            return values.mean(0).reshape(shape), values.std(0).reshape(shape)
+        values, log_step, crash = values[..., 0], log_step[..., 0], crash[..., 0]
         mean = np.maximum(np.expm1(log_step.mean(0)), 0.0) + self.crash_cost * crash.mean(0)
         return mean.reshape(shape), values.std(0).reshape(shape)
 
@@ -106,33 +125,96 @@ def _silu(x: np.ndarray) -> np.ndarray:
 def train_value(model: ValueModel, targets, *, epochs: int, batch_size: int, lr: float, weight_decay: float,
                 generator: torch.Generator) -> list[float]:  # fmt: skip
     """Fit every member on its bootstrap of `targets` (`pipeline.value.targets.Targets`); returns
-    the mean training loss per epoch."""
+    the mean training loss per epoch. A Q (`actions` > 1) fits the heads of the actions taken."""
     model.fit_normaliser(targets.features, targets.step_cost)
     x = torch.as_tensor(targets.features, dtype=torch.float32)
-    cost = (torch.as_tensor(np.log1p(targets.step_cost), dtype=torch.float32) - model.cost_mean) / model.cost_std
-    crash = torch.as_tensor(targets.crash, dtype=torch.float32)
     n = len(x)
     rows = [torch.arange(n) if model.members == 1 else torch.randint(n, (n,), generator=generator) for _ in range(model.members)]
     optimiser = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
-    bce = nn.BCEWithLogitsLoss()
-    losses = []
-    model.train()
-    for _ in range(epochs):
-        orders = [r[torch.randperm(n, generator=generator)] for r in rows]
-        total, batches = 0.0, 0
-        for start in range(0, n, batch_size):
-            loss = 0.0
-            for net, order in zip(model.nets, orders):
-                idx = order[start:start + batch_size]
-                out = net((x[idx] - model.x_mean) / model.x_std)
-                loss = loss + nn.functional.mse_loss(out[:, 0], cost[idx]) + bce(out[:, 1], crash[idx])
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
-            total, batches = total + loss.item() / model.members, batches + 1
-        losses.append(total / batches)
+    fit = _Fit(model, x, torch.as_tensor(targets.action, dtype=torch.long), rows, optimiser, batch_size, generator)
+    cost = _normalised_cost(model, targets.step_cost).expand(model.members, n)
+    crash = torch.as_tensor(targets.crash, dtype=torch.float32).expand(model.members, n)
+    losses = fit(cost, crash, epochs)
     model.eval()
     return losses
+
+
+def train_fitted_q(model: ValueModel, targets, *, iterations: int, epochs: int, batch_size: int, lr: float,
+                   weight_decay: float, generator: torch.Generator) -> list[float]:  # fmt: skip
+    """Fitted Q iteration over the recorded transitions of `targets`: the taken actions' heads
+    start at the realised remaining cost (`train_value`'s Monte Carlo targets, `epochs` //
+    (iterations + 1) epochs), then `iterations` times each member's targets become
+
+        step: c_{t+1} + gamma x its step head at (s_{t+1}, a*)    crash: [crash at t+1] + gamma x its crash head there
+
+    with a* the member's own cheapest action at s_{t+1} (nothing after an episode's last state),
+    and it trains as many epochs on them. Returns the mean training loss per epoch."""
+    if model.actions < 2:
+        raise ValueError(f"fitted Q needs a Q (actions > 1), got actions={model.actions}")
+    per_round = max(1, epochs // (iterations + 1))
+    model.fit_normaliser(targets.features, targets.step_cost)
+    x = torch.as_tensor(targets.features, dtype=torch.float32)
+    n = len(x)
+    rows = [torch.arange(n) if model.members == 1 else torch.randint(n, (n,), generator=generator) for _ in range(model.members)]
+    optimiser = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
+    fit = _Fit(model, x, torch.as_tensor(targets.action, dtype=torch.long), rows, optimiser, batch_size, generator)
+    cost = _normalised_cost(model, targets.step_cost).expand(model.members, n)
+    crash = torch.as_tensor(targets.crash, dtype=torch.float32).expand(model.members, n)
+    losses = fit(cost, crash, per_round)
+    next_row = torch.as_tensor(targets.next_row, dtype=torch.long)
+    has_next = next_row >= 0
+    next_cost = torch.as_tensor(targets.next_cost, dtype=torch.float32)
+    next_crash = torch.as_tensor(targets.next_crash, dtype=torch.float32)
+    for _ in range(iterations):
+        with torch.no_grad():
+            out = model.heads(x[next_row.clamp_min(0)])  # (members, N, actions, 2)
+            best = model.costs(out).argmin(-1, keepdim=True)  # (members, N, 1)
+            chosen = torch.gather(out, 2, best[..., None].expand(-1, -1, 1, 2))[:, :, 0]  # (members, N, 2)
+            later_step = torch.expm1(chosen[..., 0] * model.cost_std + model.cost_mean).clamp_min(0.0)
+            later_crash = torch.sigmoid(chosen[..., 1])
+            step = next_cost + model.discount * torch.where(has_next, later_step, 0.0)
+            crash = (next_crash + model.discount * torch.where(has_next, later_crash, 0.0)).clamp(0.0, 1.0)
+        losses += fit(_normalised_cost(model, step), crash, per_round)
+    model.eval()
+    return losses
+
+
+def _normalised_cost(model: ValueModel, step_cost) -> torch.Tensor:
+    """Step costs -> the cost head's units (log1p taken in float64, as the normaliser's)."""
+    log = np.log1p(np.asarray(step_cost.double() if torch.is_tensor(step_cost) else step_cost, dtype=np.float64))
+    return (torch.as_tensor(log, dtype=torch.float32) - model.cost_mean) / model.cost_std
+
+
+class _Fit:
+    """Epochs of minibatch training of every member on its bootstrap `rows`: the heads of the
+    action taken at each row (the only ones for a value) against targets (members, N)."""
+
+    def __init__(self, model, x, action, rows, optimiser, batch_size, generator):
+        self.model, self.x, self.action, self.rows = model, x, action, rows
+        self.optimiser, self.batch_size, self.generator = optimiser, batch_size, generator
+        self.bce = nn.BCEWithLogitsLoss()
+
+    def __call__(self, cost: torch.Tensor, crash: torch.Tensor, epochs: int) -> list[float]:
+        model, n = self.model, len(self.x)
+        losses = []
+        model.train()
+        for _ in range(epochs):
+            orders = [r[torch.randperm(n, generator=self.generator)] for r in self.rows]
+            total, batches = 0.0, 0
+            for start in range(0, n, self.batch_size):
+                loss = 0.0
+                for m, (net, order) in enumerate(zip(model.nets, orders)):
+                    idx = order[start:start + self.batch_size]
+                    out = net((self.x[idx] - model.x_mean) / model.x_std)
+                    if model.actions > 1:
+                        out = out.reshape(len(idx), model.actions, 2)[torch.arange(len(idx)), self.action[idx]]
+                    loss = loss + nn.functional.mse_loss(out[:, 0], cost[m, idx]) + self.bce(out[:, 1], crash[m, idx])
+                self.optimiser.zero_grad()
+                loss.backward()
+                self.optimiser.step()
+                total, batches = total + loss.item() / model.members, batches + 1
+            losses.append(total / batches)
+        return losses
 
 
 def _sha256(path: Path) -> str:
@@ -187,16 +269,23 @@ def check_value(folder: Path | str) -> dict:
     return manifest
 
 
+def recorded_actions(payload: dict):
+    """The value's recorded actions: 1 for a value that records none (a state value)."""
+    return payload.get("actions", 1)
+
+
 def check_stored_sizes(payload: dict, path: Path) -> None:
     """Before the network is built: its recorded `members` and `hidden` are those of the weights
     the file stores, so a file (and a manifest edited to match) cannot ask for a larger network."""
     state = payload.get("state_dict") if isinstance(payload.get("state_dict"), dict) else {}
     stored = {int(m.group(1)) for key in state if (m := re.match(r"^nets\.(\d+)\.", str(key)))}
-    first = state.get("nets.0.0.weight")
-    sizes = {"members": len(stored), "hidden": int(first.shape[0]) if torch.is_tensor(first) and first.dim() == 2 else None}
+    first, last = state.get("nets.0.0.weight"), state.get("nets.0.4.weight")
+    rows = {name: int(w.shape[0]) if torch.is_tensor(w) and w.dim() == 2 else None for name, w in (("first", first), ("last", last))}
+    sizes = {"members": len(stored), "hidden": rows["first"], "actions": None if rows["last"] is None else rows["last"] // 2}
+    recorded = {**payload, "actions": recorded_actions(payload)}
     for key, size in sizes.items():
-        if payload.get(key) != size or isinstance(payload.get(key), bool):
-            raise ArtifactError(f"{path}: the recorded {key} ({payload.get(key)!r}) is not that of the weights it stores ({size}); "
+        if recorded.get(key) != size or isinstance(recorded.get(key), bool):
+            raise ArtifactError(f"{path}: the recorded {key} ({recorded.get(key)!r}) is not that of the weights it stores ({size}); "
                                 f"refused; retrain (stage `{MADE_BY}`)")  # fmt: skip
 
 
@@ -211,12 +300,13 @@ def load_value(folder: Path | str) -> ValueModel:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
         raise ArtifactError(f"{path}: not a readable value artifact: {e}") from None
-    for key in ("format", "value_id", "features", "state_features", "vehicles", "hidden", "members", "crash_cost", "discount"):
+    for key in ("format", "value_id", "features", "state_features", "vehicles", "hidden", "members", "crash_cost", "discount", "actions"):
         if payload.get(key) != manifest.get(key):
             raise ArtifactError(f"{path}: {key} is {payload.get(key)!r} but its manifest says {manifest.get(key)!r}; retrain (stage `{MADE_BY}`)")
     check_stored_sizes(payload, path)
     try:
-        model = ValueModel(payload["vehicles"], payload["hidden"], payload["members"], payload["crash_cost"], payload["discount"])
+        model = ValueModel(payload["vehicles"], payload["hidden"], payload["members"], payload["crash_cost"], payload["discount"],
+                           recorded_actions(payload))  # fmt: skip
         model.load_state_dict(payload["state_dict"])
     except (KeyError, TypeError, ValueError, RuntimeError) as e:
         raise ArtifactError(f"{path}: the weights do not fit the recorded network ({e}); retrain (stage `{MADE_BY}`)") from None

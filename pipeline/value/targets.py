@@ -10,6 +10,10 @@ planner scores a predicted step. The sum is kept in two parts, `step_cost` and `
 discounted crash indicator, in [0, 1]), which the network learns as two heads. Steps from 0 to
 T - 1 are kept (the last one has nothing left to cost). This is Monte Carlo policy evaluation:
 the value of a state under the policies that drove the recorded episodes.
+
+Each row also keeps its transition, for fitted Q (`value.kind=fitted_q`): the action taken at t,
+the cost c_{t+1} of the step it led to, the row of state t+1 (-1 when t+1 is the episode's last
+state) and whether the episode crashed at t+1.
 """
 
 from __future__ import annotations
@@ -31,19 +35,43 @@ FAR_M = 1.0e4  # [m] ahead of the CAV, at its velocity: where a padding row sits
 @dataclass
 class Targets:
     """One row per kept CAV state: features (N, F), the two parts of the remaining cost (N,),
-    and the episode of each row (N,) for episode-wise splits."""
+    the episode of each row (N,) for episode-wise splits, and its transition (N,) each: `action`
+    taken there, `next_cost` (the step cost of the state it led to), `next_row` (that state's
+    row, -1 if it ended the episode) and `next_crash` (1 if the episode crashed there)."""
 
     features: np.ndarray
     step_cost: np.ndarray
     crash: np.ndarray
     episode: np.ndarray
+    action: np.ndarray
+    next_cost: np.ndarray
+    next_row: np.ndarray
+    next_crash: np.ndarray
+
+    FIELDS = ("features", "step_cost", "crash", "episode", "action", "next_cost", "next_row", "next_crash")
 
     def remaining(self, crash_cost: float) -> np.ndarray:
         """(N,) the realised remaining cost."""
         return self.step_cost + crash_cost * self.crash
 
     def subset(self, mask: np.ndarray) -> "Targets":
-        return Targets(self.features[mask], self.step_cost[mask], self.crash[mask], self.episode[mask])
+        """The rows of `mask`, which keeps or drops whole episodes (an episode-wise split), with
+        `next_row` renumbered to the kept rows."""
+        mask = np.asarray(mask, dtype=bool)
+        renumber = np.cumsum(mask) - 1
+        following = self.next_row[mask]
+        if not mask[following[following >= 0]].all():
+            raise ValueError("a subset of value targets must keep whole episodes (a state kept whose next state is not)")
+        next_row = np.where(following >= 0, renumber[np.maximum(following, 0)], -1)
+        return Targets(*(getattr(self, f)[mask] for f in self.FIELDS[:-2]), next_row, self.next_crash[mask])
+
+    @classmethod
+    def concatenate(cls, parts: list["Targets"]) -> "Targets":
+        """Rows of `parts` in order, `next_row` offset to the joined rows."""
+        offsets = np.cumsum([0] + [len(p.episode) for p in parts[:-1]])
+        next_rows = [np.where(p.next_row >= 0, p.next_row + o, -1) for p, o in zip(parts, offsets)]
+        joined = {f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.FIELDS if f != "next_row"}
+        return cls(**joined, next_row=np.concatenate(next_rows))
 
 
 def road_edges_y(scenario) -> tuple[float, float]:
@@ -110,7 +138,11 @@ def episode_targets(episode: pd.DataFrame, objective: Objective, scenario, *, ga
     features = value_features(states, led_to[:, CONTROL_FEATURES.index("steering")], edges, vehicles, present)
     keep = slice(0, last)
     episode_id = np.full(last, int(episode["episode"].iloc[0]))
-    return Targets(features[keep], discounted_from_next(cost, gamma)[keep], crash[keep], episode_id)
+    rows = np.arange(last)
+    next_row = np.where(rows + 1 < last, rows + 1, -1)
+    next_crash = ((rows + 1 == last) & crashed).astype(float)
+    return Targets(features[keep], discounted_from_next(cost, gamma)[keep], crash[keep], episode_id,
+                   actions[1:], cost[1:], next_row, next_crash)  # fmt: skip
 
 
 def buffer_targets(frame: pd.DataFrame, objective: Objective, scenario, *, gamma: float, vehicles: int) -> Targets:
@@ -120,4 +152,4 @@ def buffer_targets(frame: pd.DataFrame, objective: Objective, scenario, *, gamma
     parts = [p for p in parts if len(p.episode)]
     if not parts:
         raise ValueError("no episode with at least two steps to learn a value from")
-    return Targets(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("features", "step_cost", "crash", "episode")))
+    return Targets.concatenate(parts)

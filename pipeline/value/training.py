@@ -12,7 +12,8 @@ from scipy.stats import spearmanr
 
 from pipeline.data.windows import split_by_episode
 from pipeline.planning.objective import Objective
-from pipeline.value.model import ValueModel, train_value
+from pipeline.sim.actions import N_ACTIONS
+from pipeline.value.model import ValueModel, train_fitted_q, train_value
 from pipeline.value.targets import Targets, buffer_targets
 
 
@@ -33,11 +34,15 @@ def rank_correlation(a: np.ndarray, b: np.ndarray) -> float | None:
 
 def honesty(model: ValueModel, held_out: Targets) -> dict:
     """How the predicted remaining cost ranks against the realised one on held-out rows:
-    Spearman's rho of the whole value and of its step-cost part, and the crash head's Brier score."""
+    Spearman's rho of the whole value and of its step-cost part, and the crash head's Brier score
+    (for a Q: the heads of the action taken in each row, which the realised cost followed)."""
     predicted, spread = model.predict(held_out.features)
     realised = held_out.remaining(model.crash_cost)
     with torch.no_grad():
-        heads = model.heads(torch.as_tensor(held_out.features, dtype=torch.float32)).double().mean(0)
+        out = model.heads(torch.as_tensor(held_out.features, dtype=torch.float32))
+        if model.actions > 1:
+            out = out[:, torch.arange(len(realised)), torch.as_tensor(held_out.action, dtype=torch.long)]
+        heads = out.double().mean(0)
     crash_p = torch.sigmoid(heads[:, 1]).numpy()
     return {
         "val_spearman_rho": rank_correlation(predicted, realised),
@@ -57,9 +62,14 @@ def fit_value(frame: pd.DataFrame, objective: Objective, scenario, v, *, seed: i
     targets = buffer_targets(frame, objective, scenario, gamma=v.discount, vehicles=v.vehicles)
     train_eps, val_eps = split_by_episode(targets, v.val_fraction, np.random.default_rng(seed))
     train, val = targets.subset(np.isin(targets.episode, train_eps)), targets.subset(np.isin(targets.episode, val_eps))
-    model = ValueModel(v.vehicles, v.hidden, v.members, v.crash_cost, v.discount)
-    losses = train_value(model, train, epochs=v.epochs, batch_size=v.batch_size, lr=v.lr, weight_decay=v.weight_decay,
-                         generator=torch.Generator().manual_seed(seed))  # fmt: skip
+    generator = torch.Generator().manual_seed(seed)
+    if v.kind == "fitted_q":
+        model = ValueModel(v.vehicles, v.hidden, v.members, v.crash_cost, v.discount, actions=N_ACTIONS)
+        losses = train_fitted_q(model, train, iterations=v.iterations, epochs=v.epochs, batch_size=v.batch_size, lr=v.lr,
+                                weight_decay=v.weight_decay, generator=generator)  # fmt: skip
+    else:
+        model = ValueModel(v.vehicles, v.hidden, v.members, v.crash_cost, v.discount)
+        losses = train_value(model, train, epochs=v.epochs, batch_size=v.batch_size, lr=v.lr, weight_decay=v.weight_decay, generator=generator)
     metrics = {
         **honesty(model, val),
         "train_rows": int(len(train.episode)),
