@@ -162,15 +162,16 @@ def evaluation_from(run, info: dict, model_id: str) -> Evaluation | None:
 
 
 def peer_agents(client) -> list[Agent]:
-    """Every finished train_peer run, as an Agent (not evaluated yet)."""
-    agents = []
-    for run in finished_runs(client, "train_peer"):
+    """Every finished train_peer run, as an Agent (not evaluated yet): one per preset, agent,
+    budget and training seed, the newest run's (a seed trained again replaces the older run)."""
+    agents: dict[tuple, Agent] = {}
+    for run in sorted(finished_runs(client, "train_peer"), key=lambda r: r.info.start_time):
         p, m = run.data.params, run.data.metrics
         info = run_info(client, run.info.run_id)
         if "policy_id" not in info:
             continue
         scenario = {"family": p.get("family"), **{k: float(p.get(f"scenario.{k}", 0)) for k in PRESET_KEYS[1:]}}
-        agents.append(Agent(
+        agent = Agent(
             name=f"{p['peer.algorithm']}/{p['peer.reward']}",
             budget=int(p["peer.env_steps"]),
             env_steps=int(m["env_steps"]),
@@ -180,8 +181,9 @@ def peer_agents(client) -> list[Agent]:
             run_id=run.info.run_id,
             steps_per_s=m.get("env_steps_per_s"),
             wall_s=m["train_wall_ms"] / 1e3 if "train_wall_ms" in m else None,
-        ))  # fmt: skip
-    return agents
+        )  # fmt: skip
+        agents[(agent.preset, agent.name, agent.budget, agent.seed)] = agent
+    return list(agents.values())
 
 
 def evaluations(client, protocol: dict, key: str) -> dict[str, Evaluation]:
