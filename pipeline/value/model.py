@@ -126,15 +126,8 @@ def train_value(model: ValueModel, targets, *, epochs: int, batch_size: int, lr:
                 generator: torch.Generator) -> list[float]:  # fmt: skip
     """Fit every member on its bootstrap of `targets` (`pipeline.value.targets.Targets`); returns
     the mean training loss per epoch. A Q (`actions` > 1) fits the heads of the actions taken."""
-    model.fit_normaliser(targets.features, targets.step_cost)
-    x = torch.as_tensor(targets.features, dtype=torch.float32)
-    n = len(x)
-    rows = [torch.arange(n) if model.members == 1 else torch.randint(n, (n,), generator=generator) for _ in range(model.members)]
-    optimiser = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
-    fit = _Fit(model, x, torch.as_tensor(targets.action, dtype=torch.long), rows, optimiser, batch_size, generator)
-    cost = _normalised_cost(model, targets.step_cost).expand(model.members, n)
-    crash = torch.as_tensor(targets.crash, dtype=torch.float32).expand(model.members, n)
-    losses = fit(cost, crash, epochs)
+    fit = _Fit(model, targets, lr=lr, weight_decay=weight_decay, batch_size=batch_size, generator=generator)
+    losses = fit(*fit.monte_carlo(targets), epochs)
     model.eval()
     return losses
 
@@ -152,15 +145,9 @@ def train_fitted_q(model: ValueModel, targets, *, iterations: int, epochs: int, 
     if model.actions < 2:
         raise ValueError(f"fitted Q needs a Q (actions > 1), got actions={model.actions}")
     per_round = max(1, epochs // (iterations + 1))
-    model.fit_normaliser(targets.features, targets.step_cost)
-    x = torch.as_tensor(targets.features, dtype=torch.float32)
-    n = len(x)
-    rows = [torch.arange(n) if model.members == 1 else torch.randint(n, (n,), generator=generator) for _ in range(model.members)]
-    optimiser = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
-    fit = _Fit(model, x, torch.as_tensor(targets.action, dtype=torch.long), rows, optimiser, batch_size, generator)
-    cost = _normalised_cost(model, targets.step_cost).expand(model.members, n)
-    crash = torch.as_tensor(targets.crash, dtype=torch.float32).expand(model.members, n)
-    losses = fit(cost, crash, per_round)
+    fit = _Fit(model, targets, lr=lr, weight_decay=weight_decay, batch_size=batch_size, generator=generator)
+    x = fit.x
+    losses = fit(*fit.monte_carlo(targets), per_round)
     next_row = torch.as_tensor(targets.next_row, dtype=torch.long)
     has_next = next_row >= 0
     next_cost = torch.as_tensor(targets.next_cost, dtype=torch.float32)
@@ -186,13 +173,24 @@ def _normalised_cost(model: ValueModel, step_cost) -> torch.Tensor:
 
 
 class _Fit:
-    """Epochs of minibatch training of every member on its bootstrap `rows`: the heads of the
-    action taken at each row (the only ones for a value) against targets (members, N)."""
+    """Epochs of minibatch training of every member on its own bootstrap of the rows of `targets`
+    (the normaliser fitted to them first): the heads of the action taken at each row (the only
+    ones for a value) against targets (members, N)."""
 
-    def __init__(self, model, x, action, rows, optimiser, batch_size, generator):
-        self.model, self.x, self.action, self.rows = model, x, action, rows
-        self.optimiser, self.batch_size, self.generator = optimiser, batch_size, generator
+    def __init__(self, model: ValueModel, targets, *, lr: float, weight_decay: float, batch_size: int, generator: torch.Generator):
+        model.fit_normaliser(targets.features, targets.step_cost)
+        self.model, self.batch_size, self.generator = model, batch_size, generator
+        self.x = torch.as_tensor(targets.features, dtype=torch.float32)
+        n = len(self.x)
+        self.rows = [torch.arange(n) if model.members == 1 else torch.randint(n, (n,), generator=generator) for _ in range(model.members)]
+        self.optimiser = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
+        self.action = torch.as_tensor(targets.action, dtype=torch.long)
         self.bce = nn.BCEWithLogitsLoss()
+
+    def monte_carlo(self, targets) -> tuple[torch.Tensor, torch.Tensor]:
+        """The realised remaining cost's two parts as every member's targets (members, N)."""
+        shape = (self.model.members, len(self.x))
+        return _normalised_cost(self.model, targets.step_cost).expand(shape), torch.as_tensor(targets.crash, dtype=torch.float32).expand(shape)
 
     def __call__(self, cost: torch.Tensor, crash: torch.Tensor, epochs: int) -> list[float]:
         model, n = self.model, len(self.x)
