@@ -77,6 +77,27 @@ def test_hdv_behaviours_stay_inside_the_friction_circle(family):
         assert changes.max() <= limit * (1 + TOLERANCE), (seed, changes.max() / DT_S)
 
 
+SPIN_EPISODE = dict(seed=75, speed=15.0, actions=[  # a `mixed` lead_brake episode the paper's planner drove into a slow spin
+    7, 1, 6, 3, 8, 3, 2, 4, 8, 5, 6, 2, 8, 5, 5, 2, 3, 3, 3, 0, 3, 6, 0, 0, 3, 0, 3, 2, 2, 8, 8, 8, 8, 8, 8, 8, 8, 2, 2, 0,
+    2, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 1, 0, 2, 2, 0, 0, 3, 6, 6, 7, 6, 7, 6, 7, 7, 7, 8, 8,
+    8, 8, 8, 8, 5, 8, 8, 8, 8, 3])
+
+
+def test_the_steps_over_mu_g_are_integration_error(monkeypatch):
+    """A planner's episode can exceed mu g by a little (here 0.75% at 2.7 m/s in a spin, by the
+    kinematic regime): the explicit midpoint's error at its 3 substeps a step. The same actions
+    integrated with 10 times as many substeps stay under mu g."""
+    from pipeline.sim import dynamics
+
+    peaks, default = {}, dynamics.SUBSTEPS
+    for substeps in (default, 10 * default):
+        monkeypatch.setattr(dynamics, "SUBSTEPS", substeps)
+        env = CrashImminentEnv(config={"family": "mixed", "speed": SPIN_EPISODE["speed"]})
+        actions = SPIN_EPISODE["actions"]
+        peaks[substeps] = _velocity_changes(env, lambda t: actions[min(t, len(actions) - 1)], SPIN_EPISODE["seed"]).max() / DT_S
+    assert peaks[default] > G_MPS2 > peaks[10 * default], peaks
+
+
 def test_a_wet_road_lowers_the_limit():
     wet = CrashImminentEnv(
         config={"family": "side_left", "speed": 25, "side_left": {"lane_change_start_s": 100.0}, "friction_coefficient": 0.6}
