@@ -16,7 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED MATRIX; do
+for var in FAMILIES PREDICTOR WARMUP_EPISODES SPEEDS OOD_SPEEDS EPISODES SEED MATRIX PAGE; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 ALL=$(python -c "from pipeline.sim.families import stochastic_families; print(' '.join(stochastic_families()))")

@@ -14,7 +14,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in ROUNDS PREDICTOR WARMUP_EPISODES COLLECT_EPISODES EPISODES SPEEDS SEED; do
+for var in ROUNDS PREDICTOR WARMUP_EPISODES COLLECT_EPISODES EPISODES SPEEDS SEED PAGE; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 ROUNDS=${ROUNDS:-2}

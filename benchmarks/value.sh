@@ -24,7 +24,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
