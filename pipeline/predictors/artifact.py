@@ -211,17 +211,21 @@ def load_predictor(
     return pred
 
 
-MEMBER_KEY = re.compile(r"^net\.members\.(\d+)\.")
+def stored_members(state_dict: dict, prefix: str) -> int:
+    """How many networks a state dict holds in the module list at `prefix` (its `<prefix>.<i>.`
+    keys): what an ensemble's recorded member count is checked against before it is built."""
+    pattern = re.compile(rf"^{re.escape(prefix)}\.(\d+)\.")
+    return len({int(m.group(1)) for key in (state_dict or {}) if (m := pattern.match(str(key)))})
 
 
 def check_recorded_members(record: dict, state_dict: dict, path: Path) -> None:
     """Before the ensemble is built: its record's `members` is the number of member networks
     whose weights the file holds, so a file cannot ask for more networks than it stores."""
-    stored = {int(m.group(1)) for key in (state_dict or {}) if (m := MEMBER_KEY.match(str(key)))}
+    stored = stored_members(state_dict, "net.members")
     members = record.get("members")
-    if not (isinstance(members, int) and not isinstance(members, bool) and members == len(stored)):
+    if not (isinstance(members, int) and not isinstance(members, bool) and members == stored):
         raise ArtifactError(f"{path}: the ensemble record's members ({members!r}) is not the number of member "
-                            f"networks its weights hold ({len(stored)}); refused")  # fmt: skip
+                            f"networks its weights hold ({stored}); refused")  # fmt: skip
 
 
 def check_recorded_sizes(net: dict, state_dict: dict, path: Path) -> None:

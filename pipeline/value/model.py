@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +32,7 @@ import torch
 from torch import nn
 
 from pipeline.io import publish
-from pipeline.predictors.artifact import MANIFEST, ArtifactError, folder_manifest
+from pipeline.predictors.artifact import MANIFEST, ArtifactError, folder_manifest, stored_members
 from pipeline.sim.features import STATE_FEATURES
 from pipeline.value.features import feature_names
 
@@ -79,9 +78,14 @@ class ValueModel(nn.Module):
         out = torch.stack([net(x) for net in self.nets])
         return out if self.actions == 1 else out.reshape(*out.shape[:-1], self.actions, 2)
 
+    def parts(self, out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Heads (..., 2) -> the two parts they predict (...): the step cost and the discounted crash."""
+        return torch.expm1(out[..., 0] * self.cost_std + self.cost_mean).clamp_min(0.0), torch.sigmoid(out[..., 1])
+
     def costs(self, out: torch.Tensor) -> torch.Tensor:
         """Heads (..., 2) -> the remaining cost they predict (...): step cost + crash_cost x crash."""
-        return torch.expm1(out[..., 0] * self.cost_std + self.cost_mean).clamp_min(0.0) + self.crash_cost * torch.sigmoid(out[..., 1])
+        step, crash = self.parts(out)
+        return step + self.crash_cost * crash
 
     def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(..., F) -> (V (...), the members' spread of V (...)). In numpy, on weights copied
@@ -157,8 +161,7 @@ def train_fitted_q(model: ValueModel, targets, *, iterations: int, epochs: int, 
             out = model.heads(x[next_row.clamp_min(0)])  # (members, N, actions, 2)
             best = model.costs(out).argmin(-1, keepdim=True)  # (members, N, 1)
             chosen = torch.gather(out, 2, best[..., None].expand(-1, -1, 1, 2))[:, :, 0]  # (members, N, 2)
-            later_step = torch.expm1(chosen[..., 0] * model.cost_std + model.cost_mean).clamp_min(0.0)
-            later_crash = torch.sigmoid(chosen[..., 1])
+            later_step, later_crash = model.parts(chosen)
             step = next_cost + model.discount * torch.where(has_next, later_step, 0.0)
             crash = (next_crash + model.discount * torch.where(has_next, later_crash, 0.0)).clamp(0.0, 1.0)
         losses += fit(_normalised_cost(model, step), crash, per_round)
@@ -276,10 +279,9 @@ def check_stored_sizes(payload: dict, path: Path) -> None:
     """Before the network is built: its recorded `members` and `hidden` are those of the weights
     the file stores, so a file (and a manifest edited to match) cannot ask for a larger network."""
     state = payload.get("state_dict") if isinstance(payload.get("state_dict"), dict) else {}
-    stored = {int(m.group(1)) for key in state if (m := re.match(r"^nets\.(\d+)\.", str(key)))}
     first, last = state.get("nets.0.0.weight"), state.get("nets.0.4.weight")
     rows = {name: int(w.shape[0]) if torch.is_tensor(w) and w.dim() == 2 else None for name, w in (("first", first), ("last", last))}
-    sizes = {"members": len(stored), "hidden": rows["first"], "actions": None if rows["last"] is None else rows["last"] // 2}
+    sizes = {"members": stored_members(state, "nets"), "hidden": rows["first"], "actions": None if rows["last"] is None else rows["last"] // 2}
     recorded = {**payload, "actions": recorded_actions(payload)}
     for key, size in sizes.items():
         if recorded.get(key) != size or isinstance(recorded.get(key), bool):
