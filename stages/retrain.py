@@ -19,10 +19,10 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from pipeline.io import target_parent
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_scenario
 from pipeline.evaluation import success_before_after
+from pipeline.io import target_parent
 from pipeline.predictors.artifact import load_pair, pair_id_of
 from pipeline.predictors.source import describe_models
 from pipeline.retraining import experience_buffers, run_rounds

@@ -16,10 +16,10 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from pipeline.io import target_parent
 from pipeline.components import flatten
 from pipeline.config import AppConfig
 from pipeline.errors import ConfigError
+from pipeline.io import target_parent
 from pipeline.stage import main_of, stage_run
 
 log = logging.getLogger(__name__)

@@ -15,9 +15,9 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from pipeline.io import target_parent
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import check_buffer_file, read_buffer
+from pipeline.io import target_parent
 from pipeline.predictors.artifact import pair_id_of
 from pipeline.stage import main_of, stage_run
 from pipeline.training import AGENTS, fit_agents, log_pair, save_artifacts, save_figures

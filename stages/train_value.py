@@ -18,11 +18,11 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from pipeline.io import target_parent
 from pipeline import components
 from pipeline.config import AppConfig, portable_path
 from pipeline.data.buffer import BufferFileError, check_buffer_file, check_same_scenario, read_buffers
 from pipeline.errors import ConfigError
+from pipeline.io import target_parent
 from pipeline.retraining import experience_buffers
 from pipeline.stage import main_of, stage_run
 

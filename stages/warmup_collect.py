@@ -11,13 +11,12 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
-from pipeline.io import target_parent
 from pipeline.collect import WARMUP_SEED_OFFSET, RandomPolicy, episode_seeds, run_episodes
+from pipeline.config import recorded_config
 from pipeline.data.buffer import write_buffer
 from pipeline.data.recorder import EpisodeRecorder
-from pipeline.config import recorded_config
+from pipeline.io import target_parent
 from pipeline.stage import main_of, stage_run
-
 
 log = logging.getLogger(__name__)
 

@@ -35,15 +35,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-import numpy as np
-
-from pipeline.sim.actions import N_ACTIONS
 from pipeline.errors import UserError
 from pipeline.io import publish
+from pipeline.sim.actions import N_ACTIONS
 
 SCHEMA_VERSION = "2"  # 2: scenario_params
 
