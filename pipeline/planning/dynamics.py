@@ -154,6 +154,13 @@ class LearnedDynamics:
         self.members = getattr(f_cav, "members", 1)  # networks evaluated per prediction
         self.evaluations = 0
 
+    @property
+    def draws(self) -> bool:
+        """Whether a rollout draws from the random stream: only particles sampled from an
+        ensemble's members do (`ts1`, `tsinf`); a deterministic predictor, or the expectation,
+        draws nothing."""
+        return any(f.draws(self.propagation) for f in (self.f_cav, self.f_hdv))
+
     def prepare(self, scene: Scene) -> None:
         self.evaluations = 0
         history = scene.history
@@ -212,6 +219,7 @@ class TrueDynamics:
     one particle)."""
 
     evaluations = 0
+    draws = False  # the copies step their own simulators
 
     def prepare(self, scene: Scene) -> None:
         self.env = scene.env
@@ -255,6 +263,11 @@ class KnownEgoDynamics(LearnedDynamics):
         self.hdv_step = f_hdv.stepper()
         self.members = 1
         self.evaluations = 0
+
+    @property
+    def draws(self) -> bool:
+        """Whether a rollout draws from the random stream: only the HDVs' predictor could."""
+        return self.f_hdv.draws(self.propagation)
 
     def prepare(self, scene: Scene) -> None:
         self.evaluations = 0

@@ -62,9 +62,11 @@ class Predicted:
 class CostTerm:
     """A named part of the objective: `__call__(predicted) -> (P, B, H)` per-step costs, scaled by
     `weight`. Subclasses take `weight` and their own keys as constructor arguments (their config
-    node's keys, range-checked from their annotations)."""
+    node's keys, range-checked from their annotations). `nonnegative`: the term's costs are never
+    below 0 and its weight may not be negative (it is only declared where both hold)."""
 
     discounted: ClassVar[bool] = True
+    nonnegative: ClassVar[bool] = False
     weight: float
 
     def __call__(self, predicted: Predicted) -> np.ndarray:
@@ -115,10 +117,21 @@ class Objective:
         self.terms = dict(terms)
         self.discount, self.tail_steps, self.risk, self.risk_alpha = discount, tail_steps, risk, risk_alpha
 
+    @property
+    def floor(self) -> float:
+        """The least cost any plan can have: 0 when every term is `nonnegative` (a weighted,
+        discounted sum and an aggregate of non-negative numbers), else -inf."""
+        return 0.0 if all(term.nonnegative for term in self.terms.values()) else -np.inf
+
     def of(self, dynamics, scene, terminal=None) -> ObjFun:
         """(B, H) action sequences -> (B,) costs, through `dynamics` (prepared on `scene`).
         `terminal` (`pipeline.value.terminal.TerminalValue`, or None): a cost of each particle's
-        end state, weighted by its `weight` and discounted to the end of the rollout."""
+        end state, weighted by its `weight` and discounted to the end of the rollout.
+
+        The function's `floor` tells a search when nothing it has not scored can beat what it
+        has: no plan costs less, and a call has no effect but its costs (the dynamics draw
+        nothing from the random stream: `dynamics.draws` is False). Otherwise it is -inf: with a
+        terminal value (a network's output has no bound) or dynamics that sample, every call counts."""
 
         def obj_fun(actions: np.ndarray) -> np.ndarray:
             actions = with_tail(actions, self.tail_steps)
@@ -133,6 +146,7 @@ class Objective:
                 costs = costs + np.where(out.valid[..., -1], end, 0.0)  # after a true crash: its own cost only
             return finite_costs(aggregate(costs, self.risk, self.risk_alpha))
 
+        obj_fun.floor = self.floor if terminal is None and getattr(dynamics, "draws", True) is False else -np.inf
         return obj_fun
 
     def particle_costs(self, predicted: Predicted, valid: np.ndarray) -> np.ndarray:

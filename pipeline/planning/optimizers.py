@@ -88,6 +88,11 @@ class CEM:
     Each iteration samples `n` sequences, refits the distributions to the `n // 3` cheapest
     (smoothed with weight `alpha` on the old ones) and keeps the best sequence seen. The
     constant candidates and the warm start are scored in the first iteration.
+
+    Once the best sequence costs the objective's `floor` (`Objective.of`: 0 for the default
+    cost, when no candidate sees a threat), no later sample can replace it, so the remaining
+    iterations draw their samples (the random stream stays the same) without scoring them:
+    the plan is the one the full search returns, from the first iteration's evaluations alone.
     """
 
     def __init__(
@@ -112,10 +117,13 @@ class CEM:
     def optimize(self, obj_fun: ObjFun, x0: np.ndarray | None = None) -> np.ndarray:
         probs = np.full((self.horizon, N_ACTIONS), 1.0 / N_ACTIONS)
         best, best_cost = None, np.inf
+        floor = getattr(obj_fun, "floor", -np.inf)
         for it in range(self.iterations):
             actions = self._sample(probs)
             if it == 0:
                 actions = with_extras(actions, self.horizon, self.constant_candidates, x0)
+            if best_cost <= floor:  # only a cheaper sequence replaces the best, and none is
+                continue
             costs = obj_fun(actions)
             order = np.argsort(costs, kind="stable")
             if costs[order[0]] < best_cost:

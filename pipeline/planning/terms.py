@@ -41,6 +41,7 @@ class VehicleTTC(CostTerm):
     d_s_m: NonNegativeFloat = 0.5  # [m] beyond the circles' radii
     circles: Annotated[int, AT_LEAST_ONE, INTEGER] = 3
     ttc: TTCCost = field(init=False, repr=False, compare=False)
+    nonnegative: ClassVar[bool] = True  # 1 / TTC, TTC floored above 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ttc", TTCCost(t_safe_s=self.t_safe_s, d_s_m=self.d_s_m, circles=self.circles))
@@ -60,6 +61,7 @@ class EdgeTTC(CostTerm):
     t_safe_s: PositiveFloat = 5.0  # [s]
     edge_margin_m: PositiveFloat = 1.5  # [m] subtracted from the CAV's distance to an edge
     ttc: TTCCost = field(init=False, repr=False, compare=False)
+    nonnegative: ClassVar[bool] = True  # 1 / TTC, TTC floored above 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ttc", TTCCost(t_safe_s=self.t_safe_s, edge_margin_m=self.edge_margin_m))
@@ -77,6 +79,7 @@ class Crash(CostTerm):
     overlapping, or the CAV reaching a road edge). Not discounted."""
 
     discounted: ClassVar[bool] = False
+    nonnegative: ClassVar[bool] = True  # 0 or 1 a step
     weight: NonNegativeFloat
     predicted: bool = False
     length_m: PositiveFloat = 5.0  # [m] vehicle footprint (highway-env's Vehicle.LENGTH)
@@ -97,6 +100,7 @@ class Envelope(CostTerm):
 
     weight: NonNegativeFloat
     margin: PositiveFloat = 1.0  # [-] share of the friction circle the commands may use
+    nonnegative: ClassVar[bool] = True  # an excess, max(., 0)
 
     def __call__(self, p: Predicted) -> np.ndarray:
         speed = np.linalg.norm(p.states[..., 0, VELOCITY], axis=-1)  # the CAV's, (P, B, H)

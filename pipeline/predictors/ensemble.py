@@ -172,6 +172,11 @@ class EnsemblePredictor(Predictor):
 
         return step
 
+    def draws(self, propagation: str) -> bool:
+        """Sampled particles (`ts1`, `tsinf`) draw their members (and Gaussian noise); the
+        expectation draws nothing."""
+        return propagation != "expectation"
+
     def rollout_particles(
         self,
         states: np.ndarray,

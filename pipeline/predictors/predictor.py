@@ -162,6 +162,11 @@ class Predictor(nn.Module):
         P particles of a stochastic model). Ensembles (PETS-style propagation) override this."""
         return self.rollout(states, past_controls, future_controls, horizon, step=step)[None]
 
+    def draws(self, propagation: str) -> bool:
+        """Whether `rollout_particles` with this `propagation` draws from its rng: one future,
+        never."""
+        return False
+
     def _check_inputs(self, states: np.ndarray, controls: np.ndarray | None) -> None:
         if states.ndim != 3 or states.shape[1:] != (self.window, N_STATE):
             raise ValueError(f"{self.agent} predictor expects states (B, {self.window}, {N_STATE}), got {states.shape}")

@@ -1,14 +1,19 @@
 """The objective (`planner.cost`): named cost terms over a rollout, weighted, discounted once,
 the keep/keep tail, particles aggregated by the risk measure."""
 
+import typing
+
 import numpy as np
 import pytest
 
-from pipeline.planning.dynamics import Rollout, Scene
-from pipeline.planning.objective import Predicted, aggregate
+from pipeline.checks import NonNegativeFloat
+from pipeline.planning.dynamics import LearnedDynamics, Rollout, Scene, TrueDynamics
+from pipeline.planning.objective import Objective, Predicted, aggregate
 from pipeline.planning.optimizers import constant_sequences
-from pipeline.planning.terms import Crash, EdgeTTC, VehicleTTC
+from pipeline.planning.terms import Crash, EdgeTTC, Envelope, VehicleTTC
 from pipeline.sim.actions import KEEP
+from pipeline.predictors.ensemble import EnsemblePredictor
+from tests.conftest import make_predictor
 from tests.planning.helpers import COST, H, TTC, env_after, learned, objective, ttc_objective
 
 
@@ -230,3 +235,54 @@ def test_a_bad_term_value_is_refused_naming_it():
         VehicleTTC(weight=1.0, circles=0)
     with pytest.raises(ConfigError, match=r"^risk: must be one of"):
         ttc_objective(risk="worst")
+
+
+def test_the_objective_declares_its_floor_only_where_no_plan_can_cost_less_and_a_call_draws_nothing():
+    env, hist = env_after(3)
+    scene = Scene.observe(env, hist.array())
+    dyn = learned(env)
+    dyn.prepare(scene)
+    assert dyn.draws is False
+    assert COST.of(dyn, scene).floor == 0.0
+    assert ttc_objective(predicted=True, terms={"envelope": {"_target_": "pipeline.planning.terms.Envelope", "weight": 100.0}}).of(dyn, scene).floor == 0.0
+
+    class Value:  # a terminal value: a network's output has no bound
+        weight = 1.0
+
+        def __call__(self, predicted):
+            return np.zeros(predicted.states.shape[:2])
+
+    assert COST.of(dyn, scene, Value()).floor == -np.inf
+
+    class Undeclared(Crash):  # a term that does not say its costs are non-negative
+        nonnegative = False
+
+    keys = {"discount": COST.discount, "tail_steps": COST.tail_steps, "risk": COST.risk, "risk_alpha": COST.risk_alpha}
+    assert Objective({**COST.terms, "other": Undeclared(weight=1.0)}, **keys).of(dyn, scene).floor == -np.inf
+
+
+def test_dynamics_that_sample_from_an_ensemble_draw_and_the_expectation_does_not():
+    env, _ = env_after(3)
+    ensemble = EnsemblePredictor("ensemble", "cav", 5, {"_target_": "pipeline.predictors.models.LinReg"}, members=3)
+    f_hdv = make_predictor("linreg", "hdv", 5)
+    for propagation, draws in (("expectation", False), ("ts1", True), ("tsinf", True)):
+        dyn = LearnedDynamics(ensemble, f_hdv, env.scenario, np.random.default_rng(0), particles=2, propagation=propagation)
+        assert dyn.draws is draws, propagation
+    assert TrueDynamics().draws is False
+
+
+@pytest.mark.parametrize("term", [VehicleTTC, EdgeTTC, Crash, Envelope])
+def test_the_terms_that_declare_non_negative_costs_give_none_below_zero_and_take_no_negative_weight(term):
+    assert term.nonnegative
+    assert typing.get_type_hints(term, include_extras=True)["weight"] == NonNegativeFloat
+    env, hist = env_after(3)
+    scene = Scene.observe(env, hist.array())
+    rng = np.random.default_rng(0)
+    base = scene.history[-1, :, :6]
+    states = np.broadcast_to(base, (2, 64, H, *base.shape)).copy()
+    states[..., 0:2] += rng.normal(0, 4.0, states[..., 0:2].shape)  # positions around the scene, overlaps included
+    states[..., 2:4] += rng.normal(0, 8.0, states[..., 2:4].shape)  # velocities every way, towards the edges too
+    actions = rng.integers(0, 9, size=(64, H))
+    node = {"weight": 1.0} if term is not Crash else {"weight": 1.0, "predicted": True}
+    costs = term(**node)(Predicted(states, actions, np.zeros(states.shape[:3], dtype=bool), scene))
+    assert costs.shape == states.shape[:3] and (costs >= 0).all() and (costs > 0).any()

@@ -208,3 +208,35 @@ def test_icem_short_plan_scores_under_a_third_of_short_plans_random_shooting():
         per_decision[experiment] = np.mean(rows)
     assert per_decision["short_plan"] == (30 + 9) * 16  # 624
     assert per_decision["icem_short_plan"] <= per_decision["short_plan"] / 3
+
+
+def _floored(fn, floor):
+    """A recording objective that declares its `floor`, as `Objective.of` does."""
+    rec = Recorder(fn)
+    rec.floor = floor
+    return rec
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cem_stops_scoring_at_the_objectives_floor_with_the_full_searchs_plan_and_random_stream(seed):
+    # keep/keep (a hold-one-action candidate) costs 0, the floor: the first iteration finds it
+    def cost(a):
+        return non_keep_count(a) + 0.01 * np.abs(np.asarray(a) - KEEP).sum(axis=1)
+
+    runs = {}
+    for label, floor in (("floored", 0.0), ("plain", None)):
+        rng = np.random.default_rng(seed)
+        rec = Recorder(cost) if floor is None else _floored(cost, floor)
+        plan = cem(20, H, rng, iterations=3, constant_candidates=True).optimize(rec)
+        runs[label] = (plan, len(rec.batches), rng.random(4))
+    (plan, calls, after), (full_plan, full_calls, full_after) = runs["floored"], runs["plain"]
+    np.testing.assert_array_equal(plan, full_plan)
+    np.testing.assert_array_equal(plan, np.full(H, KEEP))
+    assert (calls, full_calls) == (1, 3)
+    np.testing.assert_array_equal(after, full_after)  # the skipped iterations drew their samples all the same
+
+
+def test_cem_scores_every_iteration_while_its_best_is_above_the_floor():
+    rec = _floored(lambda a: 1.0 + non_keep_count(a), 0.0)  # nothing reaches 0
+    cem(20, H, np.random.default_rng(0), iterations=4, constant_candidates=True).optimize(rec)
+    assert len(rec.batches) == 4
