@@ -111,8 +111,10 @@ def build(judged: pd.DataFrame, app, out: Path, figures_dir: Path) -> tuple[str,
         body.append("Cells lost against the C&C model (it avoids them, the configuration collides):\n")
         for configuration in present:
             lost = failures(judged[judged["road"] == road], configuration)
-            names = ", ".join(f"{r.family}/{r.cell} ({r.collision})" for r in lost.itertuples()) or "none"
-            body.append(f"- `{configuration}` ({len(lost)}): {names}")
+            body.append(f"- `{configuration}` ({len(lost)}):" + ("" if len(lost) else " none"))
+            for family, cells in lost.groupby("family", sort=False):
+                names = ", ".join(f"{r.cell} ({r.collision})" for r in cells.itertuples())
+                body.append(f"  - {family} ({len(cells)}): {names}")
         body.append("")
         name = f"{app.regulatory.page}_{road}.png"
         figures.append(rr.matrices_figure(judged, road, present, main_axes, figures_dir / name))

@@ -88,7 +88,7 @@ def test_the_page_names_each_lost_cell_and_draws_a_matrix_per_road(tiny, tmp_pat
     app = validate(tiny("regulatory_report", "regulatory.candidates=[mine]"))
     body, figures, checks = build(judged(), app, tmp_path, tmp_path)
     dry = body[: body.index("## Wet road")]
-    assert "- `mine` (1): ncap_ccrb/gap40_a6 (at_fault)" in dry and "- `cc_driver` (0): none" in dry
+    assert "- `mine` (1):\n  - ncap_ccrb (1): gap40_a6 (at_fault)\n" in dry and "- `cc_driver` (0): none" in dry
     assert "| 6 | 0/1 | 0/1! |" in dry  # decel 6 m/s^2: both collide, and at gap 40 the C&C model did not
     assert [f.name for f in figures] == ["regulatory_dry.png", "regulatory_wet.png"] and all(f.exists() for f in figures)
     assert {c["candidate"] for c in checks} == {"mine"} and any(not c["met"] for c in checks)
@@ -145,5 +145,5 @@ def test_a_road_lists_only_the_configurations_run_on_it(tmp_path):
     j = verdicts(cell_outcomes(episodes(rows)), "cc_driver").assign(run_id="r")
     body, figures, _ = build(j, SimpleNamespace(regulatory=RegulatoryConfig(candidates=["mine"])), tmp_path, tmp_path)
     dry, wet = body.split("## Wet road")
-    assert "- `keep` (2): " in dry and "`keep`" not in wet and "- `mine` (1): " in wet
+    assert "- `keep` (2):\n" in dry and "`keep`" not in wet and "- `mine` (1):\n" in wet
     assert [f.name for f in figures] == ["regulatory_dry.png", "regulatory_wet.png"]
