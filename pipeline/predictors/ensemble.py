@@ -195,7 +195,7 @@ class EnsemblePredictor(Predictor):
         if propagation not in PROPAGATIONS:
             raise ValueError(f"propagation: must be one of {PROPAGATIONS}, got {propagation!r}")
         step = step if isinstance(step, EnsembleStep) else self.stepper()
-        if propagation == "expectation":
+        if not self.draws(propagation):  # the expectation: the mean over members at every step
             return self.rollout(states, past_controls, future_controls, horizon, step=step)[None]
         if rng is None:
             raise ValueError(f"propagation={propagation!r} samples members: it needs an rng (np.random.Generator)")
