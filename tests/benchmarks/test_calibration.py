@@ -6,6 +6,7 @@ import re
 import pytest
 
 from benchmarks import calibration
+from pipeline.collect import episode_seeds
 from pipeline.planning import search
 from tests.benchmarks.pages import published
 
@@ -55,4 +56,39 @@ def test_escape_seeds_beyond_the_seeds_are_refused_before_any_run(tmp_path, monk
     with pytest.raises(SystemExit) as exit_:
         calibration.main(["--seeds", "5", "--escape-seeds", "6", "--page", "cal", "--results-dir", str(tmp_path)])
     assert exit_.value.code == 2 and "--escape-seeds in [0, --seeds], got 5 and 6" in capsys.readouterr().err
+    assert not (tmp_path / "cal.md").exists()
+
+
+def test_seed_calibrates_the_episodes_plan_eval_runs_and_names_the_family_mixed_drew(tmp_path, monkeypatch, capsys):
+    searched = []
+
+    def fake_escapes(env, seed, reactive_delay_s=None):
+        searched.append(seed)
+        env.reset(seed=seed)
+        return env.family != "double"
+
+    monkeypatch.setattr(search, "escapes", fake_escapes)
+    argv = ["--families", "mixed", "--speeds", "25", "--seeds", "8", "--seed", "6", "--reactive", "0", "--jobs", "1",
+            "--out", str(tmp_path / "cal.json"), "--page", "cal", "--results-dir", str(tmp_path)]  # fmt: skip
+    calibration.main(argv)
+    assert sorted(searched) == [int(s) for s in episode_seeds(6, 8)]  # plan_eval seed=6's reset seeds, not 0..7
+    doubles = [seed for seed in searched if drawn(seed) == "double"]
+    assert doubles, "no double among the seeds: the check below would pass vacuously"
+    page = published(tmp_path, "cal", "benchmarks.calibration", argv)
+    row = re.search(r"^\| mixed \| 25 \| .+? \| .+? \| (.+?) \|$", page, re.M).group(1)
+    assert row == ", ".join(f"{seed} (double)" for seed in sorted(doubles))
+    assert "The 8 episodes plan_eval runs with seed=6" in page
+
+
+def drawn(seed: int) -> str:
+    env = search.CrashImminentEnv(config={"family": "mixed", "speed": 25})
+    env.reset(seed=seed)
+    return env.family
+
+
+def test_a_negative_seed_is_refused_before_any_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(calibration, "cells", lambda *a, **k: pytest.fail("ran before the arguments were checked"))
+    with pytest.raises(SystemExit) as exit_:
+        calibration.main(["--seed", "-1", "--page", "cal", "--results-dir", str(tmp_path)])
+    assert exit_.value.code == 2 and "--seed: must be >= 0, got -1" in capsys.readouterr().err
     assert not (tmp_path / "cal.md").exists()
