@@ -20,11 +20,15 @@
 # ...": that preset's chain is the main job already run in FOLDER, by scripts/main.sh or
 # scripts/hard.sh: its warm-up, its retrained pair, and the experience the default planner wrote
 # there, from plan_eval, the retraining rounds and plan_eval of the retrained pair), OUT
-# (outputs/benchmarks/$PAGE), PAGE (value), RESULTS_DIR (docs/results).
+# (outputs/benchmarks/$PAGE), PAGE (value), RESULTS_DIR (docs/results), CEILINGS ("PRESET=FILE ...":
+# a calibration JSON of that preset's evaluation episodes, `python -m benchmarks.calibration --seed
+# $SEED --speeds $SPEED --seeds $EPISODES --reactive 0 --out FILE` with `--families mixed` or
+# `--preset hard`; both rows of the preset against that reacting driver's ceiling, episode by
+# episode, by `python -m benchmarks.ceiling_gap`, published as docs/results/${PAGE}_ceiling_<preset>.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
@@ -45,6 +49,15 @@ for pair in ${MAIN_JOBS:-}; do  # every folder checked before any run
         exit 1
     }
     MAIN_JOB[$preset]=$(cd "$job" && pwd)  # absolute: the experience folder links to its buffers
+done
+declare -A CEILING=()
+for pair in ${CEILINGS:-}; do  # every file checked before any run
+    preset=${pair%%=*} file=${pair#*=}
+    [ "$pair" != "$preset" ] && [ -f "$file" ] || {
+        echo "value.sh: CEILINGS entry $pair is not PRESET=FILE with FILE a calibration JSON (python -m benchmarks.calibration --seed S --reactive 0 --out FILE)" >&2
+        exit 1
+    }
+    CEILING[$preset]=$(cd "$(dirname "$file")" && pwd)/$(basename "$file")
 done
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
@@ -99,6 +112,11 @@ done
 for pid in "${PIDS[@]}"; do wait "$pid"; done  # a preset that failed stops the script here (set -e)
 python -m pipeline.summary "${GROUPS_ARGS[@]}" --titles "${TITLES[@]}" --reference default --page "$PAGE" \
     --command "${settings}bash benchmarks/value.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
+for preset in $PRESETS; do  # against a reacting driver's ceiling on the same episodes
+    [ -n "${CEILING[$preset]:-}" ] || continue
+    python -m benchmarks.ceiling_gap --ceiling "${CEILING[$preset]}" --rows "default=$OUT/$preset/eval/default" \
+        "default + terminal value=$OUT/$preset/eval/value" --page "${PAGE}_ceiling_$preset" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
+done
 python -m pipeline.summary --rows "${FITS[@]}" --metrics val_spearman_rho val_step_cost_spearman_rho val_crash_brier val_episodes \
     val_rows train_episodes train_rows --page "${PAGE}_fit" --command "${settings}bash benchmarks/value.sh $*" \
     ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
