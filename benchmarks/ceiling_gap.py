@@ -176,6 +176,12 @@ def main(argv: list[str] | None = None) -> None:
     try:
         ceiling = read_ceiling(args.ceiling)
         rows = {name: read_row(name, folder, ceiling) for name, folder in named.items()}  # every row checked before any table
+        first, *others = rows
+        for name in others:
+            differ = rows[name]["family"] != rows[first]["family"]
+            if differ.any():
+                seed = int(rows[name].index[differ.to_numpy()][0])
+                raise CeilingGapError(f"row {name!r}: episode {seed} drew {rows[name].at[seed, 'family']!r}, in row {first!r} {rows[first].at[seed, 'family']!r} (another scenario?)")  # fmt: skip
     except UserError as e:  # BufferFileError too: a missing or corrupt buffer, named
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)

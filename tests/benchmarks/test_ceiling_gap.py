@@ -88,6 +88,10 @@ def test_episodes_twice_or_of_another_scenario_are_refused(tmp_path, capsys):
     drawn = experience(tmp_path / "drawn", {}, families=["cut_in", *FAMILIES[1:]])
     err = refused(tmp_path, capsys, ["--ceiling", str(ceiling), "--rows", f"drawn={drawn}"])
     assert f"episode {SEEDS[0]} drew 'cut_in' here and 'double' in" in err
+    a = experience(tmp_path / "a", {})
+    other = experience(tmp_path / "other", {}, families=[*FAMILIES[:3], "drift", *FAMILIES[4:]])  # the ceiling escaped episode 3
+    err = refused(tmp_path, capsys, ["--ceiling", str(ceiling), "--rows", f"a={a}", f"other={other}"])
+    assert f"row 'other': episode {SEEDS[3]} drew 'drift', in row 'a' 'cut_in'" in err
 
 
 def test_a_missing_corrupt_or_non_reactive_calibration_and_a_corrupt_buffer_are_refused_naming_the_file(tmp_path, capsys):
