@@ -1,7 +1,7 @@
 """Planners against a reacting driver's ceiling, on the same episodes.
 
     python -m benchmarks.ceiling_gap --ceiling CALIBRATION.json --rows NAME=DIR [NAME=DIR ...]
-                                     [--within 2] [--page NAME [--results-dir docs/results]]
+                                     [--within 2] [--page NAME [--results-dir docs/results] [--command TEXT]]
 
 `--ceiling`: what `python -m benchmarks.calibration --seed S --reactive 0 --out CALIBRATION.json`
 wrote for one cell (`--families mixed` or `--preset hard`, one speed): which of plan_eval
@@ -162,6 +162,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--within", type=float, default=2.0, help="points under the ceiling the target allows (2)")
     parser.add_argument("--page", help="publish as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--command", help="the command the page names (default: this one); for scripts that call it")
     args = parser.parse_args(argv)
     named = {}
     for item in args.rows:
@@ -195,7 +196,7 @@ def main(argv: list[str] | None = None) -> None:
             "A planner can save an episode the ceiling does not: it may act on what it sees before the error is visible.",
             "", *lines, "", *(f"- {v}" for v in verdicts),
         ])  # fmt: skip
-        page = write_results_page(args.page, "Against a reacting driver's ceiling", body, command=module_command("benchmarks.ceiling_gap", argv),
+        page = write_results_page(args.page, "Against a reacting driver's ceiling", body, command=args.command or module_command("benchmarks.ceiling_gap", argv),
                                   episodes=f"{len(ceiling.escaped)} a row", folder=args.results_dir)  # fmt: skip
         print(f"results page: {page}")
 

@@ -115,7 +115,8 @@ python -m pipeline.summary "${GROUPS_ARGS[@]}" --titles "${TITLES[@]}" --referen
 for preset in $PRESETS; do  # against a reacting driver's ceiling on the same episodes
     [ -n "${CEILING[$preset]:-}" ] || continue
     python -m benchmarks.ceiling_gap --ceiling "${CEILING[$preset]}" --rows "default=$OUT/$preset/eval/default" \
-        "default + terminal value=$OUT/$preset/eval/value" --page "${PAGE}_ceiling_$preset" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
+        "default + terminal value=$OUT/$preset/eval/value" --page "${PAGE}_ceiling_$preset" \
+        --command "${settings}bash benchmarks/value.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
 done
 python -m pipeline.summary --rows "${FITS[@]}" --metrics val_spearman_rho val_step_cost_spearman_rho val_crash_brier val_episodes \
     val_rows train_episodes train_rows --page "${PAGE}_fit" --command "${settings}bash benchmarks/value.sh $*" \
