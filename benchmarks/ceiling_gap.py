@@ -32,7 +32,7 @@ from pipeline.data.buffer import read_buffer
 from pipeline.errors import UserError
 from pipeline.reporting.peers import episode_outcomes
 from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
-from pipeline.stats import mcnemar_exact, paired_counts, wilson_interval
+from pipeline.stats import paired_difference, wilson_interval
 
 
 class CeilingGapError(UserError):
@@ -117,23 +117,22 @@ def _rate(successes: int, n: int) -> str:
 
 
 def compare(ceiling: Ceiling, row: pd.DataFrame) -> dict:
-    """A row against the ceiling on their episodes."""
-    seeds = list(row.index)
-    ok, esc = [bool(row.at[s, "success"]) for s in seeds], [ceiling.escaped[s] for s in seeds]
-    saved, lost = paired_counts(ok, esc)  # row only, ceiling only
-    n = len(seeds)
-    return {"n": n, "successes": sum(ok), "escaped": sum(esc), "lost": lost, "saved": saved,
-            "points": 100.0 * (sum(ok) - sum(esc)) / n, "p": mcnemar_exact(saved, lost)}  # fmt: skip
+    """A row against the ceiling on their episodes, and the seeds it lost that the ceiling escapes."""
+    ok = {int(s): bool(v) for s, v in row["success"].items()}
+    paired = paired_difference(ok, {s: ceiling.escaped[s] for s in ok})
+    return {"n": len(ok), "successes": sum(ok.values()), "escaped": sum(ceiling.escaped[s] for s in ok),
+            "lost": paired["only_reference"], "saved": paired["only_this_row"], "points": paired["difference_points"],
+            "p": paired["mcnemar_p"], "lost_seeds": {s for s in ok if ceiling.escaped[s] and not ok[s]}}  # fmt: skip
 
 
 def tables(ceiling: Ceiling, rows: dict[str, pd.DataFrame], within: float) -> tuple[list[str], list[str]]:
     """The markdown lines, and one target line per row."""
     lines = ["| row | episodes | success (Wilson 95%) | reactive ceiling | points to the ceiling | lost where the ceiling escapes | saved where it does not | McNemar p | crashes of the lost episodes |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    verdicts = []
+    verdicts, compared = [], {name: compare(ceiling, row) for name, row in rows.items()}
     for name, row in rows.items():
-        c = compare(ceiling, row)
-        lost_hits = row.loc[[s for s in row.index if ceiling.escaped[s] and not row.at[s, "success"]], "collision"].value_counts()
+        c = compared[name]
+        lost_hits = row.loc[sorted(c["lost_seeds"]), "collision"].value_counts()
         hits = ", ".join(f"{k} {v}" for k, v in lost_hits.items()) or "-"
         lines.append(f"| {name} | {c['n']} | {_rate(c['successes'], c['n'])} | {_rate(c['escaped'], c['n'])} | {c['points']:+.1f} "
                      f"| {c['lost']} | {c['saved']} | {c['p']:.2g} | {hits} |")  # fmt: skip
@@ -147,9 +146,9 @@ def tables(ceiling: Ceiling, rows: dict[str, pd.DataFrame], within: float) -> tu
         seeds = [s for s in first.index if first.at[s, "family"] == family]
         escaped = sum(ceiling.escaped[s] for s in seeds)
         cells = []
-        for row in rows.values():
+        for name, row in rows.items():
             won = int(row.loc[seeds, "success"].sum())
-            lost = sum(ceiling.escaped[s] and not row.at[s, "success"] for s in seeds)
+            lost = len(compared[name]["lost_seeds"].intersection(seeds))
             cells.append(f"{100 * won / len(seeds):.0f}% ({lost} lost)")
         lines.append(f"| {family} | {len(seeds)} | {100 * escaped / len(seeds):.0f}% | {' | '.join(cells)} |")
     return lines, verdicts
