@@ -13,7 +13,9 @@
 # Settings, from the environment: PRESETS (presets, `default` or an experiment such as `hard`;
 # "default hard"), WEIGHT (planner.terminal_value.weight, 1), SPREAD (planner.terminal_value.spread,
 # 0: the ensemble's disagreement added per unit), VALUE_ARGS (overrides for train_value alone,
-# e.g. "value.experience=false"), JOBS (presets run at the same time, 1: their decision times are
+# e.g. "value.experience=false"), VALUE_SEEDS (train_value's seeds, "0 1 2": one value learned per seed from the
+# same buffers, each its own row, so a gain can be told from the luck of one training run; default: one value
+# at the stages' seed), JOBS (presets run at the same time, 1: their decision times are
 # not shared with another job), SPEED (25), EPISODES (300), SEED
 # (plan_eval's seed, 1: episodes no warm-up, collection or training uses), WARMUP_EPISODES (50),
 # COLLECT_EPISODES (planning episodes a speed in the retraining round, 30), MAIN_JOBS ("PRESET=FOLDER
@@ -28,11 +30,21 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
 read -r -a VALUE_OVERRIDES <<< "${VALUE_ARGS:-}"
+VALUES=(value) LABELS=("default + terminal value") VALUE_SEED_ARGS=("")  # each value: its folder name, its row, its seed override
+read -r -a seeds <<< "${VALUE_SEEDS:-}"
+if [ "${#seeds[@]}" -gt 0 ]; then
+    VALUES=() LABELS=() VALUE_SEED_ARGS=()
+    for seed in "${seeds[@]}"; do  # checked before any run
+        [[ "$seed" =~ ^[0-9]+$ ]] || { echo "value.sh: VALUE_SEEDS entry $seed is not a non-negative integer seed" >&2; exit 1; }
+        [[ " ${VALUES[*]} " != *" value-seed$seed "* ]] || { echo "value.sh: VALUE_SEEDS names seed $seed twice" >&2; exit 1; }
+        VALUES+=("value-seed$seed") LABELS+=("default + terminal value (value seed $seed)") VALUE_SEED_ARGS+=("seed=$seed")
+    done
+fi
 PAGE=${PAGE:-value}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
 for preset in $PRESETS; do  # every name checked before any run
@@ -66,7 +78,7 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
     local preset=$1 dir="$OUT/$1"
     local args=(paths.data_dir="$dir/data" paths.output_dir="$dir/outputs" "${OVERRIDES[@]}")
     [ "$preset" = default ] || args+=("+experiment=$preset")
-    local pair="$dir/models/fcn" retrained="$dir/models/fcn-retrained" value="$dir/models/value"
+    local pair="$dir/models/fcn" retrained="$dir/models/fcn-retrained"
     local warmup=(paths.warmup_buffer="$dir/data/warmup.parquet") job=${MAIN_JOB[$preset]:-}
     if [ -n "$job" ]; then  # the main job's chain: its buffers linked into one experience folder, its pair used as it is
         retrained="$job/outputs/models/fcn-retrained" warmup=(paths.warmup_buffer="$job/data/warmup.parquet")
@@ -88,13 +100,25 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
             retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 paths.experience_dir="$dir/data/experience" \
             hydra.run.dir="$dir/runs/retrain"
     fi
-    python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" value.artifact="$value" \
-        "${VALUE_OVERRIDES[@]}" hydra.run.dir="$dir/runs/value"
+    local i name seed_arg
+    for i in "${!VALUES[@]}"; do
+        name=${VALUES[$i]} seed_arg=(${VALUE_SEED_ARGS[$i]})  # no seed override: the stages' seed
+        python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" \
+            value.artifact="$dir/models/$name" "${VALUE_OVERRIDES[@]}" "${seed_arg[@]}" hydra.run.dir="$dir/runs/$name"
+    done
     local eval_args=("${args[@]}" hydra/launcher=basic predictor.artifact="$retrained" speed="${SPEED:-25}" episodes="${EPISODES:-300}"
                      seed="${SEED:-1}")
     python -m stages.plan_eval -m "${eval_args[@]}" hydra.sweep.dir="$dir/eval/default" paths.experience_dir="$dir/eval/default/experience"
-    python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$value" \
-        planner.terminal_value.weight="${WEIGHT:-1}" planner.terminal_value.spread="${SPREAD:-0}" hydra.sweep.dir="$dir/eval/value" paths.experience_dir="$dir/eval/value/experience"
+    for name in "${VALUES[@]}"; do
+        python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$dir/models/$name" \
+            planner.terminal_value.weight="${WEIGHT:-1}" planner.terminal_value.spread="${SPREAD:-0}" hydra.sweep.dir="$dir/eval/$name" \
+            paths.experience_dir="$dir/eval/$name/experience"
+    done
+}
+
+value_rows() {  # the preset's value rows for a report: "LABEL=FOLDER" of each value's evaluation
+    local i
+    for i in "${!VALUES[@]}"; do echo "${LABELS[$i]}=$OUT/$1/eval/${VALUES[$i]}"; done
 }
 
 OVERRIDES=("$@")
@@ -105,17 +129,20 @@ for preset in $PRESETS; do
     else
         run_preset "$preset"
     fi
-    GROUPS_ARGS+=(--rows "default=$OUT/$preset/eval/default" "default + terminal value=$OUT/$preset/eval/value")
+    mapfile -t rows < <(value_rows "$preset")
+    GROUPS_ARGS+=(--rows "default=$OUT/$preset/eval/default" "${rows[@]}")
     TITLES+=("$preset")
-    FITS+=("$preset=$OUT/$preset/runs/value")
+    for i in "${!VALUES[@]}"; do  # the fit table: one row a value, named by its preset (and seed)
+        FITS+=("$preset${VALUE_SEED_ARGS[$i]:+ ${VALUE_SEED_ARGS[$i]/=/ }}=$OUT/$preset/runs/${VALUES[$i]}")
+    done
 done
 for pid in "${PIDS[@]}"; do wait "$pid"; done  # a preset that failed stops the script here (set -e)
 python -m pipeline.summary "${GROUPS_ARGS[@]}" --titles "${TITLES[@]}" --reference default --page "$PAGE" \
     --command "${settings}bash benchmarks/value.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
 for preset in $PRESETS; do  # against a reacting driver's ceiling on the same episodes
     [ -n "${CEILING[$preset]:-}" ] || continue
-    python -m benchmarks.ceiling_gap --ceiling "${CEILING[$preset]}" --rows "default=$OUT/$preset/eval/default" \
-        "default + terminal value=$OUT/$preset/eval/value" --page "${PAGE}_ceiling_$preset" \
+    mapfile -t rows < <(value_rows "$preset")
+    python -m benchmarks.ceiling_gap --ceiling "${CEILING[$preset]}" --rows "default=$OUT/$preset/eval/default" "${rows[@]}" --page "${PAGE}_ceiling_$preset" \
         --command "${settings}bash benchmarks/value.sh $*" ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"}
 done
 python -m pipeline.summary --rows "${FITS[@]}" --metrics val_spearman_rho val_step_cost_spearman_rho val_crash_brier val_episodes \

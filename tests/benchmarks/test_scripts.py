@@ -129,13 +129,30 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     shutil.copytree(chain / "models" / "fcn-retrained", job / "outputs" / "models" / "fcn-retrained")
     again = tmp_path / "again"
     again.mkdir()
-    proc = run_script("value", again, "predictor=linreg", "value.epochs=2", timeout=900, MAIN_JOBS=f"default={job}", **settings)
+    proc = run_script("value", again, "predictor=linreg", "value.epochs=2", timeout=900, MAIN_JOBS=f"default={job}", VALUE_SEEDS="3 4",
+                      **settings)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert not (again / "out" / "default" / "runs" / "warmup").exists()  # no chain of its own
-    learned = json.loads((again / "out" / "default" / "runs" / "value" / "metrics.json").read_text())
-    assert learned["buffers"] == 1 + len(list((chain / "data" / "experience").glob("*.parquet")))
-    evaluated = (again / "out" / "default" / "eval" / "value").glob("*/config.resolved.yaml")
-    assert all(str(job / "outputs" / "models" / "fcn-retrained") in f.read_text() for f in evaluated)
+    # VALUE_SEEDS: one value a seed from the same buffers, each evaluated on the same episodes as its own row
+    page, fit = page_of(again, "value"), page_of(again, "value_fit")
+    for seed in (3, 4):
+        learned = json.loads((again / "out" / "default" / "runs" / f"value-seed{seed}" / "metrics.json").read_text())
+        assert learned["buffers"] == 1 + len(list((chain / "data" / "experience").glob("*.parquet")))
+        trained = (again / "out" / "default" / "runs" / f"value-seed{seed}" / "config.resolved.yaml").read_text()
+        assert f"\nseed: {seed}\n" in trained
+        evaluated = list((again / "out" / "default" / "eval" / f"value-seed{seed}").glob("*/config.resolved.yaml"))
+        assert evaluated and all(str(job / "outputs" / "models" / "fcn-retrained") in f.read_text() for f in evaluated)
+        assert all(f"models/value-seed{seed}" in f.read_text() and "\nseed: 1\n" in f.read_text() for f in evaluated)  # the episodes stay SEED's
+        assert f"| default + terminal value (value seed {seed}) | 2 |" in page and f"| default seed {seed} | " in fit
+    assert not (again / "out" / "default" / "runs" / "value").exists()
+
+
+def test_the_value_benchmark_refuses_value_seeds_that_are_not_seeds_before_any_run(tmp_path):
+    proc = run_script("value", tmp_path, VALUE_SEEDS="0 x", timeout=60)
+    assert proc.returncode == 1 and "VALUE_SEEDS entry x is not a non-negative integer seed" in proc.stderr
+    proc = run_script("value", tmp_path, VALUE_SEEDS="2 2", timeout=60)
+    assert proc.returncode == 1 and "VALUE_SEEDS names seed 2 twice" in proc.stderr
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_value_benchmark_refuses_a_main_job_that_is_not_one_before_any_run(tmp_path):
