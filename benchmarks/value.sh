@@ -2,8 +2,8 @@
 # The learned terminal value against the default planner without it, on the same fresh episodes.
 # Per preset: the default method's pipeline as the DVC pipeline runs it (random warm-up, the fcn
 # pair, one round of retraining on planning experience), `train_value` on the warm-up and that
-# experience, then two plan_eval multiruns on the same episodes (MLflow on): the default planner,
-# and the default planner with `+planner/terminal_value=learned`. One table per preset
+# experience, then plan_eval multiruns on the same episodes (MLflow on): the default planner,
+# and the default planner with `+planner/terminal_value=learned` (one a value). One table per preset
 # (`python -m pipeline.summary`: Wilson intervals, the exact McNemar test against the default,
 # decision p50 / p99), published as docs/results/$PAGE.md; the value's honesty on its held-out
 # episodes (Spearman's rho of predicted against realised remaining cost) as docs/results/${PAGE}_fit.md.
@@ -13,10 +13,10 @@
 # Settings, from the environment: PRESETS (presets, `default` or an experiment such as `hard`;
 # "default hard"), WEIGHT (planner.terminal_value.weight, 1), SPREAD (planner.terminal_value.spread,
 # 0: the ensemble's disagreement added per unit), VALUE_ARGS (overrides for train_value alone,
-# e.g. "value.experience=false"), VALUE_SEEDS (train_value's seeds, "0 1 2": one value learned per seed from the
-# same buffers, each its own row, so a gain can be told from the luck of one training run; default: one value
-# at the stages' seed), JOBS (presets run at the same time, 1: their decision times are
-# not shared with another job), SPEED (25), EPISODES (300), SEED
+# e.g. "value.experience=false"), VALUE_SEEDS (train_value's seeds, e.g. "0 1 2": one value learned
+# per seed from the same buffers, each its own row, so a gain can be told from the luck of one
+# training run; default: one value at the stages' seed), JOBS (presets run at the same time, 1:
+# their decision times are not shared with another job), SPEED (25), EPISODES (300), SEED
 # (plan_eval's seed, 1: episodes no warm-up, collection or training uses), WARMUP_EPISODES (50),
 # COLLECT_EPISODES (planning episodes a speed in the retraining round, 30), MAIN_JOBS ("PRESET=FOLDER
 # ...": that preset's chain is the main job already run in FOLDER, by scripts/main.sh or
@@ -25,7 +25,7 @@
 # (outputs/benchmarks/$PAGE), PAGE (value), RESULTS_DIR (docs/results), CEILINGS ("PRESET=FILE ...":
 # a calibration JSON of that preset's evaluation episodes, `python -m benchmarks.calibration --seed
 # $SEED --speeds $SPEED --seeds $EPISODES --reactive 0 --out FILE` with `--families mixed` or
-# `--preset hard`; both rows of the preset against that reacting driver's ceiling, episode by
+# `--preset hard`; every row of the preset against that reacting driver's ceiling, episode by
 # episode, by `python -m benchmarks.ceiling_gap`, published as docs/results/${PAGE}_ceiling_<preset>.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
