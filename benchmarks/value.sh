@@ -35,16 +35,17 @@ for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS VALUE_SEEDS SPEED EPISODES SEED
 done
 PRESETS=${PRESETS:-default hard}
 read -r -a VALUE_OVERRIDES <<< "${VALUE_ARGS:-}"
-VALUES=(value) LABELS=("default + terminal value") VALUE_SEED_ARGS=("")  # each value: its folder name, its row, its seed override
+VALUE_SEED_LIST=("")  # each value's training seed; "": the stages' own
 read -r -a seeds <<< "${VALUE_SEEDS:-}"
 if [ "${#seeds[@]}" -gt 0 ]; then
-    VALUES=() LABELS=() VALUE_SEED_ARGS=()
+    VALUE_SEED_LIST=()
     for seed in "${seeds[@]}"; do  # checked before any run
         [[ "$seed" =~ ^[0-9]+$ ]] || { echo "value.sh: VALUE_SEEDS entry $seed is not a non-negative integer seed" >&2; exit 1; }
-        [[ " ${VALUES[*]} " != *" value-seed$seed "* ]] || { echo "value.sh: VALUE_SEEDS names seed $seed twice" >&2; exit 1; }
-        VALUES+=("value-seed$seed") LABELS+=("default + terminal value (value seed $seed)") VALUE_SEED_ARGS+=("seed=$seed")
+        [[ " ${VALUE_SEED_LIST[*]} " != *" $seed "* ]] || { echo "value.sh: VALUE_SEEDS names seed $seed twice" >&2; exit 1; }
+        VALUE_SEED_LIST+=("$seed")
     done
 fi
+value_name() { echo "value${1:+-seed$1}"; }  # a value's folder under models/, runs/ and eval/, from its seed
 PAGE=${PAGE:-value}
 OUT=${OUT:-outputs/benchmarks/$PAGE}
 for preset in $PRESETS; do  # every name checked before any run
@@ -100,16 +101,17 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
             retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 paths.experience_dir="$dir/data/experience" \
             hydra.run.dir="$dir/runs/retrain"
     fi
-    local i name seed_arg
-    for i in "${!VALUES[@]}"; do
-        name=${VALUES[$i]} seed_arg=(${VALUE_SEED_ARGS[$i]})  # no seed override: the stages' seed
+    local seed name
+    for seed in "${VALUE_SEED_LIST[@]}"; do  # no seed override for "": the stages' seed
+        name=$(value_name "$seed")
         python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" \
-            value.artifact="$dir/models/$name" "${VALUE_OVERRIDES[@]}" "${seed_arg[@]}" hydra.run.dir="$dir/runs/$name"
+            value.artifact="$dir/models/$name" "${VALUE_OVERRIDES[@]}" ${seed:+"seed=$seed"} hydra.run.dir="$dir/runs/$name"
     done
     local eval_args=("${args[@]}" hydra/launcher=basic predictor.artifact="$retrained" speed="${SPEED:-25}" episodes="${EPISODES:-300}"
                      seed="${SEED:-1}")
     python -m stages.plan_eval -m "${eval_args[@]}" hydra.sweep.dir="$dir/eval/default" paths.experience_dir="$dir/eval/default/experience"
-    for name in "${VALUES[@]}"; do
+    for seed in "${VALUE_SEED_LIST[@]}"; do
+        name=$(value_name "$seed")
         python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$dir/models/$name" \
             planner.terminal_value.weight="${WEIGHT:-1}" planner.terminal_value.spread="${SPREAD:-0}" hydra.sweep.dir="$dir/eval/$name" \
             paths.experience_dir="$dir/eval/$name/experience"
@@ -117,8 +119,8 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
 }
 
 value_rows() {  # the preset's value rows for a report: "LABEL=FOLDER" of each value's evaluation
-    local i
-    for i in "${!VALUES[@]}"; do echo "${LABELS[$i]}=$OUT/$1/eval/${VALUES[$i]}"; done
+    local seed
+    for seed in "${VALUE_SEED_LIST[@]}"; do echo "default + terminal value${seed:+ (value seed $seed)}=$OUT/$1/eval/$(value_name "$seed")"; done
 }
 
 OVERRIDES=("$@")
@@ -132,8 +134,8 @@ for preset in $PRESETS; do
     mapfile -t rows < <(value_rows "$preset")
     GROUPS_ARGS+=(--rows "default=$OUT/$preset/eval/default" "${rows[@]}")
     TITLES+=("$preset")
-    for i in "${!VALUES[@]}"; do  # the fit table: one row a value, named by its preset (and seed)
-        FITS+=("$preset${VALUE_SEED_ARGS[$i]:+ ${VALUE_SEED_ARGS[$i]/=/ }}=$OUT/$preset/runs/${VALUES[$i]}")
+    for seed in "${VALUE_SEED_LIST[@]}"; do  # the fit table: one row a value, named by its preset (and seed)
+        FITS+=("$preset${seed:+ seed $seed}=$OUT/$preset/runs/$(value_name "$seed")")
     done
 done
 for pid in "${PIDS[@]}"; do wait "$pid"; done  # a preset that failed stops the script here (set -e)
