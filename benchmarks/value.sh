@@ -26,11 +26,15 @@
 # a calibration JSON of that preset's evaluation episodes, `python -m benchmarks.calibration --seed
 # $SEED --speeds $SPEED --seeds $EPISODES --reactive 0 --out FILE` with `--families mixed` or
 # `--preset hard`; every row of the preset against that reacting driver's ceiling, episode by
-# episode, by `python -m benchmarks.ceiling_gap`, published as docs/results/${PAGE}_ceiling_<preset>.md).
+# episode, by `python -m benchmarks.ceiling_gap`, published as docs/results/${PAGE}_ceiling_<preset>.md),
+# VALUE_EXPERIENCE ("PRESET=FOLDER ...": experience buffers plan_eval wrote in FOLDER, e.g. the
+# retrained pair's planning at a seed no evaluation uses, `python -m stages.plan_eval -m
+# speed=15,20,25 predictor.artifact=<pair> seed=300 episodes=400 paths.experience_dir=FOLDER`, that
+# the preset's values learn from besides the chain's own; its pair is not retrained on them).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS VALUE_EXPERIENCE; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
@@ -72,6 +76,15 @@ for pair in ${CEILINGS:-}; do  # every file checked before any run
     }
     CEILING[$preset]=$(cd "$(dirname "$file")" && pwd)/$(basename "$file")
 done
+declare -A EXTRA=()
+for pair in ${VALUE_EXPERIENCE:-}; do  # every folder checked before any run
+    preset=${pair%%=*} folder=${pair#*=}
+    [ "$pair" != "$preset" ] && compgen -G "$folder/*.parquet" >/dev/null || {
+        echo "value.sh: VALUE_EXPERIENCE entry $pair is not PRESET=FOLDER with FOLDER holding experience buffers (*.parquet, written by plan_eval)" >&2
+        exit 1
+    }
+    EXTRA[$preset]=$(cd "$folder" && pwd)
+done
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 
@@ -100,6 +113,9 @@ run_preset() {  # the pipeline, the value and both evaluations of one preset, un
         python -m stages.retrain "${args[@]}" "${warmup[@]}" predictor.artifact="$pair" retrain.artifact="$retrained" retrain.replace=true \
             retrain.collect_episodes="${COLLECT_EPISODES:-30}" retrain.eval_episodes=0 paths.experience_dir="$dir/data/experience" \
             hydra.run.dir="$dir/runs/retrain"
+    fi
+    if [ -n "${EXTRA[$preset]:-}" ]; then  # after the chain: the values learn from it, the pair was not retrained on it
+        for buffer in "${EXTRA[$preset]}"/*.parquet; do ln -sfn "$buffer" "$dir/data/experience/extra-$(basename "$buffer")"; done
     fi
     local seed name
     for seed in "${VALUE_SEED_LIST[@]}"; do  # no seed override for "": the stages' seed

@@ -127,17 +127,20 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     for buffer in (chain / "data" / "experience").glob("*.parquet"):
         shutil.copy(buffer, job / "data" / "dvc-experience" / "retrain" / buffer.name)
     shutil.copytree(chain / "models" / "fcn-retrained", job / "outputs" / "models" / "fcn-retrained")
+    extra = tmp_path / "extra"  # VALUE_EXPERIENCE: more planning experience for the values alone
+    extra.mkdir()
+    shutil.copy(next((tmp_path / "out" / "default" / "eval" / "default" / "experience").glob("*.parquet")), extra / "planning.parquet")
     again = tmp_path / "again"
     again.mkdir()
     proc = run_script("value", again, "predictor=linreg", "value.epochs=2", timeout=900, MAIN_JOBS=f"default={job}", VALUE_SEEDS="3 4",
-                      **settings)  # fmt: skip
+                      VALUE_EXPERIENCE=f"default={extra}", **settings)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert not (again / "out" / "default" / "runs" / "warmup").exists()  # no chain of its own
     # VALUE_SEEDS: one value a seed from the same buffers, each evaluated on the same episodes as its own row
     page, fit = page_of(again, "value"), page_of(again, "value_fit")
     for seed in (3, 4):
         learned = json.loads((again / "out" / "default" / "runs" / f"value-seed{seed}" / "metrics.json").read_text())
-        assert learned["buffers"] == 1 + len(list((chain / "data" / "experience").glob("*.parquet")))
+        assert learned["buffers"] == 1 + len(list((chain / "data" / "experience").glob("*.parquet"))) + 1  # the warm-up, the job's, the extra
         trained = (again / "out" / "default" / "runs" / f"value-seed{seed}" / "config.resolved.yaml").read_text()
         assert f"\nseed: {seed}\n" in trained
         evaluated = list((again / "out" / "default" / "eval" / f"value-seed{seed}").glob("*/config.resolved.yaml"))
@@ -152,6 +155,15 @@ def test_the_value_benchmark_refuses_value_seeds_that_are_not_seeds_before_any_r
     assert proc.returncode == 1 and "VALUE_SEEDS entry x is not a non-negative integer seed" in proc.stderr
     proc = run_script("value", tmp_path, VALUE_SEEDS="2 2", timeout=60)
     assert proc.returncode == 1 and "VALUE_SEEDS names seed 2 twice" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_value_benchmark_refuses_value_experience_without_buffers_before_any_run(tmp_path):
+    (tmp_path / "empty").mkdir()
+    proc = run_script("value", tmp_path, VALUE_EXPERIENCE=f"default={tmp_path}/empty", timeout=60)
+    assert proc.returncode == 1 and f"VALUE_EXPERIENCE entry default={tmp_path}/empty is not PRESET=FOLDER" in proc.stderr
+    proc = run_script("value", tmp_path, VALUE_EXPERIENCE=str(tmp_path), timeout=60)
+    assert proc.returncode == 1 and "holding experience buffers" in proc.stderr
     assert not (tmp_path / "out").exists()
 
 
