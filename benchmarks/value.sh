@@ -58,37 +58,29 @@ for preset in $PRESETS; do  # every name checked before any run
         exit 1
     }
 done
-declare -A MAIN_JOB=()
-for pair in ${MAIN_JOBS:-}; do  # every folder checked before any run
-    preset=${pair%%=*} job=${pair#*=}
-    [ "$pair" != "$preset" ] && [ -f "$job/dvc.yaml" ] && [ -d "$job/data/dvc-experience" ] || {
-        echo "value.sh: MAIN_JOBS entry $pair is not PRESET=FOLDER with FOLDER a main job's checkout (dvc.yaml, data/dvc-experience)" >&2
-        exit 1
-    }
-    MAIN_JOB[$preset]=$(cd "$job" && pwd)  # absolute: the experience folder links to its buffers
-done
-declare -A CEILING=()
-for pair in ${CEILINGS:-}; do  # every file checked before any run
-    preset=${pair%%=*} file=${pair#*=}
-    [ "$pair" != "$preset" ] && [ -f "$file" ] || {
-        echo "value.sh: CEILINGS entry $pair is not PRESET=FILE with FILE a calibration JSON (python -m benchmarks.calibration --seed S --reactive 0 --out FILE)" >&2
-        exit 1
-    }
-    CEILING[$preset]=$(cd "$(dirname "$file")" && pwd)/$(basename "$file")
-done
-declare -A EXTRA=()
-for pair in ${VALUE_EXPERIENCE:-}; do  # every folder checked before any run
-    preset=${pair%%=*} folder=${pair#*=}
-    [ "$pair" != "$preset" ] && compgen -G "$folder/*.parquet" >/dev/null || {
-        echo "value.sh: VALUE_EXPERIENCE entry $pair is not PRESET=FOLDER with FOLDER holding experience buffers (*.parquet, written by plan_eval)" >&2
-        exit 1
-    }
-    EXTRA[$preset]=$(cd "$folder" && pwd)
-done
+# "PRESET=PATH ..." settings, every entry checked before any run: into the array named $2, PRESET
+# -> PATH made absolute (the experience folder links to what it names); $3 checks a PATH, $4 says
+# what an entry must be.
+preset_paths() {
+    local -n into=$2
+    local pair preset path
+    for pair in ${!1:-}; do
+        preset=${pair%%=*} path=${pair#*=}
+        [ "$pair" != "$preset" ] && "$3" "$path" || { echo "value.sh: $1 entry $pair is not PRESET=$4" >&2; exit 1; }
+        into[$preset]=$(cd "$(dirname "$path")" && pwd)/$(basename "$path")
+    done
+}
+is_main_job() { [ -f "$1/dvc.yaml" ] && [ -d "$1/data/dvc-experience" ]; }
+is_file() { [ -f "$1" ]; }
+has_buffers() { compgen -G "$1/*.parquet" >/dev/null; }
+declare -A MAIN_JOB=() CEILING=() EXTRA=()
+preset_paths MAIN_JOBS MAIN_JOB is_main_job "FOLDER with FOLDER a main job's checkout (dvc.yaml, data/dvc-experience)"
+preset_paths CEILINGS CEILING is_file "FILE with FILE a calibration JSON (python -m benchmarks.calibration --seed S --reactive 0 --out FILE)"
+preset_paths VALUE_EXPERIENCE EXTRA has_buffers "FOLDER with FOLDER holding experience buffers (*.parquet, written by plan_eval)"
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 
-run_preset() {  # the pipeline, the value and both evaluations of one preset, under $OUT/<preset>
+run_preset() {  # the pipeline, the values and the evaluations of one preset, under $OUT/<preset>
     local preset=$1 dir="$OUT/$1"
     local args=(paths.data_dir="$dir/data" paths.output_dir="$dir/outputs" "${OVERRIDES[@]}")
     [ "$preset" = default ] || args+=("+experiment=$preset")
