@@ -31,6 +31,9 @@
 # retrained pair's planning at a seed no evaluation uses, `python -m stages.plan_eval -m
 # speed=15,20,25 predictor.artifact=<pair> seed=300 episodes=400 paths.experience_dir=FOLDER`, that
 # the preset's values learn from besides the chain's own; its pair is not retrained on them).
+# Each preset's values are also scored where the planner reads them, at the pair's predicted end
+# states of the default row's episodes (`python -m benchmarks.value_horizon`), as
+# docs/results/${PAGE}_horizon_<preset>.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
@@ -124,6 +127,11 @@ run_preset() {  # the pipeline, the values and the evaluations of one preset, un
             planner.terminal_value.weight="${WEIGHT:-1}" planner.terminal_value.spread="${SPREAD:-0}" hydra.sweep.dir="$dir/eval/$name" \
             paths.experience_dir="$dir/eval/$name/experience"
     done
+    local values=()  # each value where the planner reads it: at the pair's predicted end states of the default row's episodes
+    for seed in "${VALUE_SEED_LIST[@]}"; do values+=("$preset${seed:+ seed $seed}=$dir/models/$(value_name "$seed")"); done
+    python -m benchmarks.value_horizon --pair "$retrained" --values "${values[@]}" --buffers "$dir/eval/default/experience" \
+        --page "${PAGE}_horizon_$preset" --command "${settings}bash benchmarks/value.sh ${OVERRIDES[*]}" \
+        ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"} "${args[@]}"
 }
 
 value_rows() {  # the preset's value rows for a report: "LABEL=FOLDER" of each value's evaluation

@@ -116,6 +116,8 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     assert "### default" in page and "| default | 2 |" in page and "| default + terminal value | 2 |" in page and "vs default: points, McNemar p" in page
     fit = page_of(tmp_path, "value_fit")
     assert "| run | val_spearman_rho | val_step_cost_spearman_rho |" in fit and "| default | " in fit
+    horizon = page_of(tmp_path, "value_horizon_default")  # the value at the pair's predicted end states of the default's episodes
+    assert "| default | " in horizon and "rho at the predicted end state" in horizon
     runs = tracked_runs(tmp_path)  # the two evaluations are sweeps of MLflow runs
     assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1"]
 
@@ -147,6 +149,7 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
         assert evaluated and all(str(job / "outputs" / "models" / "fcn-retrained") in f.read_text() for f in evaluated)
         assert all(f"models/value-seed{seed}" in f.read_text() and "\nseed: 1\n" in f.read_text() for f in evaluated)  # the episodes stay SEED's
         assert f"| default + terminal value (value seed {seed}) | 2 |" in page and f"| default seed {seed} | " in fit
+        assert f"| default seed {seed} | " in page_of(again, "value_horizon_default")
     assert not (again / "out" / "default" / "runs" / "value").exists()
 
 
