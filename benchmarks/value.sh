@@ -11,9 +11,11 @@
 #   bash benchmarks/value.sh [OVERRIDE ...]     (overrides for every stage)
 #
 # Settings, from the environment: PRESETS (presets, `default` or an experiment such as `hard`;
-# "default hard"), WEIGHT (planner.terminal_value.weight, 1), SPREAD (planner.terminal_value.spread,
-# 0: the ensemble's disagreement added per unit), VALUE_ARGS (overrides for train_value alone,
-# e.g. "value.experience=false"), VALUE_SEEDS (train_value's seeds, e.g. "0 1 2": one value learned
+# "default hard"), WEIGHT (planner.terminal_value.weight; unset: conf/planner/terminal_value/learned.yaml's),
+# SPREAD (planner.terminal_value.spread, the ensemble's disagreement added per unit; unset: the
+# config's), VALUE_ARGS (overrides for train_value alone, e.g. "value.experience=false"), PLAN_ARGS
+# (overrides for the value rows' plan_eval alone, e.g. "planner.optimizer.iterations=2": the
+# default row stays the default), VALUE_SEEDS (train_value's seeds, e.g. "0 1 2": one value learned
 # per seed from the same buffers, each its own row, so a gain can be told from the luck of one
 # training run; default: one value at the stages' seed), JOBS (presets run at the same time, 1:
 # their decision times are not shared with another job), SPEED (25), EPISODES (300), SEED
@@ -37,11 +39,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS VALUE_EXPERIENCE; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS PLAN_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS VALUE_EXPERIENCE; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
 read -r -a VALUE_OVERRIDES <<< "${VALUE_ARGS:-}"
+read -r -a PLAN_OVERRIDES <<< "${PLAN_ARGS:-}"
 VALUE_SEED_LIST=("")  # each value's training seed; "": the stages' own
 read -r -a seeds <<< "${VALUE_SEEDS:-}"
 if [ "${#seeds[@]}" -gt 0 ]; then
@@ -124,8 +127,8 @@ run_preset() {  # the pipeline, the values and the evaluations of one preset, un
     for seed in "${VALUE_SEED_LIST[@]}"; do
         name=$(value_name "$seed")
         python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$dir/models/$name" \
-            planner.terminal_value.weight="${WEIGHT:-1}" planner.terminal_value.spread="${SPREAD:-0}" hydra.sweep.dir="$dir/eval/$name" \
-            paths.experience_dir="$dir/eval/$name/experience"
+            ${WEIGHT:+"planner.terminal_value.weight=$WEIGHT"} ${SPREAD:+"planner.terminal_value.spread=$SPREAD"} "${PLAN_OVERRIDES[@]}" \
+            hydra.sweep.dir="$dir/eval/$name" paths.experience_dir="$dir/eval/$name/experience"
     done
     local values=()  # each value where the planner reads it: at the pair's predicted end states of the default row's episodes
     for seed in "${VALUE_SEED_LIST[@]}"; do values+=("$preset${seed:+ seed $seed}=$dir/models/$(value_name "$seed")"); done

@@ -26,7 +26,7 @@ hydra:
         planner=escape              whose cost terms define the step cost
         paths.experience_dir=...    the planning experience to read (written by plan_eval, retrain)
 
-      A planner uses it with +planner/terminal_value=learned (planner.terminal_value.weight=...).
+      A planner uses it with +planner/terminal_value=learned (planner.terminal_value.weight=0.001 and .spread=1 by default).
 
       Usage: python -m stages.train_value [key=value ...]   (or cav-train-value [key=value ...])
       Hydra's own options: --hydra-help; the composed config: --cfg job [--resolve]

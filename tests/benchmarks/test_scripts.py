@@ -8,6 +8,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = sorted((REPO / "benchmarks").glob("*.sh"))
@@ -118,8 +119,9 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     assert "| run | val_spearman_rho | val_step_cost_spearman_rho |" in fit and "| default | " in fit
     horizon = page_of(tmp_path, "value_horizon_default")  # the value at the pair's predicted end states of the default's episodes
     assert "| default | " in horizon and "rho at the predicted end state" in horizon
-    runs = tracked_runs(tmp_path)  # the two evaluations are sweeps of MLflow runs
-    assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", "1"]
+    runs = tracked_runs(tmp_path)  # the two evaluations are sweeps of MLflow runs; WEIGHT unset: the config's weight
+    default_weight = yaml.safe_load((REPO / "conf/planner/terminal_value/learned.yaml").read_text())["weight"]
+    assert sorted(r.data.params.get("planner.terminal_value.weight", "-") for r in runs) == ["-", str(default_weight)]
 
     # MAIN_JOBS: the same preset on a main job's folder, laid out as scripts/main.sh leaves it
     chain, job = tmp_path / "out" / "default", tmp_path / "job"
@@ -135,7 +137,7 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     again = tmp_path / "again"
     again.mkdir()
     proc = run_script("value", again, "predictor=linreg", "value.epochs=2", timeout=900, MAIN_JOBS=f"default={job}", VALUE_SEEDS="3 4",
-                      VALUE_EXPERIENCE=f"default={extra}", **settings)  # fmt: skip
+                      VALUE_EXPERIENCE=f"default={extra}", PLAN_ARGS="planner.optimizer.iterations=2", **settings)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert not (again / "out" / "default" / "runs" / "warmup").exists()  # no chain of its own
     # VALUE_SEEDS: one value a seed from the same buffers, each evaluated on the same episodes as its own row
@@ -148,9 +150,12 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
         evaluated = list((again / "out" / "default" / "eval" / f"value-seed{seed}").glob("*/config.resolved.yaml"))
         assert evaluated and all(str(job / "outputs" / "models" / "fcn-retrained") in f.read_text() for f in evaluated)
         assert all(f"models/value-seed{seed}" in f.read_text() and "\nseed: 1\n" in f.read_text() for f in evaluated)  # the episodes stay SEED's
+        assert all(yaml.safe_load(f.read_text())["planner"]["optimizer"]["iterations"] == 2 for f in evaluated)  # PLAN_ARGS: the value rows'
         assert f"| default + terminal value (value seed {seed}) | 2 |" in page and f"| default seed {seed} | " in fit
         assert f"| default seed {seed} | " in page_of(again, "value_horizon_default")
     assert not (again / "out" / "default" / "runs" / "value").exists()
+    default_row = list((again / "out" / "default" / "eval" / "default").glob("*/config.resolved.yaml"))
+    assert default_row and all(yaml.safe_load(f.read_text())["planner"]["optimizer"]["iterations"] == 3 for f in default_row)  # not the default's
 
 
 def test_the_value_benchmark_refuses_value_seeds_that_are_not_seeds_before_any_run(tmp_path):
