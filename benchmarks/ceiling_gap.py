@@ -27,6 +27,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from benchmarks import named_folders
 from pipeline.collect import episode_seeds
 from pipeline.data.buffer import read_buffer
 from pipeline.errors import UserError
@@ -163,14 +164,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--command", help="the command the page names (default: this one); for scripts that call it")
     args = parser.parse_args(argv)
-    named = {}
-    for item in args.rows:
-        name, sep, folder = item.partition("=")
-        if not sep or not name or not folder:
-            parser.error(f"--rows: expected NAME=DIR, got {item!r}")
-        if name in named:
-            parser.error(f"--rows: {name!r} given twice")
-        named[name] = Path(folder)
+    named = named_folders(parser, "--rows", args.rows)
     if args.within < 0:
         parser.error(f"--within: must be >= 0 points, got {args.within:g}")
     try:

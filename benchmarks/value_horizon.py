@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmarks import named_folders
 from pipeline.data.buffer import check_same_scenario, read_buffers
 from pipeline.errors import UserError
 from pipeline.predictors.artifact import load_pair
@@ -154,14 +155,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--command", help="the command the page names (default: this one); for scripts that call it")
     parser.add_argument("overrides", nargs="*", help="plan_eval config overrides (planner, scenario, window, h)")
     args = parser.parse_args(argv)
-    named = {}
-    for item in args.values:
-        name, sep, folder = item.partition("=")
-        if not sep or not name or not folder:
-            parser.error(f"--values: expected NAME=DIR, got {item!r}")
-        if name in named:
-            parser.error(f"--values: {name!r} given twice")
-        named[name] = Path(folder)
+    named = named_folders(parser, "--values", args.values)
     try:
         from pipeline import components
 
