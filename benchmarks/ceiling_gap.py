@@ -27,12 +27,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchmarks import named_folders
 from pipeline.collect import episode_seeds
 from pipeline.data.buffer import read_buffer
 from pipeline.errors import UserError
 from pipeline.reporting.peers import episode_outcomes
-from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, write_results_page
 from pipeline.stats import paired_difference, wilson_interval
 
 

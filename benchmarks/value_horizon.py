@@ -34,11 +34,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from benchmarks import named_folders
 from pipeline.data.buffer import check_same_scenario, read_buffers
 from pipeline.errors import UserError
 from pipeline.predictors.artifact import load_pair
-from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, write_results_page
 from pipeline.sim.features import CONTROL_FEATURES
 from pipeline.value.features import value_features
 from pipeline.value.model import ValueModel, load_value
