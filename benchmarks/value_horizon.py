@@ -92,11 +92,11 @@ def episode_end_states(episode: pd.DataFrame, f_cav, f_hdv, objective, scenario,
     return targets.features[rows], predicted, targets.step_cost[rows], targets.crash[rows], error
 
 
-def end_states(frame: pd.DataFrame, f_cav, f_hdv, objective, scenario, *, window: int, steps: int, value: ValueModel) -> EndStates:
+def end_states(frame: pd.DataFrame, f_cav, f_hdv, objective, scenario, *, window: int, steps: int, gamma: float, vehicles: int) -> EndStates:
+    """Every episode's decisions (`episode_end_states`), for values of discount `gamma` that see `vehicles` HDVs."""
     parts = []
     for _, episode in frame.sort_values(["episode", "step", "vehicle_id"]).groupby("episode", sort=True):
-        part = episode_end_states(episode, f_cav, f_hdv, objective, scenario, window=window, steps=steps,
-                                  gamma=value.discount, vehicles=value.vehicles)  # fmt: skip
+        part = episode_end_states(episode, f_cav, f_hdv, objective, scenario, window=window, steps=steps, gamma=gamma, vehicles=vehicles)
         if part is not None:
             parts.append(part)
     if not parts:
@@ -162,7 +162,8 @@ def main(argv: list[str] | None = None) -> None:
         cost = app.planner.get("cost")
         if not isinstance(cost, dict):
             raise ValueHorizonError(f"planner: {app.planner['name']} has no `cost` node, whose terms define the value's step cost; use an MPC planner")
-        steps = app.h + int(cost.get("tail_steps", 0))
+        objective = components.build(cost, "planner.cost")
+        steps = app.h + objective.tail_steps  # where the planner reads the value: the plan and its tail
         values = {name: load_value(folder) for name, folder in named.items()}
         f_cav, f_hdv = load_pair(args.pair, window=app.window, kind=app.predictor.kind)
         files = sorted(args.buffers.rglob("*.parquet"))
@@ -170,11 +171,13 @@ def main(argv: list[str] | None = None) -> None:
             raise ValueHorizonError(f"{args.buffers}: no experience buffers (*.parquet)")
         check_same_scenario(files, app.scenario)
         frame = read_buffers(files, made_by="plan_eval")
-        objective = components.build(cost, "planner.cost")
-        results = {}
-        for name, value in values.items():
-            ends = end_states(frame, f_cav, f_hdv, objective, app.scenario, window=app.window, steps=steps, value=value)
-            results[name] = compare(value, ends)
+        results, ends = {}, {}
+        for name, value in values.items():  # the pair's rollouts once for all values that read the same features and discount
+            key = (value.discount, value.vehicles)
+            if key not in ends:
+                ends[key] = end_states(frame, f_cav, f_hdv, objective, app.scenario, window=app.window, steps=steps, gamma=value.discount,
+                                       vehicles=value.vehicles)  # fmt: skip
+            results[name] = compare(value, ends[key])
     except UserError as e:  # ArtifactError, BufferFileError, ConfigError: named
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
