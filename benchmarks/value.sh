@@ -32,14 +32,18 @@
 # VALUE_EXPERIENCE ("PRESET=FOLDER ...": experience buffers plan_eval wrote in FOLDER, e.g. the
 # retrained pair's planning at a seed no evaluation uses, `python -m stages.plan_eval -m
 # speed=15,20,25 predictor.artifact=<pair> seed=300 episodes=400 paths.experience_dir=FOLDER`, that
-# the preset's values learn from besides the chain's own; its pair is not retrained on them).
+# the preset's values learn from besides the chain's own; its pair is not retrained on them),
+# VALUES ("PRESET=FOLDER ...": that preset's value rows use the values another run of this script
+# learned, FOLDER being that run's preset folder, e.g. outputs/benchmarks/<page>/default, whose
+# models/value-seed<S> and runs/value-seed<S> hold every VALUE_SEEDS entry's value and its training
+# run; the preset learns none of its own: how values learned on one preset plan on another).
 # Each preset's values are also scored where the planner reads them, at the pair's predicted end
 # states of the default row's episodes (`python -m benchmarks.value_horizon`), as
 # docs/results/${PAGE}_horizon_<preset>.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 settings=""  # the settings given, for the results page's command
-for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS PLAN_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS VALUE_EXPERIENCE; do
+for var in PRESETS JOBS WEIGHT SPREAD VALUE_ARGS PLAN_ARGS VALUE_SEEDS SPEED EPISODES SEED WARMUP_EPISODES COLLECT_EPISODES MAIN_JOBS PAGE CEILINGS VALUE_EXPERIENCE VALUES; do
     [ -z "${!var+set}" ] || settings+="$var='${!var}' "
 done
 PRESETS=${PRESETS:-default hard}
@@ -79,10 +83,21 @@ preset_paths() {
 is_main_job() { [ -f "$1/dvc.yaml" ] && [ -d "$1/data/dvc-experience" ]; }
 is_file() { [ -f "$1" ]; }
 has_buffers() { compgen -G "$1/*.parquet" >/dev/null; }
-declare -A MAIN_JOB=() CEILING=() EXTRA=()
+has_values() {  # every VALUE_SEEDS entry's published value and its training run's metrics
+    local seed
+    for seed in "${VALUE_SEED_LIST[@]}"; do
+        [ -f "$1/models/$(value_name "$seed")/manifest.json" ] && [ -f "$1/runs/$(value_name "$seed")/metrics.json" ] || return 1
+    done
+}
+declare -A MAIN_JOB=() CEILING=() EXTRA=() LEARNED=()
 preset_paths MAIN_JOBS MAIN_JOB is_main_job "FOLDER with FOLDER a main job's checkout (dvc.yaml, data/dvc-experience)"
 preset_paths CEILINGS CEILING is_file "FILE with FILE a calibration JSON (python -m benchmarks.calibration --seed S --reactive 0 --out FILE)"
 preset_paths VALUE_EXPERIENCE EXTRA has_buffers "FOLDER with FOLDER holding experience buffers (*.parquet, written by plan_eval)"
+preset_paths VALUES LEARNED has_values "FOLDER with FOLDER another run's preset folder holding models/value-seed<S>/manifest.json and runs/value-seed<S>/metrics.json for every VALUE_SEEDS entry"
+value_label() {  # value_label PRESET SEED: a value's row name in the fit and horizon tables
+    local from=${LEARNED[$1]:-}
+    echo "$1${2:+ seed $2}${from:+ (learned in $(basename "$(dirname "$from")")/$(basename "$from"))}"
+}
 mkdir -p "$OUT"  # its own MLflow store: the pairs it trains stay out of the main store's registry
 export MLFLOW_TRACKING_URI=${MLFLOW_TRACKING_URI:-sqlite:///$OUT/mlflow.db}
 
@@ -115,8 +130,9 @@ run_preset() {  # the pipeline, the values and the evaluations of one preset, un
     if [ -n "${EXTRA[$preset]:-}" ]; then  # after the chain: the values learn from it, the pair was not retrained on it
         for buffer in "${EXTRA[$preset]}"/*.parquet; do ln -sfn "$buffer" "$dir/data/experience/extra-$(basename "$buffer")"; done
     fi
-    local seed name
+    local seed name values_dir=${LEARNED[$preset]:-$dir}  # where the values are: learned here, or in VALUES' folder
     for seed in "${VALUE_SEED_LIST[@]}"; do  # no seed override for "": the stages' seed
+        [ -z "${LEARNED[$preset]:-}" ] || continue  # VALUES: learned already
         name=$(value_name "$seed")
         python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" \
             value.artifact="$dir/models/$name" "${VALUE_OVERRIDES[@]}" ${seed:+"seed=$seed"} hydra.run.dir="$dir/runs/$name"
@@ -126,12 +142,12 @@ run_preset() {  # the pipeline, the values and the evaluations of one preset, un
     python -m stages.plan_eval -m "${eval_args[@]}" hydra.sweep.dir="$dir/eval/default" paths.experience_dir="$dir/eval/default/experience"
     for seed in "${VALUE_SEED_LIST[@]}"; do
         name=$(value_name "$seed")
-        python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$dir/models/$name" \
+        python -m stages.plan_eval -m "${eval_args[@]}" +planner/terminal_value=learned value.artifact="$values_dir/models/$name" \
             ${WEIGHT:+"planner.terminal_value.weight=$WEIGHT"} ${SPREAD:+"planner.terminal_value.spread=$SPREAD"} "${PLAN_OVERRIDES[@]}" \
             hydra.sweep.dir="$dir/eval/$name" paths.experience_dir="$dir/eval/$name/experience"
     done
     local values=()  # each value where the planner reads it: at the pair's predicted end states of the default row's episodes
-    for seed in "${VALUE_SEED_LIST[@]}"; do values+=("$preset${seed:+ seed $seed}=$dir/models/$(value_name "$seed")"); done
+    for seed in "${VALUE_SEED_LIST[@]}"; do values+=("$(value_label "$preset" "$seed")=$values_dir/models/$(value_name "$seed")"); done
     python -m benchmarks.value_horizon --pair "$retrained" --values "${values[@]}" --buffers "$dir/eval/default/experience" \
         --page "${PAGE}_horizon_$preset" --command "${settings}bash benchmarks/value.sh ${OVERRIDES[*]}" \
         ${RESULTS_DIR:+--results-dir "$RESULTS_DIR"} "${args[@]}"
@@ -154,7 +170,7 @@ for preset in $PRESETS; do
     GROUPS_ARGS+=(--rows "default=$OUT/$preset/eval/default" "${rows[@]}")
     TITLES+=("$preset")
     for seed in "${VALUE_SEED_LIST[@]}"; do  # the fit table: one row a value, named by its preset (and seed)
-        FITS+=("$preset${seed:+ seed $seed}=$OUT/$preset/runs/$(value_name "$seed")")
+        FITS+=("$(value_label "$preset" "$seed")=${LEARNED[$preset]:-$OUT/$preset}/runs/$(value_name "$seed")")
     done
 done
 for pid in "${PIDS[@]}"; do wait "$pid"; done  # a preset that failed stops the script here (set -e)

@@ -157,6 +157,18 @@ def test_the_value_benchmark_pairs_the_terminal_value_with_the_default_and_repor
     default_row = list((again / "out" / "default" / "eval" / "default").glob("*/config.resolved.yaml"))
     assert default_row and all(yaml.safe_load(f.read_text())["planner"]["optimizer"]["iterations"] == 3 for f in default_row)  # not the default's
 
+    # VALUES: the values learned in another run's preset folder, evaluated as they are; none learned here
+    other = tmp_path / "other"
+    other.mkdir()
+    proc = run_script("value", other, "predictor=linreg", timeout=900, MAIN_JOBS=f"default={job}", VALUE_SEEDS="4",
+                      VALUES=f"default={again / 'out' / 'default'}", **settings)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not (other / "out" / "default" / "runs").exists() and not (other / "out" / "default" / "models").exists()
+    evaluated = list((other / "out" / "default" / "eval" / "value-seed4").glob("*/config.resolved.yaml"))
+    assert evaluated and all(str(again / "out" / "default" / "models" / "value-seed4") in f.read_text() for f in evaluated)
+    assert "| default seed 4 (learned in out/default) | " in page_of(other, "value_fit")
+    assert "| default seed 4 (learned in out/default) | " in page_of(other, "value_horizon_default")
+
 
 def test_the_value_benchmark_refuses_value_seeds_that_are_not_seeds_before_any_run(tmp_path):
     proc = run_script("value", tmp_path, VALUE_SEEDS="0 x", timeout=60)
@@ -172,6 +184,19 @@ def test_the_value_benchmark_refuses_value_experience_without_buffers_before_any
     assert proc.returncode == 1 and f"VALUE_EXPERIENCE entry default={tmp_path}/empty is not PRESET=FOLDER" in proc.stderr
     proc = run_script("value", tmp_path, VALUE_EXPERIENCE=str(tmp_path), timeout=60)
     assert proc.returncode == 1 and "holding experience buffers" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_value_benchmark_refuses_values_it_cannot_find_before_any_run(tmp_path):
+    learned = tmp_path / "learned"
+    for part in ("models/value-seed0/manifest.json", "runs/value-seed0/metrics.json"):
+        (learned / part).parent.mkdir(parents=True)
+        (learned / part).write_text("{}")
+    proc = run_script("value", tmp_path, VALUES=f"hard={learned}", VALUE_SEEDS="0 1", timeout=60)  # no value-seed1 there
+    assert proc.returncode == 1 and f"VALUES entry hard={learned} is not PRESET=FOLDER" in proc.stderr and "value-seed<S>" in proc.stderr
+    (learned / "runs/value-seed0/metrics.json").unlink()  # a value without its training run
+    proc = run_script("value", tmp_path, VALUES=f"hard={learned}", VALUE_SEEDS="0", timeout=60)
+    assert proc.returncode == 1 and f"VALUES entry hard={learned}" in proc.stderr
     assert not (tmp_path / "out").exists()
 
 
