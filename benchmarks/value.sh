@@ -94,6 +94,7 @@ preset_paths MAIN_JOBS MAIN_JOB is_main_job "FOLDER with FOLDER a main job's che
 preset_paths CEILINGS CEILING is_file "FILE with FILE a calibration JSON (python -m benchmarks.calibration --seed S --reactive 0 --out FILE)"
 preset_paths VALUE_EXPERIENCE EXTRA has_buffers "FOLDER with FOLDER holding experience buffers (*.parquet, written by plan_eval)"
 preset_paths VALUES LEARNED has_values "FOLDER with FOLDER another run's preset folder holding models/value-seed<S>/manifest.json and runs/value-seed<S>/metrics.json for every VALUE_SEEDS entry"
+values_dir() { echo "${LEARNED[$1]:-$OUT/$1}"; }  # values_dir PRESET: where its values are, learned by it or in VALUES' folder
 value_label() {  # value_label PRESET SEED: a value's row name in the fit and horizon tables
     local from=${LEARNED[$1]:-}
     echo "$1${2:+ seed $2}${from:+ (learned in $(basename "$(dirname "$from")")/$(basename "$from"))}"
@@ -130,13 +131,15 @@ run_preset() {  # the pipeline, the values and the evaluations of one preset, un
     if [ -n "${EXTRA[$preset]:-}" ]; then  # after the chain: the values learn from it, the pair was not retrained on it
         for buffer in "${EXTRA[$preset]}"/*.parquet; do ln -sfn "$buffer" "$dir/data/experience/extra-$(basename "$buffer")"; done
     fi
-    local seed name values_dir=${LEARNED[$preset]:-$dir}  # where the values are: learned here, or in VALUES' folder
-    for seed in "${VALUE_SEED_LIST[@]}"; do  # no seed override for "": the stages' seed
-        [ -z "${LEARNED[$preset]:-}" ] || continue  # VALUES: learned already
-        name=$(value_name "$seed")
-        python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" \
-            value.artifact="$dir/models/$name" "${VALUE_OVERRIDES[@]}" ${seed:+"seed=$seed"} hydra.run.dir="$dir/runs/$name"
-    done
+    local seed name values_dir
+    values_dir=$(values_dir "$preset")
+    if [ -z "${LEARNED[$preset]:-}" ]; then  # else VALUES: learned already
+        for seed in "${VALUE_SEED_LIST[@]}"; do  # no seed override for "": the stages' seed
+            name=$(value_name "$seed")
+            python -m stages.train_value "${args[@]}" "${warmup[@]}" paths.experience_dir="$dir/data/experience" \
+                value.artifact="$dir/models/$name" "${VALUE_OVERRIDES[@]}" ${seed:+"seed=$seed"} hydra.run.dir="$dir/runs/$name"
+        done
+    fi
     local eval_args=("${args[@]}" hydra/launcher=basic predictor.artifact="$retrained" speed="${SPEED:-25}" episodes="${EPISODES:-300}"
                      seed="${SEED:-1}")
     python -m stages.plan_eval -m "${eval_args[@]}" hydra.sweep.dir="$dir/eval/default" paths.experience_dir="$dir/eval/default/experience"
@@ -170,7 +173,7 @@ for preset in $PRESETS; do
     GROUPS_ARGS+=(--rows "default=$OUT/$preset/eval/default" "${rows[@]}")
     TITLES+=("$preset")
     for seed in "${VALUE_SEED_LIST[@]}"; do  # the fit table: one row a value, named by its preset (and seed)
-        FITS+=("$(value_label "$preset" "$seed")=${LEARNED[$preset]:-$OUT/$preset}/runs/$(value_name "$seed")")
+        FITS+=("$(value_label "$preset" "$seed")=$(values_dir "$preset")/runs/$(value_name "$seed")")
     done
 done
 for pid in "${PIDS[@]}"; do wait "$pid"; done  # a preset that failed stops the script here (set -e)
