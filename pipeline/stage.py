@@ -21,6 +21,7 @@ import os
 import re
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,9 +46,15 @@ def write_json_atomic(path: Path, payload: dict) -> Path:
     return write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False))
 
 
+TIMING_CONTEXT = ("episode_processes", "load_average", "cpus")
+"""What wall-clock measurements depend on, kept beside them: the processes a run shared its
+episodes among, how busy the machine was meanwhile (`LoadMeter`) and its cores."""
+
+
 def is_timing(key: str) -> bool:
-    """Wall-clock measurements (decision_ms_p50, ...): real results, but not reproducible."""
-    return "_ms_" in key or key.endswith("_ms")
+    """Wall-clock measurements (decision_ms_p50, ...) and their context (`TIMING_CONTEXT`): real
+    results, but not reproducible."""
+    return "_ms_" in key or key.endswith("_ms") or key in TIMING_CONTEXT
 
 
 def non_finite_metrics(metrics: dict) -> list[str]:
@@ -169,6 +176,36 @@ def episode_processes(jobs: int) -> int:
         if not str(HydraConfig.get().launcher.get("_target_", "")).endswith("BasicLauncher"):
             return 1
     return os.cpu_count() or 1
+
+
+class LoadMeter:
+    """The machine's 1-minute load average (runnable tasks, every process counted), sampled every
+    `every_s` seconds while the `with` block runs; `mean` is the average of the samples (at least
+    one, taken on exit). On 2 cores a load near 1 means the timed work had a core to itself, near 2
+    or above that it shared them (two episode processes, two sweep jobs side by side, anything
+    else running), which inflates decision times."""
+
+    def __init__(self, every_s: float = 2.0):
+        self.every_s, self.samples = every_s, []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+
+    def _sample(self) -> None:
+        while not self._stop.wait(self.every_s):
+            self.samples.append(os.getloadavg()[0])
+
+    def __enter__(self) -> "LoadMeter":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.samples.append(os.getloadavg()[0])
+
+    @property
+    def mean(self) -> float:
+        return sum(self.samples) / len(self.samples)
 
 
 def _sweep_dir() -> str | None:

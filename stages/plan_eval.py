@@ -24,7 +24,7 @@ from pipeline.data.buffer import write_buffer
 from pipeline.evaluation import COLLISION_KINDS, EPISODES_FILE, drives_saved_policy, evaluate, uses_models
 from pipeline.io import write_text_atomic
 from pipeline.predictors.source import describe_models
-from pipeline.stage import episode_processes, main_of, stage_run
+from pipeline.stage import LoadMeter, episode_processes, main_of, stage_run
 
 log = logging.getLogger(__name__)
 
@@ -61,8 +61,10 @@ def run(cfg: DictConfig) -> dict:
         app = sr.cfg
         rows: list[dict] = []
         jobs = episode_processes(app.jobs)
-        metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows, jobs=jobs,
-                                                pair_id=(sr.model or {}).get("pair_id"))
+        with LoadMeter() as load:  # how busy the cores were while decisions were timed
+            metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows, jobs=jobs,
+                                                    pair_id=(sr.model or {}).get("pair_id"))
+        metrics |= {"episode_processes": jobs, "load_average": load.mean, "cpus": os.cpu_count() or 1}
         # one row per episode (seed, family, speed, cell, success, collision, criticality): paired
         # tests across runs, and what the regulatory report reads back from MLflow
         episodes = write_text_atomic(sr.run_dir / EPISODES_FILE, pd.DataFrame(rows).to_csv(index=False))
@@ -87,8 +89,12 @@ def _summary(m: dict) -> str:
     crashes = ", ".join(f"{k} {m['crashes_' + k]}" for k in COLLISION_KINDS)
     return (
         f"success {m['success_rate']:.0%} over {m['episodes']} episodes (crashes: {crashes}); "
-        f"decision p50 {m['decision_ms_p50']:.2f} ms, p99 {m['decision_ms_p99']:.2f} ms"
+        f"decision p50 {m['decision_ms_p50']:.2f} ms, p99 {m['decision_ms_p99']:.2f} ms{_sharing(m)}"
     )
+
+
+def _sharing(m: dict) -> str:
+    return f" ({m['episode_processes']} episode processes; load {m['load_average']:.1f} on {m['cpus']} cores)"
 
 
 main = main_of("plan_eval", run, _summary, objective="success_rate")

@@ -96,3 +96,22 @@ def test_jobs_zero_takes_every_core_except_in_a_parallel_sweeps_job(monkeypatch)
         monkeypatch.setattr(HydraConfig, "get", staticmethod(lambda t=target: SimpleNamespace(launcher={"_target_": t})))
         assert stage.episode_processes(0) == expected
     assert stage.episode_processes(2) == 2  # as given, in any sweep
+
+
+def test_the_load_meter_samples_the_load_average_while_its_block_runs(monkeypatch):
+    """Sampled every `every_s` while the block runs and once on exit; `mean` averages them, and
+    the sampling thread is gone after the block."""
+    import time
+
+    from pipeline import stage
+
+    loads = iter([0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5])
+    monkeypatch.setattr(stage.os, "getloadavg", lambda: (next(loads), 0.0, 0.0))
+    with stage.LoadMeter(every_s=0.05) as meter:
+        time.sleep(0.18)  # three samples, give or take one
+    assert not meter._thread.is_alive()
+    assert 2 <= len(meter.samples) <= 5 and meter.samples == [0.5, 1.5, 2.5, 3.5, 4.5][: len(meter.samples)]
+    assert meter.mean == sum(meter.samples) / len(meter.samples)
+    with stage.LoadMeter(every_s=60.0) as quick:
+        pass
+    assert len(quick.samples) == 1  # the sample on exit: a mean even for a block shorter than a period

@@ -11,7 +11,7 @@ from pipeline.reporting.results import replace_block
 from pipeline.stats import mcnemar_exact
 
 
-def write_stage(root, stage, successes: dict[float, list[bool]]):
+def write_stage(root, stage, successes: dict[float, list[bool]], timing: dict | None = None):
     for job, (speed, outcomes) in enumerate(successes.items()):
         folder = root / stage / str(job)
         folder.mkdir(parents=True)
@@ -19,7 +19,7 @@ def write_stage(root, stage, successes: dict[float, list[bool]]):
                 for s, ok in enumerate(outcomes)]  # fmt: skip
         pd.DataFrame(rows).to_csv(folder / "episodes.csv", index=False)
         (folder / "metrics.json").write_text(json.dumps({"cav_peak_accel_mps2": 7.5}))
-        (folder / "timing.json").write_text(json.dumps({"decision_ms_p50": 10.0, "decision_ms_p99": 20.0 + job}))
+        (folder / "timing.json").write_text(json.dumps({"decision_ms_p50": 10.0, "decision_ms_p99": 20.0 + job, **(timing or {})}))
 
 
 def test_the_table_pairs_every_row_with_the_paper_on_the_same_episodes(tmp_path):
@@ -36,6 +36,37 @@ def test_the_table_pairs_every_row_with_the_paper_on_the_same_episodes(tmp_path)
     assert "| 10.0 / 21.0 |" in default  # the worst speed's decision times
     assert "Retraining: success 25% -> 88% on the same 8 episodes (5 won, 0 lost" in text
     assert "The oracle (a planner on copies of the simulator itself) is not in the main job" in text  # said when absent
+
+
+def test_decision_times_say_how_busy_the_cores_were(tmp_path):
+    """Decisions timed beside other work take longer: each row has the busiest run's load
+    average and the machine's cores; a run that did not record them has "-"."""
+    busy = {"episode_processes": 2, "cpus": 2}
+    write_stage(tmp_path, "eval_paper", {15.0: [True, False], 25.0: [False, False]}, {**busy, "load_average": 1.0})
+    write_stage(tmp_path, "plan_eval", {15.0: [True, True]}, {**busy, "load_average": 2.25})
+    write_stage(tmp_path, "eval_brake", {15.0: [False, False]})
+    lines = summary.render(tmp_path)[0].splitlines()
+    assert "load average (cores)" in lines[0]
+    assert "| 10.0 / 20.0 | 2.2 (2) |" in next(line for line in lines if line.startswith("| default before retraining"))
+    assert "| 10.0 / 21.0 | 1.0 (2) |" in next(line for line in lines if line.startswith("| paper"))
+    assert "| 10.0 / 20.0 | - |" in next(line for line in lines if line.startswith("| brake"))
+
+
+@pytest.mark.parametrize(
+    "timing, message",
+    [
+        ({"episode_processes": 0, "cpus": 2, "load_average": 1.0}, "episode_processes must be a whole number >= 1, got 0"),
+        ({"episode_processes": 1.5, "cpus": 2, "load_average": 1.0}, "episode_processes must be a whole number >= 1, got 1.5"),
+        ({"episode_processes": 1, "cpus": True, "load_average": 1.0}, "cpus must be a whole number >= 1, got True"),
+        ({"episode_processes": 1, "cpus": 2, "load_average": "2"}, "load_average must be a number >= 0, got '2'"),
+        ({"episode_processes": 1, "cpus": 2, "load_average": -1.0}, "load_average must be a number >= 0, got -1.0"),
+        ({"episode_processes": 1, "cpus": 2}, r"\['load_average'\] missing beside"),
+    ],
+)
+def test_a_bad_timing_context_is_refused_naming_the_file(tmp_path, timing, message):
+    write_stage(tmp_path, "eval_paper", {15.0: [True]}, timing)
+    with pytest.raises(summary.SummaryError, match=r"eval_paper/0/timing\.json: " + message):
+        summary.render(tmp_path)
 
 
 def test_a_row_on_fewer_episodes_is_compared_on_those_and_said_so(tmp_path):

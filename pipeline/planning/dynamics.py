@@ -19,6 +19,9 @@ evaluations (members or particles x sequences x steps) since the last `prepare`.
   ego vehicle knows its own dynamics), the HDVs on the learned f_HDV. A diagnostic between the
   two: it removes the CAV model's error and keeps the HDV prediction's, so the gap between the
   learned planner and the oracle can be split into the two.
+- `KnownHdvDynamics`: its mirror, the CAV on the learned f_CAV and the HDVs' true futures, read
+  off one copy of the true simulator per decision. With `KnownEgoDynamics` it splits the gap on
+  the other side: what a perfect HDV predictor (one that knows the drivers' errors ahead) gives.
 
 Each is built from the planner's `dynamics` node (`conf/planner/dynamics/*.yaml`).
 """
@@ -34,9 +37,9 @@ import numpy as np
 
 from pipeline.checks import PositiveInt, checked, one_of
 from pipeline.predictors.predictor import Predictor
-from pipeline.sim.actions import action_controls, actuator_targets
+from pipeline.sim.actions import KEEP, action_controls, actuator_targets
 from pipeline.sim.env import DT_S
-from pipeline.sim.features import CONTROLS, STATE, STEERING, VELOCITY
+from pipeline.sim.features import CONTROLS, STATE, STATE_FEATURES, STEERING, VELOCITY
 
 
 class ObservationWindow:
@@ -291,3 +294,43 @@ class KnownEgoDynamics(LearnedDynamics):
         previous = np.concatenate([np.broadcast_to(self.velocity0, (b, 1, 2)), velocity[:, :-1]], axis=1)
         cav = np.concatenate([positions[:, 1:], velocity, (velocity - previous) / DT_S], axis=-1)
         return self._with_hdvs(cav[None], controls)
+
+
+class KnownHdvDynamics(LearnedDynamics):
+    """The CAV on the learned f_CAV, as in `LearnedDynamics`; the HDVs' futures read off one copy
+    of the true simulator per decision and horizon, in which the CAV keeps its pedals and wheel
+    (action KEEP) and collides with nothing. So the HDV rows are the observed drivers' true paths,
+    scripted errors included and free of sensing noise, up to how they would react to what the
+    CAV really does: an upper bound on what a better HDV predictor can give. It needs the true
+    env (`scene.env`) for the HDVs alone."""
+
+    def __init__(self, f_cav: Predictor, scenario, rng: np.random.Generator):
+        self.f_cav, self.scenario, self.rng = f_cav, scenario, rng
+        self.particles, self.propagation = 1, "expectation"
+        self.cav_step = f_cav.stepper()
+        self.members = getattr(f_cav, "members", 1)
+        self.evaluations = 0
+
+    @property
+    def draws(self) -> bool:
+        """Whether a rollout draws from the random stream: only the CAV's predictor could."""
+        return self.f_cav.draws(self.propagation)
+
+    def prepare(self, scene: Scene) -> None:
+        super().prepare(scene)
+        self.env = scene.env
+        self.hdv_ids = list(scene.env.observed_ids[1:])  # the window's HDV rows, in order
+        if len(self.hdv_ids) != scene.history.shape[1] - 1:
+            raise ValueError(f"{scene.history.shape[1] - 1} HDVs in the window but {len(self.hdv_ids)} observed")
+
+    def _hdv_by_step(self, horizon: int) -> np.ndarray:
+        """(1, H, M, 6): the HDVs' true states after each of `horizon` steps of a ghost CAV keeping on."""
+        if horizon not in self._hdv_future:
+            sim = copy.deepcopy(self.env)
+            sim.vehicle.collidable = False  # the CAV's own path does not end the HDVs'
+            future = np.empty((1, horizon, len(self.hdv_ids), len(STATE_FEATURES)))
+            for k in range(horizon):
+                sim.step(KEEP)
+                future[0, k] = sim.state_matrix()[self.hdv_ids][:, STATE]
+            self._hdv_future[horizon] = future
+        return self._hdv_future[horizon]

@@ -7,7 +7,7 @@ import numpy as np
 
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
-from pipeline.planning.dynamics import KnownEgoDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
+from pipeline.planning.dynamics import KnownEgoDynamics, KnownHdvDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
 from pipeline.planning.optimizers import constant_sequences
 from pipeline.sim.actions import KEEP, action_controls
 from pipeline.sim.env import CrashImminentEnv
@@ -166,6 +166,66 @@ def test_known_ego_rollout_is_the_cavs_true_motion_and_the_learned_hdv_future():
     np.testing.assert_array_equal(env.state_matrix(), before[0])  # the env is untouched
     assert all(getattr(env.vehicle.dynamics, k) == getattr(before[1], k) for k in ("x", "y", "psi", "v", "beta", "r", "delta"))
     assert env.steps == 6
+
+
+def test_known_hdv_rollout_is_the_learned_cav_beside_the_hdvs_true_future():
+    """KnownHdvDynamics: the HDV rows are what the env's HDVs do while a CAV that touches
+    nothing keeps on, whatever the candidate; the CAV rows are f_CAV's, as in LearnedDynamics."""
+    env, hist = env_after(6, seed=2, actions=[KEEP, 5, 5, 1, 0, KEEP])
+    f_cav, f_hdv = fresh_pair(5)
+    dyn = KnownHdvDynamics(f_cav, env.scenario, np.random.default_rng(0))
+    scene = Scene.observe(env, hist.array())
+    dyn.prepare(scene)
+    before = env.state_matrix().copy()
+    actions = np.array([[2, 2, 5, 5, 4, 4], [0, 3, 3, 1, 1, 0]])
+    out = dyn.rollout(actions)
+    assert out.states.shape == (1, 2, 6, 4, 6) and out.valid.all()
+    ids = list(env.observed_ids[1:])  # the window's rows: nearest first
+    assert ids != sorted(ids)
+    sim = copy.deepcopy(env)
+    sim.vehicle.collidable = False
+    for k in range(6):
+        sim.step(KEEP)
+        for i in range(2):
+            np.testing.assert_allclose(out.states[0, i, k, 1:], sim.state_matrix()[ids, :6], rtol=0, atol=1e-9)
+    learned_dyn = LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
+    learned_dyn.prepare(scene)
+    np.testing.assert_array_equal(out.states[..., 0, :], learned_dyn.rollout(actions).states[..., 0, :])
+    assert not np.allclose(out.states[..., 1:, :], learned_dyn.rollout(actions).states[..., 1:, :])
+    np.testing.assert_array_equal(env.state_matrix(), before)  # the env is untouched
+    assert env.steps == 6 and env.vehicle.collidable
+
+
+def test_known_hdv_rows_follow_the_observed_vehicles_and_outlive_a_cav_crash():
+    """With HDVs out of sensor range the rows are the observed ones, in the window's order; a
+    future in which the kept-on CAV would crash goes on (nothing collides with it)."""
+    env = CrashImminentEnv(config={"family": "side_left", "traffic_vehicles": 6, "sensor_range_m": 30.0})
+    obs, _ = env.reset(seed=1)
+    hist = ObservationWindow(5)
+    hist.reset(obs, env.observed_ids)
+    for _ in range(4):
+        obs, *_ = env.step(KEEP)
+        hist.push(obs, env.observed_ids)
+    ids = list(env.observed_ids[1:])
+    assert 0 < len(ids) < len(env.road.vehicles) - 1  # some are out of range
+    f_cav, _ = fresh_pair(5)
+    dyn = KnownHdvDynamics(f_cav, env.scenario, np.random.default_rng(0))
+    dyn.prepare(Scene.observe(env, hist.array()))
+    horizon = 60  # side_left under keep/keep crashes well within 3 s
+    future = dyn.hdv_future(horizon)  # (1, M, H, 6)
+    sim = copy.deepcopy(env)
+    crashed = False
+    for k in range(horizon):
+        *_, terminated, _, _ = sim.step(KEEP)
+        crashed |= terminated
+    assert crashed  # the real CAV would have crashed under keep/keep
+    assert future.shape == (1, len(ids), horizon, 6)
+    assert not np.allclose(future[0, :, -1], sim.state_matrix()[ids, :6])  # the HDV it hit did not brake
+    ghost = copy.deepcopy(env)
+    ghost.vehicle.collidable = False
+    for _ in range(horizon):
+        ghost.step(KEEP)
+    np.testing.assert_allclose(future[0, :, -1], ghost.state_matrix()[ids, :6], rtol=0, atol=1e-9)
 
 
 def test_true_dynamics_does_not_touch_the_env_and_charges_crashes():

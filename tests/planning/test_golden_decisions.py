@@ -48,6 +48,7 @@ CASES = {  # name -> overrides of plan_eval (2 episodes each, speed 20, mixed, s
     "short_plan": ["+experiment=short_plan"],
     "icem_short_plan": ["+experiment=icem_short_plan"],
     "known_ego": ["planner/dynamics=known_ego", "episodes=1"],
+    "known_hdv": ["planner/dynamics=known_hdv", "episodes=1"],
 }
 GOLDEN = {  # recorded for the stochastic six-family suite; every planner config and experiment preset
     "aeb": "0/2 611e32bdf2129b65",
@@ -60,6 +61,7 @@ GOLDEN = {  # recorded for the stochastic six-family suite; every planner config
     "icem_short_plan": "1/2 d9951dbc13abcae5",
     "idm": "1/2 28346bbb16378d4b",
     "known_ego": "1/1 f6cca377c66070e1",
+    "known_hdv": "1/1 7ced36c09913ca56",
     "long_horizon": "1/2 85771dee41ecd365",
     "long_horizon_cem": "1/2 7300252ad3443ec6",
     "mpc": "0/2 160e4b47b5465c14",

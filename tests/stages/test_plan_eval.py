@@ -8,6 +8,7 @@ import pytest
 from pipeline.collect import episode_seeds
 from pipeline.data.buffer import buffer_config, read_buffer
 from pipeline.predictors import ArtifactError
+from pipeline.stage import TIMING_CONTEXT, episode_processes
 from stages import plan_eval, train_predictors, warmup_collect
 
 EVAL_KEYS = {
@@ -48,7 +49,11 @@ def test_plan_eval_end_to_end(tiny, tmp_path):
     m = plan_eval.run(tiny("plan_eval", "episodes=2", "n=5", "h=2", run="eval"))
 
     on_disk = json.loads((tmp_path / "eval" / "metrics.json").read_text())
-    on_disk |= json.loads((tmp_path / "eval" / "timing.json").read_text())  # decision times: not hashed by DVC
+    timing = json.loads((tmp_path / "eval" / "timing.json").read_text())  # decision times: not hashed by DVC
+    context = {"episode_processes": episode_processes(0), "cpus": os.cpu_count()}
+    assert context.items() <= timing.items() and timing["load_average"] >= 0  # what the times depend on
+    assert not set(TIMING_CONTEXT) & set(on_disk)
+    on_disk |= timing
     assert EVAL_KEYS <= set(m) and EVAL_KEYS <= set(on_disk)
     assert on_disk["success_rate"] == m["success_rate"]
     assert m["episodes"] == 2

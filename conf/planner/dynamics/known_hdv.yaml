@@ -1,0 +1,4 @@
+# The CAV on the learned f_CAV, the HDVs on their true futures (a diagnostic).
+# The HDVs' futures read off a copy of the simulator in which the CAV keeps on and touches nothing:
+# the mirror of known_ego, for the HDV predictor's share of the learned planner's gap to the oracle.
+_target_: pipeline.planning.dynamics.KnownHdvDynamics
