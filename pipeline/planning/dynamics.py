@@ -36,6 +36,7 @@ from typing import Annotated
 import numpy as np
 
 from pipeline.checks import PositiveInt, checked, one_of
+from pipeline.planning.search import error_visible
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim.actions import KEEP, action_controls, actuator_targets
 from pipeline.sim.env import DT_S
@@ -302,19 +303,16 @@ class KnownHdvDynamics(LearnedDynamics):
     (action KEEP) and collides with nothing. So the HDV rows are the observed drivers' true paths,
     scripted errors included and free of sensing noise, up to how they would react to what the
     CAV really does: an upper bound on what a better HDV predictor can give. It needs the true
-    env (`scene.env`) for the HDVs alone."""
+    env (`scene.env`) for the HDVs alone.
 
-    def __init__(self, f_cav: Predictor, scenario, rng: np.random.Generator):
-        self.f_cav, self.scenario, self.rng = f_cav, scenario, rng
-        self.particles, self.propagation = 1, "expectation"
-        self.cav_step = f_cav.stepper()
-        self.members = getattr(f_cav, "members", 1)
-        self.evaluations = 0
+    `reactive`: the true futures only while an error is visible (`search.error_visible`: a driver
+    of the errant roles moving laterally or braking hard), f_HDV's prediction before; what a
+    predictor that reads an error perfectly once it shows, and cannot foresee it, gives (the
+    calibration's `--reactive 0` search has the same knowledge)."""
 
-    @property
-    def draws(self) -> bool:
-        """Whether a rollout draws from the random stream: only the CAV's predictor could."""
-        return self.f_cav.draws(self.propagation)
+    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False):
+        super().__init__(f_cav, f_hdv, scenario, rng)
+        self.reactive = reactive
 
     def prepare(self, scene: Scene) -> None:
         super().prepare(scene)
@@ -322,9 +320,13 @@ class KnownHdvDynamics(LearnedDynamics):
         self.hdv_ids = list(scene.env.observed_ids[1:])  # the window's HDV rows, in order
         if len(self.hdv_ids) != scene.history.shape[1] - 1:
             raise ValueError(f"{scene.history.shape[1] - 1} HDVs in the window but {len(self.hdv_ids)} observed")
+        self.known = not self.reactive or error_visible(self.env)
 
     def _hdv_by_step(self, horizon: int) -> np.ndarray:
-        """(1, H, M, 6): the HDVs' true states after each of `horizon` steps of a ghost CAV keeping on."""
+        """(1, H, M, 6): the HDVs' true states after each of `horizon` steps of a ghost CAV
+        keeping on (or, `reactive` and no error visible yet, f_HDV's prediction)."""
+        if not self.known:
+            return super()._hdv_by_step(horizon)
         if horizon not in self._hdv_future:
             sim = copy.deepcopy(self.env)
             sim.vehicle.collidable = False  # the CAV's own path does not end the HDVs'

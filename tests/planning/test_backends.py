@@ -9,6 +9,7 @@ from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
 from pipeline.planning.dynamics import KnownEgoDynamics, KnownHdvDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
 from pipeline.planning.optimizers import constant_sequences
+from pipeline.planning.search import error_visible
 from pipeline.sim.actions import KEEP, action_controls
 from pipeline.sim.env import CrashImminentEnv
 from tests.planning.helpers import H, env_after, fresh_pair, learned, mpc, objective
@@ -173,7 +174,7 @@ def test_known_hdv_rollout_is_the_learned_cav_beside_the_hdvs_true_future():
     nothing keeps on, whatever the candidate; the CAV rows are f_CAV's, as in LearnedDynamics."""
     env, hist = env_after(6, seed=2, actions=[KEEP, 5, 5, 1, 0, KEEP])
     f_cav, f_hdv = fresh_pair(5)
-    dyn = KnownHdvDynamics(f_cav, env.scenario, np.random.default_rng(0))
+    dyn = KnownHdvDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
     scene = Scene.observe(env, hist.array())
     dyn.prepare(scene)
     before = env.state_matrix().copy()
@@ -208,8 +209,8 @@ def test_known_hdv_rows_follow_the_observed_vehicles_and_outlive_a_cav_crash():
         hist.push(obs, env.observed_ids)
     ids = list(env.observed_ids[1:])
     assert 0 < len(ids) < len(env.road.vehicles) - 1  # some are out of range
-    f_cav, _ = fresh_pair(5)
-    dyn = KnownHdvDynamics(f_cav, env.scenario, np.random.default_rng(0))
+    f_cav, f_hdv = fresh_pair(5)
+    dyn = KnownHdvDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
     dyn.prepare(Scene.observe(env, hist.array()))
     horizon = 60  # side_left under keep/keep crashes well within 3 s
     future = dyn.hdv_future(horizon)  # (1, M, H, 6)
@@ -226,6 +227,28 @@ def test_known_hdv_rows_follow_the_observed_vehicles_and_outlive_a_cav_crash():
     for _ in range(horizon):
         ghost.step(KEEP)
     np.testing.assert_allclose(future[0, :, -1], ghost.state_matrix()[ids, :6], rtol=0, atol=1e-9)
+
+
+def test_reactive_known_hdv_knows_the_future_only_once_the_error_shows():
+    """`reactive`: f_HDV's prediction while no errant driver moves laterally or brakes hard,
+    the true future from the step the error is visible on."""
+    env, hist = env_after(0, family="side_left", seed=0)
+    f_cav, f_hdv = fresh_pair(5)
+    learned_dyn = LearnedDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
+    seen = []
+    for _ in range(60):
+        scene = Scene.observe(env, hist.array())
+        dyn = KnownHdvDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0), reactive=True)
+        dyn.prepare(scene)
+        learned_dyn.prepare(scene)
+        truth = KnownHdvDynamics(f_cav, f_hdv, env.scenario, np.random.default_rng(0))
+        truth.prepare(scene)
+        expected = truth.hdv_future(H) if error_visible(env) else learned_dyn.hdv_future(H)
+        np.testing.assert_array_equal(dyn.hdv_future(H), expected)
+        seen.append(error_visible(env))
+        obs, *_ = env.step(KEEP)
+        hist.push(obs)
+    assert not seen[0] and any(seen)  # both sides of the onset were checked
 
 
 def test_true_dynamics_does_not_touch_the_env_and_charges_crashes():

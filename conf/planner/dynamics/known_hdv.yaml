@@ -2,3 +2,4 @@
 # The HDVs' futures read off a copy of the simulator in which the CAV keeps on and touches nothing:
 # the mirror of known_ego, for the HDV predictor's share of the learned planner's gap to the oracle.
 _target_: pipeline.planning.dynamics.KnownHdvDynamics
+reactive: false   # true: the true futures only while an error is visible (f_HDV's before): no foresight
