@@ -94,7 +94,8 @@ def _summary(m: dict) -> str:
 
 
 def _sharing(m: dict) -> str:
-    return f" ({m['episode_processes']} episode processes; load {m['load_average']:.1f} on {m['cpus']} cores)"
+    n = m["episode_processes"]
+    return f" ({n} episode process{'es' if n > 1 else ''}; load {m['load_average']:.1f} on {m['cpus']} cores)"
 
 
 main = main_of("plan_eval", run, _summary, objective="success_rate")

@@ -297,13 +297,47 @@ class KnownEgoDynamics(LearnedDynamics):
         return self._with_hdvs(cav[None], controls)
 
 
-class KnownHdvDynamics(LearnedDynamics):
+def true_hdv_future(env, hdv_ids: list[int], horizon: int) -> np.ndarray:
+    """(1, H, M, 6): the true states of the HDVs `hdv_ids` (state_matrix rows) after each of
+    `horizon` steps of a copy of `env` in which the CAV keeps on (action KEEP) and collides with
+    nothing, so that its own path does not end theirs. `env` is untouched."""
+    sim = copy.deepcopy(env)
+    sim.vehicle.collidable = False
+    future = np.empty((1, horizon, len(hdv_ids), len(STATE_FEATURES)))
+    for k in range(horizon):
+        sim.step(KEEP)
+        future[0, k] = sim.state_matrix()[hdv_ids][:, STATE]
+    return future
+
+
+class _TrueHdvs:
+    """The HDV side of `KnownHdvDynamics` and `KnownDynamics`: after `_prepare_hdvs`, futures
+    from `true_hdv_future` (or, `reactive` and no error visible, the learned `_hdv_by_step`)."""
+
+    reactive: bool
+
+    def _know_hdvs(self, scene: Scene) -> None:
+        self.env = scene.env
+        self.hdv_ids = list(scene.env.observed_ids[1:])  # the window's HDV rows, in order
+        if len(self.hdv_ids) != scene.history.shape[1] - 1:
+            raise ValueError(f"{scene.history.shape[1] - 1} HDVs in the window but {len(self.hdv_ids)} observed")
+        self.known = not self.reactive or error_visible(self.env)
+
+    def _hdv_by_step(self, horizon: int) -> np.ndarray:
+        """(1, H, M, 6) the true futures (or, `reactive` and no error visible yet, f_HDV's)."""
+        if not self.known:
+            return super()._hdv_by_step(horizon)
+        if horizon not in self._hdv_future:
+            self._hdv_future[horizon] = true_hdv_future(self.env, self.hdv_ids, horizon)
+        return self._hdv_future[horizon]
+
+
+class KnownHdvDynamics(_TrueHdvs, LearnedDynamics):
     """The CAV on the learned f_CAV, as in `LearnedDynamics`; the HDVs' futures read off one copy
-    of the true simulator per decision and horizon, in which the CAV keeps its pedals and wheel
-    (action KEEP) and collides with nothing. So the HDV rows are the observed drivers' true paths,
-    scripted errors included and free of sensing noise, up to how they would react to what the
-    CAV really does: an upper bound on what a better HDV predictor can give. It needs the true
-    env (`scene.env`) for the HDVs alone.
+    of the true simulator per decision and horizon (`true_hdv_future`: the CAV keeps on and
+    touches nothing). So the HDV rows are the observed drivers' true paths, scripted errors
+    included and free of sensing noise, up to how they would react to what the CAV really does:
+    an upper bound on what a better HDV predictor can give. It needs the true env (`scene.env`).
 
     `reactive`: the true futures only while an error is visible (`search.error_visible`: a driver
     of the errant roles moving laterally or braking hard), f_HDV's prediction before; what a
@@ -316,23 +350,20 @@ class KnownHdvDynamics(LearnedDynamics):
 
     def prepare(self, scene: Scene) -> None:
         super().prepare(scene)
-        self.env = scene.env
-        self.hdv_ids = list(scene.env.observed_ids[1:])  # the window's HDV rows, in order
-        if len(self.hdv_ids) != scene.history.shape[1] - 1:
-            raise ValueError(f"{scene.history.shape[1] - 1} HDVs in the window but {len(self.hdv_ids)} observed")
-        self.known = not self.reactive or error_visible(self.env)
+        self._know_hdvs(scene)
 
-    def _hdv_by_step(self, horizon: int) -> np.ndarray:
-        """(1, H, M, 6): the HDVs' true states after each of `horizon` steps of a ghost CAV
-        keeping on (or, `reactive` and no error visible yet, f_HDV's prediction)."""
-        if not self.known:
-            return super()._hdv_by_step(horizon)
-        if horizon not in self._hdv_future:
-            sim = copy.deepcopy(self.env)
-            sim.vehicle.collidable = False  # the CAV's own path does not end the HDVs'
-            future = np.empty((1, horizon, len(self.hdv_ids), len(STATE_FEATURES)))
-            for k in range(horizon):
-                sim.step(KEEP)
-                future[0, k] = sim.state_matrix()[self.hdv_ids][:, STATE]
-            self._hdv_future[horizon] = future
-        return self._hdv_future[horizon]
+
+class KnownDynamics(_TrueHdvs, KnownEgoDynamics):
+    """Both sides known: the CAV as `KnownEgoDynamics` rolls it out (its exact vehicle model),
+    the HDVs as `KnownHdvDynamics` reads them (`reactive` alike). What is left between this and
+    the oracle is the HDVs' reactions to the CAV's plan; between this and the learned planner,
+    everything the models get wrong. So with `reactive`, the gap to the calibration's reactive
+    search is the planner's own: its search and its cost."""
+
+    def __init__(self, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False):
+        super().__init__(f_hdv, scenario, rng)
+        self.reactive = reactive
+
+    def prepare(self, scene: Scene) -> None:
+        super().prepare(scene)
+        self._know_hdvs(scene)

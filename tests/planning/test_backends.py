@@ -7,7 +7,7 @@ import numpy as np
 
 from pipeline.data.recorder import EpisodeRecorder
 from pipeline.data.windows import build_windows
-from pipeline.planning.dynamics import KnownEgoDynamics, KnownHdvDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
+from pipeline.planning.dynamics import KnownDynamics, KnownEgoDynamics, KnownHdvDynamics, LearnedDynamics, ObservationWindow, Scene, TrueDynamics
 from pipeline.planning.optimizers import constant_sequences
 from pipeline.planning.search import error_visible
 from pipeline.sim.actions import KEEP, action_controls
@@ -249,6 +249,28 @@ def test_reactive_known_hdv_knows_the_future_only_once_the_error_shows():
         obs, *_ = env.step(KEEP)
         hist.push(obs)
     assert not seen[0] and any(seen)  # both sides of the onset were checked
+
+
+def test_known_dynamics_is_the_cavs_true_motion_beside_the_hdvs_true_future():
+    """KnownDynamics: the CAV rows as KnownEgoDynamics rolls them out, the HDV rows as
+    KnownHdvDynamics reads them (and, `reactive` before any error shows, f_HDV's)."""
+    env, hist = env_after(6, seed=2, actions=[KEEP, 5, 5, 1, 0, KEEP])
+    f_cav, f_hdv = fresh_pair(5)
+    scene = Scene.observe(env, hist.array())
+    actions = np.array([[2, 2, 5, 5, 4, 4], [0, 3, 3, 1, 1, 0]])
+    rng = np.random.default_rng(0)
+    both, ego, hdvs, learned_dyn = (KnownDynamics(f_hdv, env.scenario, rng), KnownEgoDynamics(f_hdv, env.scenario, rng),
+                                    KnownHdvDynamics(f_cav, f_hdv, env.scenario, rng), LearnedDynamics(f_cav, f_hdv, env.scenario, rng))
+    for dyn in (both, ego, hdvs, learned_dyn):
+        dyn.prepare(scene)
+    out = both.rollout(actions).states
+    np.testing.assert_array_equal(out[..., 0, :], ego.rollout(actions).states[..., 0, :])
+    np.testing.assert_array_equal(out[..., 1:, :], hdvs.rollout(actions).states[..., 1:, :])
+    assert not np.allclose(out[..., 1:, :], learned_dyn.rollout(actions).states[..., 1:, :])
+    early = KnownDynamics(f_hdv, env.scenario, rng, reactive=True)
+    early.prepare(scene)
+    assert not error_visible(env)  # six steps in: no error yet
+    np.testing.assert_array_equal(early.rollout(actions).states[..., 1:, :], learned_dyn.rollout(actions).states[..., 1:, :])
 
 
 def test_true_dynamics_does_not_touch_the_env_and_charges_crashes():

@@ -49,6 +49,7 @@ CASES = {  # name -> overrides of plan_eval (2 episodes each, speed 20, mixed, s
     "icem_short_plan": ["+experiment=icem_short_plan"],
     "known_ego": ["planner/dynamics=known_ego", "episodes=1"],
     "known_hdv": ["planner/dynamics=known_hdv", "episodes=1"],
+    "known": ["planner/dynamics=known", "episodes=1"],
 }
 GOLDEN = {  # recorded for the stochastic six-family suite; every planner config and experiment preset
     "aeb": "0/2 611e32bdf2129b65",
@@ -60,6 +61,7 @@ GOLDEN = {  # recorded for the stochastic six-family suite; every planner config
     "icem": "0/2 e4d8290a1584f824",
     "icem_short_plan": "1/2 d9951dbc13abcae5",
     "idm": "1/2 28346bbb16378d4b",
+    "known": "1/1 77d4e961125379cb",
     "known_ego": "1/1 f6cca377c66070e1",
     "known_hdv": "1/1 7ced36c09913ca56",
     "long_horizon": "1/2 85771dee41ecd365",
