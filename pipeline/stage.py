@@ -21,7 +21,6 @@ import os
 import re
 import signal
 import sys
-import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,9 +45,9 @@ def write_json_atomic(path: Path, payload: dict) -> Path:
     return write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False))
 
 
-TIMING_CONTEXT = ("episode_processes", "load_average", "cpus")
+TIMING_CONTEXT = ("episode_processes", "busy_cores", "cpus")
 """What wall-clock measurements depend on, kept beside them: the processes a run shared its
-episodes among, how busy the machine was meanwhile (`LoadMeter`) and its cores."""
+episodes among, how many cores were busy meanwhile (`CoreMeter`) and how many there are."""
 
 
 def is_timing(key: str) -> bool:
@@ -178,34 +177,35 @@ def episode_processes(jobs: int) -> int:
     return os.cpu_count() or 1
 
 
-class LoadMeter:
-    """The machine's 1-minute load average (runnable tasks, every process counted), sampled every
-    `every_s` seconds while the `with` block runs; `mean` is the average of the samples (at least
-    one, taken on exit). On 2 cores a load near 1 means the timed work had a core to itself, near 2
-    or above that it shared them (two episode processes, two sweep jobs side by side, anything
-    else running), which inflates decision times."""
+class CoreMeter:
+    """How many cores were busy, on average, while the `with` block ran: the machine's busy
+    CPU time (every process's) over the wall-clock time, from /proc/stat at entry and exit, times
+    the core count. Near 1 on 2 cores, the timed work had a core to itself; near 2, it shared them
+    (two episode processes, two sweep jobs side by side, anything else running), which inflates
+    decision times. `busy_cores` is None where /proc/stat cannot be read (not Linux)."""
 
-    def __init__(self, every_s: float = 2.0):
-        self.every_s, self.samples = every_s, []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._sample, daemon=True)
-
-    def _sample(self) -> None:
-        while not self._stop.wait(self.every_s):
-            self.samples.append(os.getloadavg()[0])
-
-    def __enter__(self) -> "LoadMeter":
-        self._thread.start()
+    def __enter__(self) -> "CoreMeter":
+        self.busy_cores = None
+        self._start = _cpu_times()
         return self
 
     def __exit__(self, *exc) -> None:
-        self._stop.set()
-        self._thread.join()
-        self.samples.append(os.getloadavg()[0])
+        end = _cpu_times()
+        if self._start is None or end is None:
+            return
+        busy, total = (e - s for s, e in zip(self._start, end))
+        self.busy_cores = (os.cpu_count() or 1) * busy / total if total > 0 else 0.0
 
-    @property
-    def mean(self) -> float:
-        return sum(self.samples) / len(self.samples)
+
+def _cpu_times() -> tuple[int, int] | None:
+    """(busy, total) jiffies of all cores since boot, from /proc/stat's `cpu` line (idle and
+    iowait are not busy), or None where it cannot be read."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:9]]
+    except (OSError, ValueError, IndexError):
+        return None
+    idle = fields[3] + fields[4]
+    return sum(fields) - idle, sum(fields)
 
 
 def _sweep_dir() -> str | None:

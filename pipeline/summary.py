@@ -89,23 +89,22 @@ def load_row(folder: Path) -> tuple[pd.DataFrame, list[dict]] | None:
         lacking = sorted(k for k in METRIC_KEYS if not isinstance(metrics[-1].get(k), (int, float)))
         if missing or lacking:
             raise SummaryError(f"{run}: not plan_eval's results (missing {missing + lacking}); rerun `dvc repro`")
-        _check_load(metrics[-1], run / "timing.json")
+        _check_timing_context(metrics[-1], run / "timing.json")
         frames.append(frame)
     return pd.concat(frames, ignore_index=True), metrics
 
 
-def _check_load(metrics: dict, path: Path) -> None:
-    """The timing context, when recorded: `cpus` and `episode_processes` whole numbers >= 1 and
-    `load_average` a number >= 0, all three or none."""
-    keys = ("load_average", "cpus", "episode_processes")
-    present = [k for k in keys if k in metrics]
-    if present and len(present) < len(keys):
-        raise SummaryError(f"{path}: {sorted(set(keys) - set(present))} missing beside {present}")
-    for key in present:
-        value = metrics[key]
-        whole = key != "load_average"
-        if isinstance(value, bool) or not isinstance(value, int if whole else (int, float)) or value < (1 if whole else 0) or value != value:
-            raise SummaryError(f"{path}: {key} must be {'a whole number >= 1' if whole else 'a number >= 0'}, got {value!r}")
+def _check_timing_context(metrics: dict, path: Path) -> None:
+    """The timing context, where recorded: `cpus` and `episode_processes` whole numbers >= 1,
+    `busy_cores` a number from 0 to `cpus`."""
+    for key in ("cpus", "episode_processes"):
+        value = metrics.get(key, 1)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise SummaryError(f"{path}: {key} must be a whole number >= 1, got {value!r}")
+    if "busy_cores" in metrics:
+        value, cpus = metrics["busy_cores"], metrics.get("cpus")
+        if cpus is None or isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= cpus:
+            raise SummaryError(f"{path}: busy_cores must be a number from 0 to cpus ({cpus}), got {value!r}")
 
 
 def _outcomes(frame: pd.DataFrame) -> dict:
@@ -133,7 +132,7 @@ def table(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], reference_stage: str
         line["crashes (" + " / ".join(COLLISION_KINDS) + ")"] = " / ".join(str(int(kinds.get(k, 0))) for k in COLLISION_KINDS)
         line["decision p50 / p99 ms"] = (f"{max(m['decision_ms_p50'] for m in metrics):.1f} / "
                                          f"{max(m['decision_ms_p99'] for m in metrics):.1f}")  # fmt: skip
-        line["load average (cores)"] = _load(metrics)
+        line["cores busy"] = _busy(metrics)
         evaluations = [m["model_evaluations_per_decision"] for m in metrics if "model_evaluations_per_decision" in m]
         line["model evaluations per decision"] = f"{max(evaluations):,.0f}" if evaluations else "-"
         line["peak CAV accel m/s^2"] = f"{max(m['cav_peak_accel_mps2'] for m in metrics):.1f}"
@@ -141,15 +140,15 @@ def table(rows: dict[Row, tuple[pd.DataFrame, list[dict]]], reference_stage: str
     return pd.DataFrame(lines)
 
 
-def _load(metrics: list[dict]) -> str:
-    """The busiest run's load average while it timed its decisions, and its cores
-    (`LoadMeter`: near the core count or above, the decisions shared the cores); "-" for runs
-    that did not record it."""
-    loads = [(m["load_average"], m["cpus"]) for m in metrics if "load_average" in m]
-    if not loads:
+def _busy(metrics: list[dict]) -> str:
+    """The busiest run's mean busy cores while it timed its decisions, of its cores
+    (`CoreMeter`: near the core count, the decisions shared the cores); "-" for runs that did
+    not record it."""
+    busy = [(m["busy_cores"], m["cpus"]) for m in metrics if "busy_cores" in m and "cpus" in m]
+    if not busy:
         return "-"
-    load, cpus = max(loads)
-    return f"{load:.1f} ({cpus})"
+    cores, cpus = max(busy)
+    return f"{cores:.1f} of {cpus}"
 
 
 def _versus(frame: pd.DataFrame, reference: pd.DataFrame) -> str:

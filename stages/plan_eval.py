@@ -24,7 +24,7 @@ from pipeline.data.buffer import write_buffer
 from pipeline.evaluation import COLLISION_KINDS, EPISODES_FILE, drives_saved_policy, evaluate, uses_models
 from pipeline.io import write_text_atomic
 from pipeline.predictors.source import describe_models
-from pipeline.stage import LoadMeter, episode_processes, main_of, stage_run
+from pipeline.stage import CoreMeter, episode_processes, main_of, stage_run
 
 log = logging.getLogger(__name__)
 
@@ -61,10 +61,12 @@ def run(cfg: DictConfig) -> dict:
         app = sr.cfg
         rows: list[dict] = []
         jobs = episode_processes(app.jobs)
-        with LoadMeter() as load:  # how busy the cores were while decisions were timed
+        with CoreMeter() as cores:  # how busy the cores were while decisions were timed
             metrics, transitions, frames = evaluate(app, models_dir=(sr.model or {}).get("folder"), record=app.record, episode_rows=rows, jobs=jobs,
                                                     pair_id=(sr.model or {}).get("pair_id"))
-        metrics |= {"episode_processes": jobs, "load_average": load.mean, "cpus": os.cpu_count() or 1}
+        metrics |= {"episode_processes": jobs, "cpus": os.cpu_count() or 1}
+        if cores.busy_cores is not None:
+            metrics["busy_cores"] = cores.busy_cores
         # one row per episode (seed, family, speed, cell, success, collision, criticality): paired
         # tests across runs, and what the regulatory report reads back from MLflow
         episodes = write_text_atomic(sr.run_dir / EPISODES_FILE, pd.DataFrame(rows).to_csv(index=False))
@@ -95,7 +97,8 @@ def _summary(m: dict) -> str:
 
 def _sharing(m: dict) -> str:
     n = m["episode_processes"]
-    return f" ({n} episode process{'es' if n > 1 else ''}; load {m['load_average']:.1f} on {m['cpus']} cores)"
+    busy = f"; {m['busy_cores']:.1f} of {m['cpus']} cores busy" if "busy_cores" in m else ""
+    return f" ({n} episode process{'es' if n > 1 else ''}{busy})"
 
 
 main = main_of("plan_eval", run, _summary, objective="success_rate")

@@ -4,6 +4,8 @@ inside the run."""
 
 from __future__ import annotations
 
+import os
+
 import pandas as pd
 import pytest
 
@@ -98,20 +100,26 @@ def test_jobs_zero_takes_every_core_except_in_a_parallel_sweeps_job(monkeypatch)
     assert stage.episode_processes(2) == 2  # as given, in any sweep
 
 
-def test_the_load_meter_samples_the_load_average_while_its_block_runs(monkeypatch):
-    """Sampled every `every_s` while the block runs and once on exit; `mean` averages them, and
-    the sampling thread is gone after the block."""
+def test_the_core_meter_is_the_busy_share_of_cpu_time_between_entry_and_exit(monkeypatch):
+    """busy / total jiffies between entry and exit, times the cores; None where /proc/stat
+    cannot be read; and on this machine a busy loop in the block keeps at least part of a core busy."""
     import time
 
     from pipeline import stage
 
-    loads = iter([0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5])
-    monkeypatch.setattr(stage.os, "getloadavg", lambda: (next(loads), 0.0, 0.0))
-    with stage.LoadMeter(every_s=0.05) as meter:
-        time.sleep(0.18)  # three samples, give or take one
-    assert not meter._thread.is_alive()
-    assert 2 <= len(meter.samples) <= 5 and meter.samples == [0.5, 1.5, 2.5, 3.5, 4.5][: len(meter.samples)]
-    assert meter.mean == sum(meter.samples) / len(meter.samples)
-    with stage.LoadMeter(every_s=60.0) as quick:
+    reads = iter([(100, 1000), (100 + 150, 1000 + 200)])  # 150 of 200 jiffies busy
+    monkeypatch.setattr(stage, "_cpu_times", lambda: next(reads))
+    monkeypatch.setattr(stage.os, "cpu_count", lambda: 2)
+    with stage.CoreMeter() as meter:
         pass
-    assert len(quick.samples) == 1  # the sample on exit: a mean even for a block shorter than a period
+    assert meter.busy_cores == 2 * 150 / 200
+    monkeypatch.setattr(stage, "_cpu_times", lambda: None)
+    with stage.CoreMeter() as unknown:
+        pass
+    assert unknown.busy_cores is None
+    monkeypatch.undo()
+    with stage.CoreMeter() as real:
+        end = time.perf_counter() + 0.5
+        while time.perf_counter() < end:
+            pass
+    assert 0.5 <= real.busy_cores <= os.cpu_count()

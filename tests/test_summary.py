@@ -39,28 +39,28 @@ def test_the_table_pairs_every_row_with_the_paper_on_the_same_episodes(tmp_path)
 
 
 def test_decision_times_say_how_busy_the_cores_were(tmp_path):
-    """Decisions timed beside other work take longer: each row has the busiest run's load
-    average and the machine's cores; a run that did not record them has "-"."""
+    """Decisions timed beside other work take longer: each row has the busiest run's busy cores
+    of the machine's; a run that did not record them has "-"."""
     busy = {"episode_processes": 2, "cpus": 2}
-    write_stage(tmp_path, "eval_paper", {15.0: [True, False], 25.0: [False, False]}, {**busy, "load_average": 1.0})
-    write_stage(tmp_path, "plan_eval", {15.0: [True, True]}, {**busy, "load_average": 2.25})
+    write_stage(tmp_path, "eval_paper", {15.0: [True, False], 25.0: [False, False]}, {**busy, "busy_cores": 1.0})
+    write_stage(tmp_path, "plan_eval", {15.0: [True, True]}, {**busy, "busy_cores": 1.96})
     write_stage(tmp_path, "eval_brake", {15.0: [False, False]})
     lines = summary.render(tmp_path)[0].splitlines()
-    assert "load average (cores)" in lines[0]
-    assert "| 10.0 / 20.0 | 2.2 (2) |" in next(line for line in lines if line.startswith("| default before retraining"))
-    assert "| 10.0 / 21.0 | 1.0 (2) |" in next(line for line in lines if line.startswith("| paper"))
+    assert "| cores busy |" in lines[0]
+    assert "| 10.0 / 20.0 | 2.0 of 2 |" in next(line for line in lines if line.startswith("| default before retraining"))
+    assert "| 10.0 / 21.0 | 1.0 of 2 |" in next(line for line in lines if line.startswith("| paper"))
     assert "| 10.0 / 20.0 | - |" in next(line for line in lines if line.startswith("| brake"))
 
 
 @pytest.mark.parametrize(
     "timing, message",
     [
-        ({"episode_processes": 0, "cpus": 2, "load_average": 1.0}, "episode_processes must be a whole number >= 1, got 0"),
-        ({"episode_processes": 1.5, "cpus": 2, "load_average": 1.0}, "episode_processes must be a whole number >= 1, got 1.5"),
-        ({"episode_processes": 1, "cpus": True, "load_average": 1.0}, "cpus must be a whole number >= 1, got True"),
-        ({"episode_processes": 1, "cpus": 2, "load_average": "2"}, "load_average must be a number >= 0, got '2'"),
-        ({"episode_processes": 1, "cpus": 2, "load_average": -1.0}, "load_average must be a number >= 0, got -1.0"),
-        ({"episode_processes": 1, "cpus": 2}, r"\['load_average'\] missing beside"),
+        ({"episode_processes": 0, "cpus": 2, "busy_cores": 1.0}, "episode_processes must be a whole number >= 1, got 0"),
+        ({"episode_processes": 1.5, "cpus": 2, "busy_cores": 1.0}, "episode_processes must be a whole number >= 1, got 1.5"),
+        ({"episode_processes": 1, "cpus": True, "busy_cores": 1.0}, "cpus must be a whole number >= 1, got True"),
+        ({"episode_processes": 1, "cpus": 2, "busy_cores": "2"}, r"busy_cores must be a number from 0 to cpus \(2\), got '2'"),
+        ({"episode_processes": 1, "cpus": 2, "busy_cores": 2.5}, r"busy_cores must be a number from 0 to cpus \(2\), got 2.5"),
+        ({"episode_processes": 1, "busy_cores": 1.0}, r"busy_cores must be a number from 0 to cpus \(None\)"),
     ],
 )
 def test_a_bad_timing_context_is_refused_naming_the_file(tmp_path, timing, message):

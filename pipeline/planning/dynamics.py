@@ -20,8 +20,10 @@ evaluations (members or particles x sequences x steps) since the last `prepare`.
   two: it removes the CAV model's error and keeps the HDV prediction's, so the gap between the
   learned planner and the oracle can be split into the two.
 - `KnownHdvDynamics`: its mirror, the CAV on the learned f_CAV and the HDVs' true futures, read
-  off one copy of the true simulator per decision. With `KnownEgoDynamics` it splits the gap on
-  the other side: what a perfect HDV predictor (one that knows the drivers' errors ahead) gives.
+  off one copy of the true simulator per decision: what a perfect HDV predictor gives (`reactive`:
+  one that reads an error perfectly once it shows, and cannot foresee it).
+- `KnownDynamics`: both known at once; what it leaves to the oracle is the HDVs' reactions to the
+  plan, and what it leaves to a search on the true simulator is the planner's search and cost.
 
 Each is built from the planner's `dynamics` node (`conf/planner/dynamics/*.yaml`).
 """

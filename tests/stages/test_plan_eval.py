@@ -51,7 +51,7 @@ def test_plan_eval_end_to_end(tiny, tmp_path):
     on_disk = json.loads((tmp_path / "eval" / "metrics.json").read_text())
     timing = json.loads((tmp_path / "eval" / "timing.json").read_text())  # decision times: not hashed by DVC
     context = {"episode_processes": episode_processes(0), "cpus": os.cpu_count()}
-    assert context.items() <= timing.items() and timing["load_average"] >= 0  # what the times depend on
+    assert context.items() <= timing.items() and 0 < timing["busy_cores"] <= os.cpu_count()  # what the times depend on
     assert not set(TIMING_CONTEXT) & set(on_disk)
     on_disk |= timing
     assert EVAL_KEYS <= set(m) and EVAL_KEYS <= set(on_disk)
