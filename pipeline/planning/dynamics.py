@@ -313,12 +313,13 @@ def true_hdv_future(env, hdv_ids: list[int], horizon: int) -> np.ndarray:
 
 
 class _TrueHdvs:
-    """The HDV side of `KnownHdvDynamics` and `KnownDynamics`: after `_prepare_hdvs`, futures
-    from `true_hdv_future` (or, `reactive` and no error visible, the learned `_hdv_by_step`)."""
+    """The HDV side of `KnownHdvDynamics` and `KnownDynamics`: after the CAV side's `prepare`,
+    futures from `true_hdv_future` (or, `reactive` and no error visible, the learned `_hdv_by_step`)."""
 
     reactive: bool
 
-    def _know_hdvs(self, scene: Scene) -> None:
+    def prepare(self, scene: Scene) -> None:
+        super().prepare(scene)
         self.env = scene.env
         self.hdv_ids = list(scene.env.observed_ids[1:])  # the window's HDV rows, in order
         if len(self.hdv_ids) != scene.history.shape[1] - 1:
@@ -350,10 +351,6 @@ class KnownHdvDynamics(_TrueHdvs, LearnedDynamics):
         super().__init__(f_cav, f_hdv, scenario, rng)
         self.reactive = reactive
 
-    def prepare(self, scene: Scene) -> None:
-        super().prepare(scene)
-        self._know_hdvs(scene)
-
 
 class KnownDynamics(_TrueHdvs, KnownEgoDynamics):
     """Both sides known: the CAV as `KnownEgoDynamics` rolls it out (its exact vehicle model),
@@ -365,7 +362,3 @@ class KnownDynamics(_TrueHdvs, KnownEgoDynamics):
     def __init__(self, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False):
         super().__init__(f_hdv, scenario, rng)
         self.reactive = reactive
-
-    def prepare(self, scene: Scene) -> None:
-        super().prepare(scene)
-        self._know_hdvs(scene)
