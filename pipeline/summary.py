@@ -258,11 +258,12 @@ def _number(value) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def compare(groups: list[list[str]], page: str | None, command: str | None = None, *, reference: str = REFERENCE,
+def compare(groups: list[list[str]], page: str | None, command: str = "", *, reference: str = REFERENCE,
             titles: list[str] | None = None, metrics: list[str] | None = None, results_dir: Path | None = None) -> None:
     """`--rows label=folder ...`: the same table over any sweep folders, each paired with the row
     labelled `reference`, one table per group (titled by `titles`); `metrics`: a table of those
-    metrics.json keys instead; `--page NAME` publishes it as docs/results/NAME.md."""
+    metrics.json keys instead; `--page NAME` publishes it as docs/results/NAME.md, its header
+    naming `command`."""
     titles = list(titles or [])
     if titles and len(titles) != len(groups):
         raise SummaryError(f"--titles: {len(titles)} given for {len(groups)} --rows groups")
@@ -287,7 +288,6 @@ def compare(groups: list[list[str]], page: str | None, command: str | None = Non
     if page:
         from pipeline.reporting.results import write_results_page
 
-        command = command or "python -m pipeline.summary " + " ".join("--rows " + " ".join(g) for g in groups) + f" --page {page}"
         counted = f"{episodes} runs" if metrics else f"{episodes} a planner"
         path = write_results_page(page, page.replace("_", " ").capitalize(), text, command=command, episodes=counted, folder=results_dir)
         print(f"results page -> {path}")
@@ -307,7 +307,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         if args.rows:
-            return compare(args.rows, args.page, args.command, reference=args.reference, titles=args.titles,
+            from pipeline.reporting.results import module_command
+
+            command = args.command or module_command("pipeline.summary", argv)  # every argument, to make it again
+            return compare(args.rows, args.page, command, reference=args.reference, titles=args.titles,
                            metrics=args.metrics, results_dir=args.results_dir)  # fmt: skip
         text, episodes = render()
     except SummaryError as err:
