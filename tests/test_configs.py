@@ -130,6 +130,8 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
         (["planner=idm", "planner.accel_deadband_mps2=-1"], r"^planner\.accel_deadband_mps2: must be >= 0"),
         (["planner=icem", "planner.optimizer.elites=0"], r"^planner\.optimizer\.elites: must lie in \(0, 1\]"),
         (["planner=icem", "planner.optimizer.distinct=3"], r"^planner\.optimizer\.distinct: must be a bool, got 3"),
+        (["planner/dynamics=known_hdv", "planner.dynamics.known_roles=[at_fualt]"], r"^planner\.dynamics\.known_roles: must be null \(every HDV\) or a list of distinct HDV roles"),
+        (["planner/dynamics=known", "planner.dynamics.known_roles=[lead,lead]"], r"^planner\.dynamics\.known_roles: must be null"),
         (["predictor=fcn", "predictor.net.hidden=0"], r"^predictor\.net\.hidden: must be positive"),
         (["~planner.cost"], r"^planner\.cost: missing \(a required argument of pipeline\.planning\.agents\.MPCAgent\)"),
         (["~planner.cost.terms.ttc.weight"], r"^planner\.cost\.terms\.ttc\.weight: missing \(a required argument of pipeline\.planning\.terms\.VehicleTTC\)"),

@@ -32,17 +32,19 @@ from __future__ import annotations
 
 import copy
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
 
-from pipeline.checks import PositiveInt, checked, one_of
+from pipeline.checks import PositiveInt, Rule, checked, one_of
 from pipeline.planning.search import error_visible
 from pipeline.predictors.predictor import Predictor
 from pipeline.sim.actions import KEEP, action_controls, actuator_targets
 from pipeline.sim.env import DT_S
 from pipeline.sim.features import CONTROLS, STATE, STATE_FEATURES, STEERING, VELOCITY
+from pipeline.sim.vehicles import ROLES, TRAFFIC
 
 
 class ObservationWindow:
@@ -312,11 +314,21 @@ def true_hdv_future(env, hdv_ids: list[int], horizon: int) -> np.ndarray:
     return future
 
 
+HDV_ROLES = (*ROLES[1:], TRAFFIC)
+KnownRoles = Annotated[
+    list[str] | None,
+    Rule(lambda v: v is None or (isinstance(v, Sequence) and not isinstance(v, str) and 0 < len(v) == len(set(v)) and set(v) <= set(HDV_ROLES)),
+         f"be null (every HDV) or a list of distinct HDV roles from {HDV_ROLES}", numeric=False),
+]  # fmt: skip
+
+
 class _TrueHdvs:
     """The HDV side of `KnownHdvDynamics` and `KnownDynamics`: after the CAV side's `prepare`,
-    futures from `true_hdv_future` (or, `reactive` and no error visible, the learned `_hdv_by_step`)."""
+    futures from `true_hdv_future` (or, `reactive` and no error visible, the learned `_hdv_by_step`);
+    with `known_roles`, the true futures of the HDVs of those roles only, f_HDV's for the others."""
 
     reactive: bool
+    known_roles: list[str] | None
 
     def prepare(self, scene: Scene) -> None:
         super().prepare(scene)
@@ -325,13 +337,20 @@ class _TrueHdvs:
         if len(self.hdv_ids) != scene.history.shape[1] - 1:
             raise ValueError(f"{scene.history.shape[1] - 1} HDVs in the window but {len(self.hdv_ids)} observed")
         self.known = not self.reactive or error_visible(self.env)
+        roles = [self.env.road.vehicles[i].role for i in self.hdv_ids]
+        self.predicted_rows = np.array([self.known_roles is not None and r not in self.known_roles for r in roles], dtype=bool)
 
     def _hdv_by_step(self, horizon: int) -> np.ndarray:
-        """(1, H, M, 6) the true futures (or, `reactive` and no error visible yet, f_HDV's)."""
+        """(P', H, M, 6) the true futures, f_HDV's in the rows `known_roles` leaves out (and
+        every row while `reactive` sees no error)."""
         if not self.known:
             return super()._hdv_by_step(horizon)
         if horizon not in self._hdv_future:
-            self._hdv_future[horizon] = true_hdv_future(self.env, self.hdv_ids, horizon)
+            future = true_hdv_future(self.env, self.hdv_ids, horizon)
+            if self.predicted_rows.any():
+                learned = super()._hdv_by_step(horizon)  # caches f_HDV's future under `horizon`: replaced below
+                future = np.ascontiguousarray(np.where(self.predicted_rows[None, None, :, None], learned, future))
+            self._hdv_future[horizon] = future
         return self._hdv_future[horizon]
 
 
@@ -345,20 +364,25 @@ class KnownHdvDynamics(_TrueHdvs, LearnedDynamics):
     `reactive`: the true futures only while an error is visible (`search.error_visible`: a driver
     of the errant roles moving laterally or braking hard), f_HDV's prediction before; what a
     predictor that reads an error perfectly once it shows, and cannot foresee it, gives (the
-    calibration's `--reactive 0` search has the same knowledge)."""
+    calibration's `--reactive 0` search has the same knowledge). `known_roles`: the true futures
+    of the HDVs of these roles only (`at_fault`, `lead`, `follower`, `traffic`), f_HDV's for the
+    others; None, every HDV's: which drivers' futures the planner's gap is in."""
 
-    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False):
+    def __init__(self, f_cav: Predictor, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False,
+                 known_roles: KnownRoles = None):  # fmt: skip
         super().__init__(f_cav, f_hdv, scenario, rng)
         self.reactive = reactive
+        self.known_roles = None if known_roles is None else list(known_roles)
 
 
 class KnownDynamics(_TrueHdvs, KnownEgoDynamics):
     """Both sides known: the CAV as `KnownEgoDynamics` rolls it out (its exact vehicle model),
-    the HDVs as `KnownHdvDynamics` reads them (`reactive` alike). What is left between this and
-    the oracle is the HDVs' reactions to the CAV's plan; between this and the learned planner,
-    everything the models get wrong. So with `reactive`, the gap to the calibration's reactive
-    search is the planner's own: its search and its cost."""
+    the HDVs as `KnownHdvDynamics` reads them (`reactive` and `known_roles` alike). What is left
+    between this and the oracle is the HDVs' reactions to the CAV's plan; between this and the
+    learned planner, everything the models get wrong. So with `reactive`, the gap to the
+    calibration's reactive search is the planner's own: its search and its cost."""
 
-    def __init__(self, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False):
+    def __init__(self, f_hdv: Predictor, scenario, rng: np.random.Generator, reactive: bool = False, known_roles: KnownRoles = None):
         super().__init__(f_hdv, scenario, rng)
         self.reactive = reactive
+        self.known_roles = None if known_roles is None else list(known_roles)

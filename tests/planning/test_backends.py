@@ -251,6 +251,39 @@ def test_reactive_known_hdv_knows_the_future_only_once_the_error_shows():
     assert not seen[0] and any(seen)  # both sides of the onset were checked
 
 
+def test_known_roles_read_those_drivers_true_futures_and_predict_the_others():
+    """`known_roles`: the HDV rows of those roles are the true futures, the others f_HDV's, in
+    KnownHdvDynamics and KnownDynamics alike; before an error shows, `reactive` predicts all."""
+    env = CrashImminentEnv(config={"family": "side_left", "traffic_vehicles": 4})
+    obs, _ = env.reset(seed=4)
+    hist = ObservationWindow(5)
+    hist.reset(obs, env.observed_ids)
+    for _ in range(4):
+        obs, *_ = env.step(KEEP)
+        hist.push(obs, env.observed_ids)
+    scene = Scene.observe(env, hist.array())
+    roles = [env.road.vehicles[i].role for i in env.observed_ids[1:]]
+    known = np.array([r in ("at_fault", "traffic") for r in roles])
+    assert known.any() and (~known).any() and "at_fault" in roles and "traffic" in roles
+    f_cav, f_hdv = fresh_pair(5)
+    rng = np.random.default_rng(0)
+    truth, learned_dyn = KnownHdvDynamics(f_cav, f_hdv, env.scenario, rng), LearnedDynamics(f_cav, f_hdv, env.scenario, rng)
+    some = [KnownHdvDynamics(f_cav, f_hdv, env.scenario, rng, known_roles=["at_fault", "traffic"]),
+            KnownDynamics(f_hdv, env.scenario, rng, known_roles=["traffic", "at_fault"])]  # fmt: skip
+    for dyn in (truth, learned_dyn, *some):
+        dyn.prepare(scene)
+    true_rows, learned_rows = truth.hdv_future(H), learned_dyn.hdv_future(H)  # (1, M, H, 6)
+    assert not np.allclose(true_rows[:, ~known], learned_rows[:, ~known])  # the two sources differ where it matters
+    for dyn in some:
+        np.testing.assert_array_equal(dyn.hdv_future(H)[:, known], true_rows[:, known])
+        np.testing.assert_array_equal(dyn.hdv_future(H)[:, ~known], learned_rows[:, ~known])
+        np.testing.assert_array_equal(dyn.rollout(np.array([[2, 2, 5, 5]])).states[0, 0, :, 1:], np.swapaxes(dyn.hdv_future(H)[0], 0, 1))
+    early = KnownHdvDynamics(f_cav, f_hdv, env.scenario, rng, reactive=True, known_roles=["at_fault"])
+    early.prepare(scene)
+    assert not error_visible(env)
+    np.testing.assert_array_equal(early.hdv_future(H), learned_rows)
+
+
 def test_known_dynamics_is_the_cavs_true_motion_beside_the_hdvs_true_future():
     """KnownDynamics: the CAV rows as KnownEgoDynamics rolls them out, the HDV rows as
     KnownHdvDynamics reads them (and, `reactive` before any error shows, f_HDV's)."""
