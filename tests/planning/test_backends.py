@@ -197,16 +197,22 @@ def test_known_hdv_rollout_is_the_learned_cav_beside_the_hdvs_true_future():
     assert env.steps == 6 and env.vehicle.collidable
 
 
-def test_known_hdv_rows_follow_the_observed_vehicles_and_outlive_a_cav_crash():
-    """With HDVs out of sensor range the rows are the observed ones, in the window's order; a
-    future in which the kept-on CAV would crash goes on (nothing collides with it)."""
-    env = CrashImminentEnv(config={"family": "side_left", "traffic_vehicles": 6, "sensor_range_m": 30.0})
-    obs, _ = env.reset(seed=1)
+def traffic_after_4_steps(config: dict, seed: int) -> tuple[CrashImminentEnv, ObservationWindow]:
+    """An env with background traffic after 4 steps of keep/keep, and its window matched by vehicle id."""
+    env = CrashImminentEnv(config=config)
+    obs, _ = env.reset(seed=seed)
     hist = ObservationWindow(5)
     hist.reset(obs, env.observed_ids)
     for _ in range(4):
         obs, *_ = env.step(KEEP)
         hist.push(obs, env.observed_ids)
+    return env, hist
+
+
+def test_known_hdv_rows_follow_the_observed_vehicles_and_outlive_a_cav_crash():
+    """With HDVs out of sensor range the rows are the observed ones, in the window's order; a
+    future in which the kept-on CAV would crash goes on (nothing collides with it)."""
+    env, hist = traffic_after_4_steps({"family": "side_left", "traffic_vehicles": 6, "sensor_range_m": 30.0}, seed=1)
     ids = list(env.observed_ids[1:])
     assert 0 < len(ids) < len(env.road.vehicles) - 1  # some are out of range
     f_cav, f_hdv = fresh_pair(5)
@@ -254,13 +260,7 @@ def test_reactive_known_hdv_knows_the_future_only_once_the_error_shows():
 def test_known_roles_read_those_drivers_true_futures_and_predict_the_others():
     """`known_roles`: the HDV rows of those roles are the true futures, the others f_HDV's, in
     KnownHdvDynamics and KnownDynamics alike; before an error shows, `reactive` predicts all."""
-    env = CrashImminentEnv(config={"family": "side_left", "traffic_vehicles": 4})
-    obs, _ = env.reset(seed=4)
-    hist = ObservationWindow(5)
-    hist.reset(obs, env.observed_ids)
-    for _ in range(4):
-        obs, *_ = env.step(KEEP)
-        hist.push(obs, env.observed_ids)
+    env, hist = traffic_after_4_steps({"family": "side_left", "traffic_vehicles": 4}, seed=4)
     scene = Scene.observe(env, hist.array())
     roles = [env.road.vehicles[i].role for i in env.observed_ids[1:]]
     known = np.array([r in ("at_fault", "traffic") for r in roles])
