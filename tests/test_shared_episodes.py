@@ -56,13 +56,14 @@ def test_an_episode_alone_decides_as_it_does_inside_the_run(tiny, pair):
 
 
 def test_a_grid_shared_by_two_processes_gives_the_same_cells(tiny):
-    app = validate(tiny("plan_eval", "scenario=ncap_ccrb", "planner=brake"))
+    # the grid's two slowest speeds: 8 cells, each process a share of several
+    app = validate(tiny("plan_eval", "scenario=ncap_ccrb", "scenario.ncap_ccrb.speed_kph.values=[50,54]", "planner=brake"))
     rows_one, rows_two = [], []
     one, _, _ = evaluate(app, progress=False, episode_rows=rows_one, jobs=1)
     two, _, _ = evaluate(app, progress=False, episode_rows=rows_two, jobs=2)
     _same(one, two)
-    assert rows_one == rows_two and len(rows_one) == one["grid_cells"] == 20
-    assert len({row["cell"] for row in rows_two}) == 20
+    assert rows_one == rows_two and len(rows_one) == one["grid_cells"] == 8
+    assert len({row["cell"] for row in rows_two}) == 8
 
 
 def test_a_cell_alone_is_the_episode_it_is_inside_its_grid(tiny, pair):
