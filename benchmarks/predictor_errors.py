@@ -32,9 +32,9 @@ import pandas as pd
 from pipeline.data.buffer import read_buffers
 from pipeline.data.windows import build_windows
 from pipeline.errors import UserError
-from pipeline.predictors.artifact import load_pair, read_manifest
+from pipeline.predictors.artifact import load_pair, manifest_window
 from pipeline.predictors.evaluate import rollout_position_error_m
-from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, check_page_name, module_command, named_folders, write_results_page
 from pipeline.sim.env import DT_S
 from pipeline.sim.vehicles import ROLES, TRAFFIC
 
@@ -44,14 +44,6 @@ HORIZONS = (1, 10, 20, 40)  # simulator steps
 
 class PredictorErrorsError(UserError):
     """An input that cannot be measured (named in the message)."""
-
-
-def pair_window(folder: Path) -> int:
-    """The history window the pair in `folder` was trained with, from its manifest."""
-    window = read_manifest(folder).get("window")
-    if not isinstance(window, int) or isinstance(window, bool) or window < 1:
-        raise PredictorErrorsError(f"{folder}: the manifest's window is {window!r}, not a positive integer")
-    return window
 
 
 def buffer_files(paths: list[Path]) -> list[Path]:
@@ -138,14 +130,17 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if any(h < 1 for h in args.horizons):
         parser.error(f"--horizons: steps ahead must be positive, got {args.horizons}")
-    if args.page is not None and (not args.page or "/" in args.page or args.page.startswith(".")):
-        parser.error(f"--page: a plain file name (docs/results/PAGE.md), got {args.page!r}")  # before the work, not after
+    if args.page is not None:
+        try:
+            check_page_name(args.page)  # before the work, not after
+        except ValueError as e:
+            parser.error(f"--page: {e}")
     horizons = sorted(set(args.horizons))
     named = named_folders(parser, "--pairs", args.pairs)
     try:
         pairs = {}
         for name, folder in named.items():  # every pair loaded and checked before any work
-            window = pair_window(folder)
+            window = manifest_window(folder)
             pairs[name] = (*load_pair(folder, window=window), window)
         files = buffer_files(args.buffers)
         frame = read_buffers(files, made_by="plan_eval")

@@ -20,6 +20,7 @@ import pipeline.io
 from pipeline.data.buffer import SCHEMA, SCHEMA_VERSION, BufferFileError, read_buffer, write_buffer
 from pipeline.io import HOST, OutputError, clean_stale, publish
 from pipeline.predictors import ArtifactError, load_pair, save_pair
+from pipeline.predictors.artifact import manifest_window
 from pipeline.tracking import TrackingError
 from pipeline.value.model import FORMAT as VALUE_FORMAT, load_value
 from stages import plan_eval, retrain, train_predictors, train_value, warmup_collect
@@ -409,6 +410,17 @@ def test_a_pair_of_another_kind_or_window_is_refused_before_the_run_opens(tiny, 
     with pytest.raises(ArtifactError, match=r"the pair's kind is 'linreg' but predictor\.kind='fcn'"):
         plan_eval.run(tiny("plan_eval", "predictor=fcn", "predictor.artifact=${paths.models_dir}/linreg", run="fcn", tracking=True))
     assert simulated == [] and not (trained / "outputs" / "mlflow.db").exists()  # no run was opened
+
+
+@pytest.mark.parametrize("window", ["5", True, 0, None])
+def test_a_manifest_window_that_is_not_a_positive_integer_is_refused_by_file(trained, window):
+    pair = trained / "outputs/models/linreg"
+    assert manifest_window(pair) == 5
+    manifest = pair / "manifest.json"
+    record = {k: v for k, v in json.loads(manifest.read_text()).items() if k != "window"}
+    manifest.write_text(json.dumps(record if window is None else {**record, "window": window}))
+    with pytest.raises(ArtifactError, match=r"manifest\.json: the pair's window is .*, not a positive integer"):
+        manifest_window(pair)
 
 
 def test_training_needs_two_episodes_and_says_so_before_work(tiny, tmp_path):

@@ -272,6 +272,16 @@ def read_manifest(folder: Path | str, made_by: str = "train_predictors") -> dict
     return manifest
 
 
+def manifest_window(folder: Path | str, made_by: str = "train_predictors") -> int:
+    """The history window the pair in `folder` was trained with, from its manifest; refused by
+    name unless it is a positive integer."""
+    window = read_manifest(folder, made_by).get("window")
+    if not isinstance(window, int) or isinstance(window, bool) or window < 1:
+        raise ArtifactError(f"{Path(folder) / MANIFEST}: the pair's window is {window!r}, not a positive integer; "
+                            f"not a published pair (rerun the `{made_by}` stage)")  # fmt: skip
+    return window
+
+
 def check_pair(folder: Path | str, *, kind: str, window: int, ensemble: dict | None = None, made_by: str = "train_predictors") -> dict:
     """Before any work: the folder is a published pair of the configured kind and window (and
     ensemble record: members, probabilistic; None for a plain pair)."""

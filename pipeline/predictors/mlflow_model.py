@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.predictors.artifact import read_manifest
+from pipeline.predictors.artifact import manifest_window
 from pipeline.sim import CONTROL_FEATURES, STATE_FEATURES
 
 MODEL_ARTIFACT = "mlflow_model"  # the run's artifact path of the MLflow Model
@@ -47,7 +47,7 @@ def _python_model_class():
             from pipeline.predictors.artifact import load_pair
 
             self.folder = Path(context.artifacts[PAIR_KEY])
-            self.window = int(read_manifest(self.folder)["window"])
+            self.window = manifest_window(self.folder)
             self.cav, self.hdv = load_pair(self.folder, window=self.window)
 
         def predict(self, context, model_input: pd.DataFrame, params=None) -> pd.DataFrame:
@@ -87,7 +87,7 @@ def log_pair_model(tracker, folder: Path, kind: str) -> str | None:
     import mlflow.pyfunc
     from mlflow.models import infer_signature
 
-    window = int(read_manifest(folder)["window"])
+    window = manifest_window(folder)
     example = example_input(window)
     model_cls = _python_model_class()
     with tempfile.TemporaryDirectory() as tmp:

@@ -60,14 +60,21 @@ def page_header(title: str, *, command: str, episodes: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def check_page_name(name: str) -> str:
+    """`name` is a results page's plain file name (no folder, not hidden); a ValueError otherwise.
+    Benchmarks call it on their `--page` before their work, so a bad name costs nothing."""
+    if not name or "/" in name or name.startswith("."):
+        raise ValueError(f"results page name must be a plain file name, got {name!r}")
+    return name
+
+
 def write_results_page(name: str, title: str, body: str, *, command: str, episodes: str, folder: Path | None = None,
                        figures: Mapping[str, Path] | None = None) -> Path:
     """Publish `docs/results/<name>.md` (or under `folder`): the header, then `body` (markdown).
     `episodes` says how many episodes the figures rest on (e.g. `100 a speed, seeds of seed=1`).
     `figures` (file name beside the page -> the image written elsewhere) are copied there after
     the page, each atomically."""
-    if not name or "/" in name or name.startswith("."):
-        raise ValueError(f"results page name must be a plain file name, got {name!r}")
+    check_page_name(name)
     path = (folder or RESULTS_DIR) / f"{name}.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(path, page_header(title, command=command, episodes=episodes) + "\n" + body.rstrip() + "\n")

@@ -89,6 +89,6 @@ def test_bad_input_is_refused_by_name_before_any_page(trained, tmp_path, case, c
     with pytest.raises(SystemExit) as exit_:
         predictor_errors.main(["--pairs", f"a={pair}", "--buffers", str(buffers), "--results-dir", str(tmp_path / "pages"), "--page", page])
     assert exit_.value.code not in (0, None)
-    expected = {"page": "--page", "buffers": str(buffers), "corrupt": str(buffers), "window": "manifest's window", "pair": str(pair)}[case]
+    expected = {"page": "--page", "buffers": str(buffers), "corrupt": str(buffers), "window": "the pair's window is '5', not a positive integer", "pair": str(pair)}[case]
     assert expected in capsys.readouterr().err
     assert not (tmp_path / "pages").exists()
