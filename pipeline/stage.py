@@ -67,18 +67,21 @@ class StageRun:
     tracker: Tracker
     model: dict | None = None  # the predictors this run uses (see `stage_run`)
     targets: dict[str, Path] | None = None  # config key -> where this run publishes it (see `stage_run`)
+    name: str = ""  # the run's name, as in MLflow and the stage's log lines (see `run_name`)
 
     def finish(self, metrics: dict) -> dict:
         """Write the numbers to metrics.json (flat, finite, strict JSON: what DVC and MLflow read
         as metrics), wall-clock timings to timing.json (they differ run to run: kept out of the
         file DVC hashes, so the same inputs give the same dvc.lock) and the strings (paths, ids)
-        to run_info.json; log all to MLflow. Returns all."""
+        to run_info.json (with the run's name as `run_name`); log all to MLflow. Returns all."""
         bad = [k for k, v in metrics.items() if isinstance(v, (dict, list))]
         if bad:
             raise TypeError(f"metrics must be flat, got nested values for {bad}")
         bad = non_finite_metrics(metrics)
         if bad:
             raise NonFiniteError(f"{self.cfg.stage}: non-finite (NaN or inf) metrics {bad}; nothing was published as metrics.json")
+        if self.name:
+            metrics = {**metrics, "run_name": self.name}
         info = {k: v for k, v in metrics.items() if isinstance(v, str)}
         timing = {k: v for k, v in metrics.items() if k not in info and is_timing(k)}
         numbers = {k: v for k, v in metrics.items() if k not in info and k not in timing}
@@ -260,7 +263,7 @@ def stage_run(
             log.info("%s: inputs checked; run folder %s; MLflow run %s", name, run_dir, tracker.run_id or "(tracking off)")
             resolved = write_text_atomic(run_dir / "config.resolved.yaml", OmegaConf.to_yaml(cfg))
             tracker.log_artifact(resolved)
-            yield StageRun(app, run_dir, tracker, used, targets)
+            yield StageRun(app, run_dir, tracker, used, targets, name)
 
 
 def broken_yaml(argv: list[str]) -> str | None:
@@ -313,7 +316,7 @@ def main_of(
                 raise
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
-        log.info("%s: %s", run_name(validate(cfg)), summary(metrics))
+        log.info("%s: %s", metrics.get("run_name") or run_name(validate(cfg)), summary(metrics))  # the name the run was opened under
         return float(metrics[objective]) if objective else None
 
     def main() -> None:

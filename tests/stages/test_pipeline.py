@@ -82,6 +82,21 @@ def run_sweep(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
 
 
+def test_a_run_keeps_the_name_of_the_pair_folder_it_evaluates_from_its_first_log_line_to_its_last(trained):
+    tmp_path = trained
+    shutil.copytree(tmp_path / "outputs/models/linreg", tmp_path / "outputs/models/linreg-retrained")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MLFLOW_")}
+    cmd = [sys.executable, "-m", "stages.plan_eval", "predictor=linreg", "episodes=1", "n=5", "tracking.enabled=false",
+           f"paths.data_dir={tmp_path}/data", f"paths.output_dir={tmp_path}/outputs", f"paths.run_dir={tmp_path}/eval",
+           f"predictor.artifact={tmp_path}/outputs/models/linreg-retrained"]  # fmt: skip
+    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    name = json.loads((tmp_path / "eval/run_info.json").read_text())["run_name"]
+    assert name.endswith("/linreg-retrained"), name  # not the kind's default folder, `linreg`
+    log = proc.stdout + proc.stderr
+    assert f"{name}: inputs checked" in log and f"{name}: success " in log, log[-3000:]
+
+
 def test_parallel_multirun_tracks_one_parent_and_four_children_then_reports(tiny, trained):
     tmp_path = trained
     assert not (tmp_path / "outputs/mlflow.db").exists()  # a brand-new database
