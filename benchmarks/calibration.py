@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 
 from pipeline.collect import episode_seeds
 from pipeline.io import write_text_atomic
-from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, page_name, write_results_page
 from pipeline.sim import KEEP
 from pipeline.sim.config import SPEEDS_MPS
 from pipeline.sim.env import CrashImminentEnv
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="search only DELAY_S after the error becomes visible (keep/keep until then)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None, metavar="S",
                         help="the episodes plan_eval runs with seed=S instead of reset seeds 0..N-1")  # fmt: skip
-    parser.add_argument("--page", help="publish the table as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish the table as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     args = parser.parse_args(argv)
     if args.reactive is not None and args.reactive < 0:

@@ -31,7 +31,7 @@ from pipeline.collect import episode_seeds
 from pipeline.data.buffer import read_buffer
 from pipeline.errors import UserError
 from pipeline.reporting.peers import episode_outcomes
-from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, page_name, write_results_page
 from pipeline.stats import paired_difference, wilson_interval
 
 
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--ceiling", type=Path, required=True, help="a calibration JSON of one cell (--seed S --reactive 0)")
     parser.add_argument("--rows", nargs="+", required=True, metavar="NAME=DIR", help="plan_eval experience under DIR")
     parser.add_argument("--within", type=float, default=2.0, help="points under the ceiling the target allows (2)")
-    parser.add_argument("--page", help="publish as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--command", help="the command the page names (default: this one); for scripts that call it")
     args = parser.parse_args(argv)

@@ -20,7 +20,7 @@ import gymnasium
 import highway_env  # noqa: F401  (registers highway-v0)
 
 import pipeline  # noqa: F401
-from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, page_name, write_results_page
 from pipeline.sim import ENV_ID, KEEP
 
 
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--traffic", type=int, default=8)
-    parser.add_argument("--page", help="publish the table as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish the table as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     args = parser.parse_args(argv)
 

@@ -52,7 +52,7 @@ from pipeline.planning.dynamics import LearnedDynamics, ObservationWindow, Scene
 from pipeline.planning.objective import Objective
 from pipeline.planning.optimizers import RandomShooting
 from pipeline.predictors import Predictor, load_pair
-from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, page_name, write_results_page
 from pipeline.sim import N_ACTIONS, ControlState, CrashImminentEnv, apply_action
 
 REPO = Path(__file__).resolve().parents[1]
@@ -252,7 +252,7 @@ def main() -> None:
     parser.add_argument("--decisions", type=int, default=200, help="vectorised decisions per cell")
     parser.add_argument("--loop-decisions", type=int, default=20, help="loop decisions per cell")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--page", help="publish the table as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish the table as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--against", metavar="REV", help="compare plan_eval decision times with this git revision instead")
     parser.add_argument("--configs", nargs="+", default=[""], help="with --against: plan_eval overrides per configuration")

@@ -34,7 +34,7 @@ from pipeline.data.windows import build_windows
 from pipeline.errors import UserError
 from pipeline.predictors.artifact import load_pair, manifest_window
 from pipeline.predictors.evaluate import rollout_position_error_m
-from pipeline.reporting.results import RESULTS_DIR, check_page_name, module_command, named_folders, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, page_name, write_results_page
 from pipeline.sim.env import DT_S
 from pipeline.sim.vehicles import ROLES, TRAFFIC
 
@@ -124,17 +124,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pairs", nargs="+", required=True, metavar="NAME=DIR", help="published predictor pairs")
     parser.add_argument("--buffers", nargs="+", type=Path, required=True, help="buffer files, or folders of them (*.parquet, recursively)")
     parser.add_argument("--horizons", nargs="+", type=int, default=list(HORIZONS), help="simulator steps ahead (default: 1 10 20 40)")
-    parser.add_argument("--page", help="publish as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--command", help="the command the page names (default: this one); for scripts that call it")
     args = parser.parse_args(argv)
     if any(h < 1 for h in args.horizons):
         parser.error(f"--horizons: steps ahead must be positive, got {args.horizons}")
-    if args.page is not None:
-        try:
-            check_page_name(args.page)  # before the work, not after
-        except ValueError as e:
-            parser.error(f"--page: {e}")
     horizons = sorted(set(args.horizons))
     named = named_folders(parser, "--pairs", args.pairs)
     try:

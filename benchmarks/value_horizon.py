@@ -37,7 +37,7 @@ import pandas as pd
 from pipeline.data.buffer import check_same_scenario, read_buffers
 from pipeline.errors import UserError
 from pipeline.predictors.artifact import load_pair
-from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, named_folders, page_name, write_results_page
 from pipeline.sim.features import CONTROL_FEATURES
 from pipeline.value.features import value_features
 from pipeline.value.model import ValueModel, load_value
@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pair", type=Path, required=True, help="the predictor pair the planner used (a published folder)")
     parser.add_argument("--values", nargs="+", required=True, metavar="NAME=DIR", help="published values (train_value)")
     parser.add_argument("--buffers", type=Path, required=True, help="plan_eval experience (*.parquet, searched recursively) no value learned from")
-    parser.add_argument("--page", help="publish as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--command", help="the command the page names (default: this one); for scripts that call it")
     parser.add_argument("overrides", nargs="*", help="plan_eval config overrides (planner, scenario, window, h)")

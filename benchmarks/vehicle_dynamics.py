@@ -24,7 +24,7 @@ import json
 from pathlib import Path
 
 from pipeline.io import write_text_atomic
-from pipeline.reporting.results import RESULTS_DIR, module_command, write_results_page
+from pipeline.reporting.results import RESULTS_DIR, module_command, page_name, write_results_page
 from pipeline.sim.manoeuvres import MANOEUVRES, compare, reference_car
 
 SPEEDS_MPS = (15.0, 20.0, 25.0)
@@ -35,7 +35,7 @@ TARGET_PEAK_REL = 0.05
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("outputs/vehicle_dynamics.json"))
-    parser.add_argument("--page", help="publish the table as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="publish the table as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, default=RESULTS_DIR)
     args = parser.parse_args(argv)
 

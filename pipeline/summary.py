@@ -294,6 +294,8 @@ def compare(groups: list[list[str]], page: str | None, command: str = "", *, ref
 
 
 def main(argv: list[str] | None = None) -> None:
+    from pipeline.reporting.results import page_name
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--publish", action="store_true", help="also write docs/results/main.md and README's results block")
     parser.add_argument("--rows", nargs="+", action="append", metavar="LABEL=FOLDER",
@@ -301,7 +303,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--reference", default=REFERENCE, help="with --rows: the label of the row the others are paired with")
     parser.add_argument("--titles", nargs="+", help="with --rows: one title per --rows group")
     parser.add_argument("--metrics", nargs="+", metavar="KEY", help="with --rows: these metrics.json keys of any stage's runs")
-    parser.add_argument("--page", help="with --rows: publish as docs/results/PAGE.md")
+    parser.add_argument("--page", type=page_name, help="with --rows: publish as docs/results/PAGE.md")
     parser.add_argument("--results-dir", type=Path, help="with --page: publish under this folder instead of docs/results")
     parser.add_argument("--command", help="with --page: the command that measured the rows, for the page's header")
     args = parser.parse_args(argv)

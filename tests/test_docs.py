@@ -79,6 +79,27 @@ def test_a_written_page_carries_the_header(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["probe.md"]  # nothing written for a refused name
 
 
+PAGE_COMMANDS = sorted(
+    ".".join(path.relative_to(REPO).with_suffix("").parts)
+    for path in [*(REPO / "benchmarks").glob("*.py"), REPO / "pipeline" / "summary.py"]
+    if 'add_argument("--page"' in path.read_text()
+)
+
+
+@pytest.mark.parametrize("module", PAGE_COMMANDS)
+def test_every_page_command_refuses_a_bad_page_name_while_parsing_its_arguments(module, monkeypatch, capsys, tmp_path):
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", [module, "--page", "../escape"])  # for a main() that reads sys.argv
+    main = importlib.import_module(module).main
+    with pytest.raises(SystemExit) as exit_:
+        main() if "argv" not in main.__code__.co_varnames else main(["--page", "../escape"])
+    assert exit_.value.code == 2  # argparse's usage error: before any other argument is looked at or any work
+    assert "argument --page: results page name must be a plain file name, got '../escape'" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_every_promise_names_a_test_that_exists():
     """docs/guarantees.md: each row names tests of the suite, by function or by file (a renamed
     or deleted test would leave a promise unchecked)."""

@@ -61,11 +61,19 @@ def page_header(title: str, *, command: str, episodes: str) -> str:
 
 
 def check_page_name(name: str) -> str:
-    """`name` is a results page's plain file name (no folder, not hidden); a ValueError otherwise.
-    Benchmarks call it on their `--page` before their work, so a bad name costs nothing."""
+    """`name` is a results page's plain file name (no folder, not hidden); a ValueError otherwise."""
     if not name or "/" in name or name.startswith("."):
         raise ValueError(f"results page name must be a plain file name, got {name!r}")
     return name
+
+
+def page_name(name: str) -> str:
+    """The argparse `type` of a page command's `--page`: `check_page_name` as a usage error, while
+    the arguments are parsed, so a bad name is refused before any work."""
+    try:
+        return check_page_name(name)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def write_results_page(name: str, title: str, body: str, *, command: str, episodes: str, folder: Path | None = None,
