@@ -121,6 +121,7 @@ class PredictorConfig:
     batch_size: Annotated[int, POSITIVE] = 256
     lr: Annotated[float, POSITIVE] = 3e-3
     weight_decay: Annotated[float, NON_NEGATIVE] = 0.0
+    loss_steps: Annotated[int, POSITIVE, at_most(50)] = 1  # the loss of the model's own K-step rollout (1: one-step MSE); pipeline/predictors/trainer.py
     val_fraction: Annotated[float, OPEN_FRACTION] = 0.2  # share of episodes held out for validation
     artifact: str = "${paths.models_dir}/${predictor.kind}"  # folder holding cav.pt and hdv.pt
     source: Optional[str] = None  # load from tracking instead: a run id, runs:/<id>/model, models:/<name>/<version> or @<alias>

@@ -65,7 +65,8 @@ def fit_agents(
     rng = np.random.default_rng(seed)
     torch_gen = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
-    samples = {agent: build_windows(frame, window, agent) for agent in AGENTS}
+    # every step with a successor is a sample; the rollout loss's later targets where they exist
+    samples = {agent: build_windows(frame, window, agent, horizon=p.loss_steps, partial=True) for agent in AGENTS}
     train_eps, val_eps = split_by_episode(samples["cav"], p.val_fraction, rng)
     result = FitResult({}, {}, {}, {}, frame[frame["episode"].isin(val_eps)])
     for agent in AGENTS:
@@ -79,7 +80,7 @@ def fit_agents(
 
         result.histories[agent] = train_predictor(
             pred, train, val, epochs=epochs or p.epochs, batch_size=p.batch_size, lr=lr or p.lr, weight_decay=p.weight_decay,
-            generator=torch_gen, refit_normaliser=init is None, on_epoch=log_epoch, desc=f"{p.kind} {agent}",
+            generator=torch_gen, refit_normaliser=init is None, loss_steps=p.loss_steps, on_epoch=log_epoch, desc=f"{p.kind} {agent}",
         )  # fmt: skip
         pred.eval()
         result.metrics.update(evaluate_agent(pred, result.val_frame, window, agent, prefix=metric_prefix))

@@ -133,6 +133,8 @@ def test_paper_sweep_experiment_sets_the_grid_and_20_episodes(tmp_path):
         (["planner/dynamics=known_hdv", "planner.dynamics.known_roles=[at_fualt]"], r"^planner\.dynamics\.known_roles: must be null \(every HDV\) or a list of distinct HDV roles"),
         (["planner/dynamics=known", "planner.dynamics.known_roles=[lead,lead]"], r"^planner\.dynamics\.known_roles: must be null"),
         (["predictor=fcn", "predictor.net.hidden=0"], r"^predictor\.net\.hidden: must be positive"),
+        (["predictor=fcn", "predictor.loss_steps=0"], r"^predictor\.loss_steps: must be positive"),
+        (["predictor=ensemble", "predictor.loss_steps=51"], r"^predictor\.loss_steps: must be at most 50"),
         (["~planner.cost"], r"^planner\.cost: missing \(a required argument of pipeline\.planning\.agents\.MPCAgent\)"),
         (["~planner.cost.terms.ttc.weight"], r"^planner\.cost\.terms\.ttc\.weight: missing \(a required argument of pipeline\.planning\.terms\.VehicleTTC\)"),
         (["planner.optimizer._target_=pipeline.planning.nothing.Here"], r"^planner\.optimizer\._target_: cannot import"),

@@ -12,3 +12,4 @@ net: ${predictor_option:${predictor.base},net}
 epochs: ${predictor_option:${predictor.base},epochs}
 batch_size: ${predictor_option:${predictor.base},batch_size}
 lr: ${predictor_option:${predictor.base},lr}
+loss_steps: ${predictor_option:${predictor.base},loss_steps}

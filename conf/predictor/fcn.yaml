@@ -6,3 +6,4 @@ net:
 epochs: 150
 batch_size: 64
 lr: 2.0e-3
+loss_steps: 1    # the loss of the model's own K-step open-loop rollout (1: the one-step MSE)

@@ -6,3 +6,4 @@ net:
 epochs: 100
 batch_size: 64
 lr: 3.0e-3
+loss_steps: 1    # the loss of the model's own K-step open-loop rollout (1: the one-step MSE)

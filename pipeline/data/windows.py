@@ -5,8 +5,11 @@ range and comes back is two runs of steps, never one sample across the gap.
 
 A sample at step t of one vehicle holds its states X[t-w+1..t] (w x 6), for the CAV the
 commands C[t-w+1..t] (w x 3; C[t] belongs to the action taken at t), and the targets
-X[t+1..t+H] (H = 1 for training). Windows that start before step 0 repeat the first state
-with zero commands (the CAV's commands before its first action); the planner pads the same way.
+X[t+1..t+H] (H = 1 for a one-step loss; `predictor.loss_steps` for the rollout loss). Windows
+that start before step 0 repeat the first state with zero commands (the CAV's commands before
+its first action); the planner pads the same way. With `partial=True` every step with a
+successor is a sample and `valid` marks which of its H targets exist (the last steps before an
+episode ends, often the crash itself, are kept for the one-step term).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ class Windows:
     targets: np.ndarray  # (N, H, 6) states X[t+1..t+H]
     episode: np.ndarray  # (N,) int64
     step: np.ndarray  # (N,) t
+    valid: np.ndarray | None = None  # (N, H) bool: target k exists (None: all do)
 
     @property
     def target(self) -> np.ndarray:
@@ -45,12 +49,15 @@ class Windows:
             self.targets[mask],
             self.episode[mask],
             self.step[mask],
+            pick(self.valid),
         )
 
 
-def build_windows(df: pd.DataFrame, window: int, agent: str, horizon: int = 1) -> Windows:
+def build_windows(df: pd.DataFrame, window: int, agent: str, horizon: int = 1, partial: bool = False) -> Windows:
     """Samples of the CAV (`agent="cav"`, with commands) or of every HDV (`agent="hdv"`),
-    at every step t that has `horizon` successors in its episode."""
+    at every step t that has `horizon` successors in its run of steps; with `partial`, at
+    every step that has one, the missing targets (and their commands) repeating the run's last
+    and marked in `valid`."""
     if agent not in ("cav", "hdv"):
         raise ValueError(f"agent must be 'cav' or 'hdv', got {agent!r}")
     rows = df[df["role"] == "cav"] if agent == "cav" else df[df["role"] != "cav"]
@@ -67,23 +74,23 @@ def build_windows(df: pd.DataFrame, window: int, agent: str, horizon: int = 1) -
     ends = np.r_[starts[1:], len(rows)]
     past = np.arange(-window + 1, 1)
     ahead = np.arange(1, horizon + 1)
-    t_list = []
-    first_list = []
+    need = 1 if partial else horizon  # successors a sample needs
+    t_list, first_list, last_list = [], [], []
     for s, e in zip(starts, ends):
-        if e - s > horizon:
-            t = np.arange(s, e - horizon)
+        if e - s > need:
+            t = np.arange(s, e - need)
             t_list.append(t)
             first_list.append(np.full(len(t), s))
+            last_list.append(np.full(len(t), e - 1))
     if not t_list:
-        t = np.zeros(0, dtype=np.int64)
-        first = t
+        t = first = last = np.zeros(0, dtype=np.int64)
     else:
-        t = np.concatenate(t_list)
-        first = np.concatenate(first_list)
+        t, first, last = np.concatenate(t_list), np.concatenate(first_list), np.concatenate(last_list)
     raw = t[:, None] + past[None, :]
     hist = np.maximum(raw, first[:, None])  # (N, w)
     before_start = raw < first[:, None]
-    fut = t[:, None] + ahead[None, :]  # (N, H)
+    wanted = t[:, None] + ahead[None, :]  # (N, H)
+    fut = np.minimum(wanted, last[:, None])
     cav = agent == "cav"
     return Windows(
         states=states_all[hist].reshape(len(t), window, len(STATE_FEATURES)),
@@ -92,6 +99,7 @@ def build_windows(df: pd.DataFrame, window: int, agent: str, horizon: int = 1) -
         targets=states_all[fut].reshape(len(t), horizon, len(STATE_FEATURES)),
         episode=episode_all[t],
         step=step_all[t],
+        valid=(wanted <= last[:, None]) if partial else None,
     )
 
 

@@ -1,12 +1,22 @@
 """Training loops: a `Predictor` by MSE on normalised next-state deltas (eq. 2), Adam; an
 `EnsemblePredictor` member by member on bootstraps (MSE, or Gaussian NLL for probabilistic
-members)."""
+members).
+
+With `loss_steps` K > 1 the loss is that of the model's own open-loop rollout: from each window
+the network predicts K steps, each fed back into the window as the planner does (the CAV on its
+recorded commands), and every step's prediction is scored against the recorded state, in the
+units of the one-step loss (the error of X[t+k] divided by the one-step delta's scale), averaged
+over the steps that exist. Gradients run through the fed-back states, so the network learns to
+keep the errors of its own rollouts small rather than only its next step's: the planner scores
+plans by h-step rollouts, where one-step errors compound. K = 1 is the one-step loss.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 from tqdm.auto import tqdm
 
@@ -47,6 +57,59 @@ def member_loss(member, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     return nll + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
 
 
+@dataclass
+class RolloutBatch:
+    """The training windows as tensors for the rollout loss: histories, commands, K targets."""
+
+    states: torch.Tensor  # (N, w, 6) float64
+    controls: torch.Tensor | None  # (N, w, 3) C[t-w+1..t]
+    future_controls: torch.Tensor | None  # (N, K, 3) C[t..t+K-1]
+    targets: torch.Tensor  # (N, K, 6) X[t+1..t+K]
+    valid: torch.Tensor  # (N, K) float64, 1 where the target exists
+
+    @classmethod
+    def of(cls, w: Windows, steps: int) -> "RolloutBatch":
+        if w.targets.shape[1] < steps:
+            raise ValueError(f"the rollout loss over {steps} steps needs windows with {steps} targets, got {w.targets.shape[1]}")
+        valid = np.ones((len(w), steps), dtype=bool) if w.valid is None else w.valid[:, :steps]
+        return cls(
+            torch.as_tensor(w.states),
+            None if w.controls is None else torch.as_tensor(w.controls),
+            None if w.future_controls is None else torch.as_tensor(w.future_controls[:, :steps]),
+            torch.as_tensor(w.targets[:, :steps]),
+            torch.as_tensor(valid, dtype=torch.float64),
+        )
+
+
+def rollout_loss(pred: Predictor, member, batch: RolloutBatch, idx: torch.Tensor) -> torch.Tensor:
+    """The mean over existing targets of the K-step open-loop rollout's loss (`member_loss`'s
+    per-element MSE or NLL at each step; the window is fed the member's mean)."""
+    s = batch.states[idx]
+    c = None if batch.controls is None else batch.controls[idx]
+    valid = batch.valid[idx].float()
+    steps = batch.targets.shape[1]
+    total = torch.zeros(())
+    for k in range(steps):
+        x = pred.normalised_inputs(s, c)
+        y = pred.normalised_targets(s, batch.targets[idx, k]).float()
+        out = member(x)
+        if isinstance(member, GaussianHead):
+            mean, logvar = out
+            per = 0.5 * ((mean - y) ** 2 * torch.exp(-logvar) + logvar)
+        else:
+            mean, per = out, (out - y) ** 2
+        total = total + (per.mean(dim=1) * valid[:, k]).sum()
+        if k + 1 < steps:
+            nxt = s[:, -1] + mean.double() * pred.out_std + pred.out_mean
+            s = torch.cat([s[:, 1:], nxt[:, None]], dim=1)
+            if c is not None:
+                c = torch.cat([c[:, 1:], batch.future_controls[idx, k + 1 : k + 2]], dim=1)
+    loss = total / valid.sum()
+    if isinstance(member, GaussianHead):
+        loss = loss + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
+    return loss
+
+
 def train_predictor(
     pred: Predictor,
     train: Windows,
@@ -58,6 +121,7 @@ def train_predictor(
     weight_decay: float = 0.0,
     generator: torch.Generator,
     refit_normaliser: bool = True,
+    loss_steps: int = 1,
     on_epoch: Callable[[int, float, float], None] | None = None,
     progress: bool | None = None,
     desc: str = "train",
@@ -70,6 +134,8 @@ def train_predictor(
     and cosine schedule, and one normalisation (fitted on all of `train`) serves all members.
     The history is the (expectation's) normalised MSE. `refit_normaliser=False` keeps the
     normalisation of an already trained predictor (for fine-tuning from previous weights).
+    `loss_steps` > 1 trains on the rollout loss (`rollout_loss`; `train` needs that many
+    targets a window, e.g. `build_windows(..., horizon=loss_steps, partial=True)`).
     `progress=None` shows a bar only on a terminal.
     """
     if len(train) == 0 or len(val) == 0:
@@ -77,6 +143,7 @@ def train_predictor(
     if refit_normaliser:
         pred.fit_normaliser(train.states, train.controls, train.target)
     x_tr, y_tr = _tensors(pred, train)
+    batch = RolloutBatch.of(train, loss_steps) if loss_steps > 1 else None
     if isinstance(pred, EnsemblePredictor):
         members = list(pred.net.members)
         samples = [torch.randint(0, len(x_tr), (len(x_tr),), generator=generator) for _ in members]
@@ -93,7 +160,7 @@ def train_predictor(
             perm = order if sample is None else sample[order]
             for start in range(0, len(perm), batch_size):
                 idx = perm[start : start + batch_size]
-                loss = member_loss(member, x_tr[idx], y_tr[idx])
+                loss = member_loss(member, x_tr[idx], y_tr[idx]) if batch is None else rollout_loss(pred, member, batch, idx)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
