@@ -110,6 +110,15 @@ def rollout_loss(pred: Predictor, member, batch: RolloutBatch, idx: torch.Tensor
     return loss
 
 
+def _members_and_samples(pred: Predictor, n: int, generator: torch.Generator) -> tuple[list, list]:
+    """The networks to fit and the windows each is fitted on: an ensemble's members each on its
+    own bootstrap (n windows drawn with replacement); a plain network on every window (None)."""
+    if isinstance(pred, EnsemblePredictor):
+        members = list(pred.net.members)
+        return members, [torch.randint(0, n, (n,), generator=generator) for _ in members]
+    return [pred.net], [None]
+
+
 def train_predictor(
     pred: Predictor,
     train: Windows,
@@ -144,11 +153,7 @@ def train_predictor(
         pred.fit_normaliser(train.states, train.controls, train.target)
     x_tr, y_tr = _tensors(pred, train)
     batch = RolloutBatch.of(train, loss_steps) if loss_steps > 1 else None
-    if isinstance(pred, EnsemblePredictor):
-        members = list(pred.net.members)
-        samples = [torch.randint(0, len(x_tr), (len(x_tr),), generator=generator) for _ in members]
-    else:
-        members, samples = [pred.net], [None]  # None: every window once per epoch
+    members, samples = _members_and_samples(pred, len(x_tr), generator)
     opts = [torch.optim.Adam(m.parameters(), lr=lr, weight_decay=weight_decay) for m in members]
     scheds = [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs) for opt in opts]
     history = History()
