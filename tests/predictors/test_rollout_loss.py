@@ -56,10 +56,11 @@ def fitted(kind, agent, frame):
     return pred.eval(), w
 
 
-@pytest.mark.parametrize("kind", ["linreg", "fcn"])
+@pytest.mark.parametrize("kind", ["linreg", "fcn", "lstm"])
 @pytest.mark.parametrize("agent", ["cav", "hdv"])
 def test_rollout_loss_is_the_scaled_error_of_the_planners_rollout(frame, kind, agent):
-    """The loss's rollout is the one the planner scores plans with (`Predictor.rollout`, numpy):
+    """The loss's rollout is the one the planner scores plans with (`Predictor.rollout`: numpy
+    for linreg and fcn, torch stepping for the lstm):
     the mean squared error of X[t+k] in units of the one-step delta's scale, over the targets
     that exist. A shifted command or target would break the equality."""
     pred, w = fitted(kind, agent, frame)

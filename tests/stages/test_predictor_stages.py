@@ -41,6 +41,26 @@ def test_warmup_then_train_end_to_end(tiny, tmp_path):
     assert len(history) == 3  # one point per epoch
 
 
+@pytest.mark.parametrize("predictor", [["predictor=fcn"], ["predictor=ensemble", "predictor.base=fcn", "predictor.members=2", "predictor.probabilistic=true"]])
+def test_the_rollout_loss_reaches_the_stage_and_trains_another_pair(tiny, tmp_path, predictor):
+    """`predictor.loss_steps` is the stage's: the pair it publishes differs from the one-step
+    pair on the same buffer and seed, and its validation metrics are numbers."""
+    import math
+
+    import torch
+
+    warmup_collect.run(tiny("warmup_collect", "episodes=3"))
+    kind = "fcn" if predictor == ["predictor=fcn"] else "ensemble-fcn"
+    weights = {}
+    for steps in (1, 4):
+        folder = tmp_path / "outputs" / "models" / f"k{steps}"
+        m = train_predictors.run(tiny("train_predictors", *predictor, "predictor.epochs=2", f"predictor.loss_steps={steps}", f"predictor.artifact={folder}"))
+        assert all(math.isfinite(m[key]) for key in TRAIN_KEYS if isinstance(m.get(key), float))
+        cav, _ = load_pair(folder, window=5, kind=kind)
+        weights[steps] = torch.cat([v.flatten() for v in cav.net.state_dict().values()])
+    assert not torch.equal(weights[1], weights[4])
+
+
 def test_train_without_buffer_names_the_file_and_stage(tiny, tmp_path):
     with pytest.raises(Exception, match=r"warmup\.parquet.*warmup_collect"):
         train_predictors.run(tiny("train_predictors"))
