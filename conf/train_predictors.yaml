@@ -16,6 +16,7 @@ hydra:
       Main keys:
         predictor=linreg|fcn|lstm   the network (group; predictor.epochs, predictor.lr, predictor.net.hidden...)
         predictor=ensemble          predictor.base=linreg|fcn|lstm, predictor.members=5, predictor.probabilistic=false
+        predictor.loss_steps=1      train on the model's own K-step rollout (1: the one-step loss)
         window=5                    history window [steps]
         seed=0
         paths.warmup_buffer=...     the buffer to read (written by warmup_collect)
