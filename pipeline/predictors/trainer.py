@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from torch import nn
 from tqdm.auto import tqdm
 
 from pipeline.data.windows import Windows
@@ -47,14 +48,27 @@ def normalised_mse(pred: Predictor, w: Windows) -> float:
     return float(torch.mean((pred.net(x) - y) ** 2))
 
 
+def _elementwise(member, out, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A member's output on a batch -> (its mean prediction, the loss per element): the squared
+    error of a deterministic network; for a Gaussian head the NLL up to constants."""
+    if not isinstance(member, GaussianHead):
+        return out, (out - y) ** 2
+    mean, logvar = out
+    return mean, 0.5 * ((mean - y) ** 2 * torch.exp(-logvar) + logvar)
+
+
+def _bound_penalty(member) -> torch.Tensor | float:
+    """mbrl-lib's small penalty keeping a Gaussian head's log-variance bounds tight (0 otherwise)."""
+    if not isinstance(member, GaussianHead):
+        return 0.0
+    return LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
+
+
 def member_loss(member, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     """MSE of a deterministic network; for a Gaussian head the NLL (up to constants, per element)
-    plus mbrl-lib's small penalty keeping the log-variance bounds tight."""
-    if not isinstance(member, GaussianHead):
-        return torch.mean((member(x) - y) ** 2)
-    mean, logvar = member(x)
-    nll = 0.5 * torch.mean((mean - y) ** 2 * torch.exp(-logvar) + logvar)
-    return nll + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
+    plus the log-variance bounds' penalty."""
+    _, elementwise = _elementwise(member, member(x), y)
+    return torch.mean(elementwise) + _bound_penalty(member)
 
 
 @dataclass
@@ -65,7 +79,7 @@ class RolloutBatch:
     controls: torch.Tensor | None  # (N, w, 3) C[t-w+1..t]
     future_controls: torch.Tensor | None  # (N, K, 3) C[t..t+K-1]
     targets: torch.Tensor  # (N, K, 6) X[t+1..t+K]
-    valid: torch.Tensor  # (N, K) float64, 1 where the target exists
+    valid: torch.Tensor  # (N, K) float32, 1 where the target exists
 
     @classmethod
     def of(cls, w: Windows, steps: int) -> "RolloutBatch":
@@ -77,7 +91,7 @@ class RolloutBatch:
             None if w.controls is None else torch.as_tensor(w.controls),
             None if w.future_controls is None else torch.as_tensor(w.future_controls[:, :steps]),
             torch.as_tensor(w.targets[:, :steps]),
-            torch.as_tensor(valid, dtype=torch.float64),
+            torch.as_tensor(valid, dtype=torch.float32),
         )
 
 
@@ -86,28 +100,29 @@ def rollout_loss(pred: Predictor, member, batch: RolloutBatch, idx: torch.Tensor
     per-element MSE or NLL at each step; the window is fed the member's mean)."""
     s = batch.states[idx]
     c = None if batch.controls is None else batch.controls[idx]
-    valid = batch.valid[idx].float()
+    valid = batch.valid[idx]
     steps = batch.targets.shape[1]
     total = torch.zeros(())
     for k in range(steps):
-        x = pred.normalised_inputs(s, c)
         y = pred.normalised_targets(s, batch.targets[idx, k]).float()
-        out = member(x)
-        if isinstance(member, GaussianHead):
-            mean, logvar = out
-            per = 0.5 * ((mean - y) ** 2 * torch.exp(-logvar) + logvar)
-        else:
-            mean, per = out, (out - y) ** 2
-        total = total + (per.mean(dim=1) * valid[:, k]).sum()
+        mean, elementwise = _elementwise(member, member(pred.normalised_inputs(s, c)), y)
+        total = total + (elementwise.mean(dim=1) * valid[:, k]).sum()
         if k + 1 < steps:
             nxt = s[:, -1] + mean.double() * pred.out_std + pred.out_mean
             s = torch.cat([s[:, 1:], nxt[:, None]], dim=1)
             if c is not None:
                 c = torch.cat([c[:, 1:], batch.future_controls[idx, k + 1 : k + 2]], dim=1)
-    loss = total / valid.sum()
-    if isinstance(member, GaussianHead):
-        loss = loss + LOGVAR_BOUND_WEIGHT * (member.max_logvar.sum() - member.min_logvar.sum())
-    return loss
+    return total / valid.sum() + _bound_penalty(member)
+
+
+def _batch_loss(pred: Predictor, train: Windows, loss_steps: int) -> Callable[[nn.Module, torch.Tensor], torch.Tensor]:
+    """`loss(member, idx)` on the training windows `idx`: the one-step loss, or the K-step
+    rollout loss (the tensors each needs built once, here)."""
+    if loss_steps == 1:
+        x, y = _tensors(pred, train)
+        return lambda member, idx: member_loss(member, x[idx], y[idx])
+    batch = RolloutBatch.of(train, loss_steps)
+    return lambda member, idx: rollout_loss(pred, member, batch, idx)
 
 
 def _members_and_samples(pred: Predictor, n: int, generator: torch.Generator) -> tuple[list, list]:
@@ -151,9 +166,8 @@ def train_predictor(
         raise ValueError(f"empty training ({len(train)}) or validation ({len(val)}) set")
     if refit_normaliser:
         pred.fit_normaliser(train.states, train.controls, train.target)
-    x_tr, y_tr = _tensors(pred, train)
-    batch = RolloutBatch.of(train, loss_steps) if loss_steps > 1 else None
-    members, samples = _members_and_samples(pred, len(x_tr), generator)
+    loss_of = _batch_loss(pred, train, loss_steps)
+    members, samples = _members_and_samples(pred, len(train), generator)
     opts = [torch.optim.Adam(m.parameters(), lr=lr, weight_decay=weight_decay) for m in members]
     scheds = [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs) for opt in opts]
     history = History()
@@ -161,11 +175,11 @@ def train_predictor(
     for epoch in bar:
         pred.net.train()
         for member, sample, opt, sched in zip(members, samples, opts, scheds):
-            order = torch.randperm(len(x_tr) if sample is None else len(sample), generator=generator)
+            order = torch.randperm(len(train) if sample is None else len(sample), generator=generator)
             perm = order if sample is None else sample[order]
             for start in range(0, len(perm), batch_size):
                 idx = perm[start : start + batch_size]
-                loss = member_loss(member, x_tr[idx], y_tr[idx]) if batch is None else rollout_loss(pred, member, batch, idx)
+                loss = loss_of(member, idx)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
