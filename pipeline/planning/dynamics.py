@@ -361,8 +361,8 @@ class KnownHdvDynamics(_TrueHdvs, LearnedDynamics):
     included and free of sensing noise, up to how they would react to what the CAV really does:
     an upper bound on what a better HDV predictor can give. It needs the true env (`scene.env`).
 
-    `reactive`: the true futures only while an error is visible (`search.error_visible`: a driver
-    of the errant roles moving laterally or braking hard), f_HDV's prediction before; what a
+    `reactive`: the true futures only while an error is visible (`search.error_visible`: the
+    at-fault driver moving laterally or braking hard), f_HDV's prediction before; what a
     predictor that reads an error perfectly once it shows, and cannot foresee it, gives (the
     calibration's `--reactive 0` search has the same knowledge). `known_roles`: the true futures
     of the HDVs of these roles only (`at_fault`, `lead`, `follower`, `traffic`), f_HDV's for the

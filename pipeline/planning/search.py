@@ -128,16 +128,20 @@ def replay(env: CrashImminentEnv, actions: list[int]) -> dict:
     return info
 
 
-ERRANT_ROLES = ("at_fault", "lead")
-"""The roles whose departure from steady driving is a family's error (the follower only reacts)."""
+ERRANT_ROLES = ("at_fault",)
+"""The roles whose departure from steady driving is a family's error. Every family scripts its
+error on the `at_fault` driver; the others drive by IDM and brake as traffic makes them (with
+the hard preset's background traffic, the `lead` decelerates past `ONSET_DECEL_MPS2` in the first
+0.3 s of most episodes), so counting them would start a reacting driver's search, with the true
+simulator's foreknowledge of the scripted error, before anything shows it."""
 ONSET_LATERAL_MPS = 0.2  # [m/s] lateral speed that shows a lane change or a drift has begun
 ONSET_DECEL_MPS2 = 1.0  # [m/s^2] deceleration that shows hard braking has begun
 
 
 def error_visible(env: CrashImminentEnv) -> bool:
-    """Whether a driver of `ERRANT_ROLES` now moves laterally faster than `ONSET_LATERAL_MPS`
-    or decelerates harder than `ONSET_DECEL_MPS2` (the true states, as the observation
-    computes them)."""
+    """Whether a driver of `ERRANT_ROLES` (the at-fault one) now moves laterally faster than
+    `ONSET_LATERAL_MPS` or decelerates harder than `ONSET_DECEL_MPS2` (the true states, as the
+    observation computes them)."""
     states = env.state_matrix()[:, STATE]
     rows = [i for i, role in enumerate(env.vehicle_roles) if role in ERRANT_ROLES]
     return bool((np.abs(states[rows, VY]) > ONSET_LATERAL_MPS).any() or (states[rows, AX] < -ONSET_DECEL_MPS2).any())

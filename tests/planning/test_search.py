@@ -123,6 +123,26 @@ def test_the_error_becomes_visible_shortly_after_it_starts(family, start_key, st
     assert len(keep_until_error(later, 0.3)) == len(actions) + 6  # plus the reaction delay, whole steps
 
 
+def test_a_driver_braking_in_traffic_is_not_the_error():
+    """With background traffic the HDV alongside (`lead`) brakes past the onset threshold in the
+    first steps; the reacting driver's search must still wait for the at-fault driver's lane change."""
+    from pipeline.planning.search import AX, ONSET_DECEL_MPS2, keep_until_error
+    from pipeline.sim.features import STATE
+
+    config = {"family": "double", "speed": 25, "traffic_vehicles": 8, "double": {"lane_change_start_s": 0.8}}
+    env, start = CrashImminentEnv(config=config), int(round(0.8 * 20))
+    lead_braked_before = 0
+    for seed in range(4):
+        env.reset(seed=seed)
+        lead = env.vehicle_roles.index("lead")
+        for _ in range(start):
+            lead_braked_before += env.state_matrix()[lead, STATE][AX] < -ONSET_DECEL_MPS2
+            env.step(KEEP)
+        env.reset(seed=seed)
+        assert start <= len(keep_until_error(env, 0.0)) <= start + 5
+    assert lead_braked_before  # the case this guards: a lead braking before the lane change
+
+
 def test_a_reactive_search_starts_after_the_error_and_its_escape_replays():
     from pipeline.planning.search import escapes, keep_until_error
 
