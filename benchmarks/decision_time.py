@@ -2,10 +2,10 @@
 
     python -m benchmarks.decision_time --rows default= value="+planner/terminal_value=learned" \
         [--repeats 3] [--reference default] [--target-ms 20] [--page NAME] [--command TEXT] \
-        [plan_eval overrides common to every row, e.g. +experiment=[hard] speed=25 seed=6 episodes=300]
+        -- [plan_eval overrides common to every row, e.g. +experiment=[hard] speed=25 seed=6 episodes=300]
 
 A row is a name and its plan_eval overrides (one string, split like a shell line; empty: the
-common overrides alone). Each repeat drives every row on the same episodes, one row after the
+common overrides alone; the common ones follow `--`, which ends the rows). Each repeat drives every row on the same episodes, one row after the
 other and in one process (plan_eval's `jobs=1`: a vehicle runs one planner), so the rows of a
 repeat share the machine's state. The planners are deterministic: the repeats of a row make the
 same decisions, which is checked (the CAV's actions and the outcomes of every episode).
@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.errors import UserError
 from pipeline.reporting.results import RESULTS_DIR, module_command, page_name, write_results_page
 
 
-class DecisionTimeError(RuntimeError):
+class DecisionTimeError(UserError, RuntimeError):
     """The benchmark cannot measure what it was asked: a row that makes no timed decisions, or
     repeats of a row that did not make the same decisions."""
 
@@ -101,12 +102,19 @@ class Prepared:
 
 def prepare(row: Row, common: list[str]) -> Prepared:
     """The row's config and pair, checked before any episode runs (a bad key or a missing pair
-    fails here, naming it)."""
+    fails here, naming the row and the key or folder)."""
+    from hydra.errors import HydraException
+
     from pipeline.evaluation import grid_cells, uses_models
     from pipeline.predictors.artifact import read_manifest
     from pipeline.predictors.source import models_folder
 
-    app = configure([*common, *row.overrides])
+    try:
+        app = configure([*common, *row.overrides])
+    except HydraException as e:  # an override Hydra cannot parse or apply
+        raise DecisionTimeError(f"--rows {row.name}: {e}") from None
+    except UserError as e:  # ConfigError: the key, named
+        raise DecisionTimeError(f"--rows {row.name}: {e}") from None
     cells = grid_cells(app.scenario)
     models_dir = pair_id = None
     if uses_models(app):
@@ -244,7 +252,7 @@ def main(argv: list[str] | None = None) -> None:
                 measure(row, prepared[row.name], repeat)
                 p50, p99 = percentiles(row.runs[-1])
                 print(f"repeat {repeat}, {row.name}: p50 {p50:.2f} ms, p99 {p99:.2f} ms ({row.busy_cores[-1] or 0:.1f} of 2 cores busy)", flush=True)
-    except DecisionTimeError as e:
+    except UserError as e:  # DecisionTimeError, ArtifactError (a missing or mismatched pair or value): named
         sys.exit(f"decision_time: {e}")
     results = summary(rows, reference)
     lines, checks = table(results, reference), verdicts(results, args.target_ms)
