@@ -258,11 +258,11 @@ def main(argv: list[str] | None = None) -> None:
     lines, checks = table(results, reference), verdicts(results, args.target_ms)
     print("\n" + "\n".join(lines) + "\n\n" + "\n".join(checks))
     if args.page:
-        publish(args, rows, lines, checks)
+        publish(args, sys.argv[1:] if argv is None else argv, rows, lines, checks)
     print(f"total runtime {time.perf_counter() - start:.0f} s")
 
 
-def publish(args, rows: list[Row], lines: list[str], checks: list[str]) -> None:
+def publish(args, argv: list[str], rows: list[Row], lines: list[str], checks: list[str]) -> None:
     episodes = len(rows[0].outcomes)
     common = " ".join(args.overrides) or "(none)"
     body = "\n".join([
@@ -279,7 +279,7 @@ def publish(args, rows: list[Row], lines: list[str], checks: list[str]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         plot = figure(rows, Path(tmp) / "tail.png")
         page = write_results_page(args.page, "Decision times, each decision timed in several runs", body,
-                                  command=args.command or module_command("benchmarks.decision_time"),
+                                  command=args.command or module_command("benchmarks.decision_time", argv),
                                   episodes=f"{episodes} a row, each {args.repeats} times", folder=args.results_dir,
                                   figures={f"{args.page}_tail.png": plot})  # fmt: skip
     print(f"results page: {page}")
