@@ -26,6 +26,7 @@ as docs/results/NAME.md (`--results-dir` elsewhere).
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 import tempfile
@@ -189,7 +190,7 @@ def table(results: list[dict], reference: str) -> list[str]:
         evals = "-" if r["evaluations"] is None else f"{r['evaluations']:,.0f}"
         busy = " / ".join("-" if b is None else f"{b:.1f}" for b in r["busy_cores"])
         lines.append(f"| {r['row']} | {r['success']:.1%} ({r['episodes']}) | {r['decisions']:,} | {evals} | {_ms(r['run_p50'])} | {_ms(r['run_p99'])} "
-                     f"| {busy} of 2 | {r['least_p50']:.1f} / {r['least_p99']:.1f} | {r['least_p99_ratio']:.2f}x, {r['run_p99_ratio']:.2f}x |")  # fmt: skip
+                     f"| {busy} of {os.cpu_count()} | {r['least_p50']:.1f} / {r['least_p99']:.1f} | {r['least_p99_ratio']:.2f}x, {r['run_p99_ratio']:.2f}x |")  # fmt: skip
     return lines
 
 
@@ -251,7 +252,7 @@ def main(argv: list[str] | None = None) -> None:
             for row in rows:
                 measure(row, prepared[row.name], repeat)
                 p50, p99 = percentiles(row.runs[-1])
-                print(f"repeat {repeat}, {row.name}: p50 {p50:.2f} ms, p99 {p99:.2f} ms ({row.busy_cores[-1] or 0:.1f} of 2 cores busy)", flush=True)
+                print(f"repeat {repeat}, {row.name}: p50 {p50:.2f} ms, p99 {p99:.2f} ms ({row.busy_cores[-1] or 0:.1f} of {os.cpu_count()} cores busy)", flush=True)
     except UserError as e:  # DecisionTimeError, ArtifactError (a missing or mismatched pair or value): named
         sys.exit(f"decision_time: {e}")
     results = summary(rows, reference)
