@@ -79,18 +79,6 @@ def parse_rows(parser: argparse.ArgumentParser, items: list[str]) -> list[Row]:
     return rows
 
 
-def configure(overrides: list[str]):
-    """The validated plan_eval config of these overrides, in one process and without tracking."""
-    from hydra import compose, initialize_config_dir
-
-    import pipeline.config
-
-    conf = Path(__file__).resolve().parents[1] / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"), tempfile.TemporaryDirectory() as run_dir:
-        cfg = compose("plan_eval", [*overrides, "jobs=1", "tracking.enabled=false", f"paths.run_dir={run_dir}"])
-        return pipeline.config.validate(cfg)
-
-
 @dataclass
 class Prepared:
     """What a row's runs need: its config, its episodes and the pair it must load."""
@@ -106,15 +94,14 @@ def prepare(row: Row, common: list[str]) -> Prepared:
     fails here, naming the row and the key or folder)."""
     from hydra.errors import HydraException
 
+    from pipeline.config import compose_in_process
     from pipeline.evaluation import grid_cells, uses_models
     from pipeline.predictors.artifact import read_manifest
     from pipeline.predictors.source import models_folder
 
     try:
-        app = configure([*common, *row.overrides])
-    except HydraException as e:  # an override Hydra cannot parse or apply
-        raise DecisionTimeError(f"--rows {row.name}: {e}") from None
-    except UserError as e:  # ConfigError: the key, named
+        app = compose_in_process("plan_eval", [*common, *row.overrides, "jobs=1"])  # one process: a vehicle runs one planner
+    except (HydraException, UserError) as e:  # an override Hydra cannot parse or apply; a ConfigError naming its key
         raise DecisionTimeError(f"--rows {row.name}: {e}") from None
     cells = grid_cells(app.scenario)
     models_dir = pair_id = None

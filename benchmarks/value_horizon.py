@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,17 +132,6 @@ def table(results: dict[str, dict], steps: int) -> list[str]:
     return lines
 
 
-def _config(overrides: list[str]):
-    from hydra import compose, initialize_config_dir
-
-    import pipeline.config
-
-    conf = Path(__file__).resolve().parents[1] / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"), tempfile.TemporaryDirectory() as run_dir:
-        cfg = compose("plan_eval", [*overrides, "tracking.enabled=false", f"paths.run_dir={run_dir}"])  # no run: nothing is written there
-        return pipeline.config.validate(cfg)
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pair", type=Path, required=True, help="the predictor pair the planner used (a published folder)")
@@ -156,9 +144,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     named = named_folders(parser, "--values", args.values)
     try:
+        import pipeline.config
         from pipeline import components
 
-        app = _config(args.overrides)
+        app = pipeline.config.compose_in_process("plan_eval", args.overrides)
         cost = app.planner.get("cost")
         if not isinstance(cost, dict):
             raise ValueHorizonError(f"planner: {app.planner['name']} has no `cost` node, whose terms define the value's step cost; use an MPC planner")

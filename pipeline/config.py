@@ -438,6 +438,18 @@ def validate(cfg: DictConfig) -> AppConfig:
     return obj
 
 
+def compose_in_process(config_name: str, overrides: list[str]) -> AppConfig:
+    """The validated config of a stage (`conf/<config_name>.yaml` with `overrides`), composed in
+    this process as a benchmark needs it: tracking off and a temporary run folder, removed
+    again, since no run is started there."""
+    import tempfile
+
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"), tempfile.TemporaryDirectory() as run_dir:
+        return validate(compose(config_name, [*overrides, "tracking.enabled=false", f"paths.run_dir={run_dir}"]))
+
+
 PATH_KEYS = (*(f"paths.{f.name}" for f in dataclasses.fields(PathsConfig)), "predictor.artifact", "retrain.artifact")
 
 
